@@ -1,0 +1,230 @@
+//! Decentralised cascaded leg controller (one per leg), Insam et al. 2021 Sec. 3.2:
+//! P position loop -> PI velocity loop, velocity feedforward and optional
+//! acceleration feedforward, output saturation at the leg's force limit and
+//! back-calculation anti-windup (K. J. Astrom, T. Hagglund, *Advanced PID
+//! Control*, ISA 2006, Sec. 3.5).
+//!
+//! Discrete law at sample time `dT` (forward Euler integral, one update per tick):
+//!
+//! ```text
+//! v_ref = clamp(k_ff_v v_sp + K_p (x_sp - x), -v_max, v_max)
+//! e_v   = v_ref - v
+//! u     = k_ff_a m a_sp + K_v e_v + I
+//! F     = clamp(u, -F_max, F_max)                       (the command)
+//! I    += dT (K_v / T_i e_v + (F - u) / T_t),  |I| <= F_max
+//! ```
+//!
+//! with `K_p = 2 pi f_pos` (1/s), `K_v = m 2 pi f_vel` (N s/m) and `m` the
+//! effective leg mass ([`crate::Geometry::effective_leg_mass_kg`]).
+
+use crate::config::LegControllerConfig;
+use crate::geometry::LegLimits;
+
+/// Position, velocity and acceleration reference of one leg.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LegSetpoint {
+    /// Leg length reference, m.
+    pub position_m: f64,
+    /// Leg speed feedforward, m/s.
+    pub velocity_mps: f64,
+    /// Leg acceleration feedforward, m/s^2.
+    pub acceleration_mps2: f64,
+}
+
+/// Measured state of one leg.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LegMeasurement {
+    /// Measured leg length, m.
+    pub position_m: f64,
+    /// Measured leg speed, m/s.
+    pub velocity_mps: f64,
+}
+
+/// Output of one controller tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LegCommand {
+    /// Leg force command (drive output), N, within +-max_force_n.
+    pub force_n: f64,
+    /// The unsaturated command exceeded the force limit.
+    pub saturated: bool,
+}
+
+/// A controller configuration value out of range. Names the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// A key is non-finite or out of range.
+    #[error("`controller.{key}` = {value} is invalid: must be {valid}")]
+    Invalid {
+        /// Key inside `[controller]`.
+        key: &'static str,
+        /// Offending value.
+        value: f64,
+        /// What is valid.
+        valid: &'static str,
+    },
+    /// The effective mass is not positive/finite.
+    #[error("effective leg mass {mass_kg} kg must be finite and > 0")]
+    Mass {
+        /// Mass, kg.
+        mass_kg: f64,
+    },
+}
+
+/// Cascaded controller of one leg. Allocation-free; `update` is the 1 kHz call.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LegController {
+    sample_time_s: f64,
+    position_gain_per_s: f64,
+    velocity_gain_n_per_mps: f64,
+    integral_gain_n_per_m: f64,
+    anti_windup_gain_per_s: f64,
+    velocity_ff_gain: f64,
+    acceleration_ff_gain: f64,
+    mass_kg: f64,
+    max_speed_mps: f64,
+    max_force_n: f64,
+    integral_n: f64,
+}
+
+fn check(
+    key: &'static str,
+    value: f64,
+    ok: impl Fn(f64) -> bool,
+    valid: &'static str,
+) -> Result<f64, ControllerError> {
+    if value.is_finite() && ok(value) {
+        Ok(value)
+    } else {
+        Err(ControllerError::Invalid { key, value, valid })
+    }
+}
+
+impl LegController {
+    /// Builds a controller for a leg with `limits` and effective moving mass
+    /// `mass_kg`. Refuses non-finite or out-of-range settings, and a velocity
+    /// bandwidth too high for the sample time (`2 pi f_vel dT` must be < 0.5).
+    pub fn new(
+        config: &LegControllerConfig,
+        limits: &LegLimits,
+        mass_kg: f64,
+    ) -> Result<Self, ControllerError> {
+        if !(mass_kg.is_finite() && mass_kg > 0.0) {
+            return Err(ControllerError::Mass { mass_kg });
+        }
+        let dt = check("sample_time_s", config.sample_time_s, |v| v > 0.0 && v <= 0.1, "in (0, 0.1] s")?;
+        let fv = check(
+            "velocity_bandwidth_hz",
+            config.velocity_bandwidth_hz,
+            |v| v > 0.0 && 2.0 * std::f64::consts::PI * v * dt < 0.5,
+            "> 0 and 2 pi f dT < 0.5",
+        )?;
+        let fp = check(
+            "position_bandwidth_hz",
+            config.position_bandwidth_hz,
+            |v| v > 0.0 && v <= fv / 2.0,
+            "> 0 and <= velocity_bandwidth_hz / 2",
+        )?;
+        let ti = check(
+            "velocity_integral_time_s",
+            config.velocity_integral_time_s,
+            |v| v >= 4.0 * dt,
+            ">= 4 sample times",
+        )?;
+        let tt = check(
+            "anti_windup_tracking_time_s",
+            config.anti_windup_tracking_time_s,
+            |v| v >= dt,
+            ">= 1 sample time",
+        )?;
+        let kff_v = check(
+            "velocity_feedforward_gain",
+            config.velocity_feedforward_gain,
+            |v| (0.0..=1.5).contains(&v),
+            "in [0, 1.5]",
+        )?;
+        let kff_a = check(
+            "acceleration_feedforward_gain",
+            config.acceleration_feedforward_gain,
+            |v| (0.0..=1.5).contains(&v),
+            "in [0, 1.5]",
+        )?;
+        let two_pi = 2.0 * std::f64::consts::PI;
+        let kv = mass_kg * two_pi * fv;
+        Ok(Self {
+            sample_time_s: dt,
+            position_gain_per_s: two_pi * fp,
+            velocity_gain_n_per_mps: kv,
+            integral_gain_n_per_m: kv / ti,
+            anti_windup_gain_per_s: 1.0 / tt,
+            velocity_ff_gain: kff_v,
+            acceleration_ff_gain: kff_a,
+            mass_kg,
+            max_speed_mps: limits.max_speed_mps,
+            max_force_n: limits.max_force_n,
+            integral_n: 0.0,
+        })
+    }
+
+    /// One control tick: returns the force command for the next `dT`.
+    /// Non-finite inputs yield a zero force (and reset nothing else).
+    pub fn update(&mut self, setpoint: &LegSetpoint, measured: &LegMeasurement) -> LegCommand {
+        let inputs = [
+            setpoint.position_m,
+            setpoint.velocity_mps,
+            setpoint.acceleration_mps2,
+            measured.position_m,
+            measured.velocity_mps,
+        ];
+        if !inputs.iter().all(|v| v.is_finite()) {
+            return LegCommand {
+                force_n: 0.0,
+                saturated: true,
+            };
+        }
+        let v_ref = (self.velocity_ff_gain * setpoint.velocity_mps
+            + self.position_gain_per_s * (setpoint.position_m - measured.position_m))
+            .clamp(-self.max_speed_mps, self.max_speed_mps);
+        let e_v = v_ref - measured.velocity_mps;
+        let u = self.acceleration_ff_gain * self.mass_kg * setpoint.acceleration_mps2
+            + self.velocity_gain_n_per_mps * e_v
+            + self.integral_n;
+        let force_n = u.clamp(-self.max_force_n, self.max_force_n);
+        self.integral_n += self.sample_time_s
+            * (self.integral_gain_n_per_m * e_v + self.anti_windup_gain_per_s * (force_n - u));
+        self.integral_n = self.integral_n.clamp(-self.max_force_n, self.max_force_n);
+        LegCommand {
+            force_n,
+            saturated: u != force_n,
+        }
+    }
+
+    /// Clears the integrator (e.g. on (re)enable).
+    pub fn reset(&mut self) {
+        self.integral_n = 0.0;
+    }
+
+    /// Present integrator state, N.
+    pub fn integral_n(&self) -> f64 {
+        self.integral_n
+    }
+
+    /// Sample time dT, s.
+    pub fn sample_time_s(&self) -> f64 {
+        self.sample_time_s
+    }
+
+    /// Position loop gain, 1/s.
+    pub fn position_gain_per_s(&self) -> f64 {
+        self.position_gain_per_s
+    }
+
+    /// Velocity loop proportional gain, N s/m.
+    pub fn velocity_gain_n_per_mps(&self) -> f64 {
+        self.velocity_gain_n_per_mps
+    }
+
+    /// Force limit, N.
+    pub fn max_force_n(&self) -> f64 {
+        self.max_force_n
+    }
+}
