@@ -1,0 +1,380 @@
+//! Model configuration: the values of Table 1 and the choices the paper leaves open.
+//!
+//! Every value is validated by [`ModelConfig::validate`]: finite, in its range, and consistent
+//! with the others. An error names the TOML key (as written under `[model.*]`), the value, and
+//! what would be valid.
+
+use serde::{Deserialize, Serialize};
+
+/// Why a configuration was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// A value is NaN or infinite.
+    #[error("`{key}` = {value} is not a finite number; valid: {valid}")]
+    NotFinite {
+        /// Full TOML key, e.g. `model.body.mass_kg`.
+        key: &'static str,
+        /// The value found.
+        value: f64,
+        /// The valid range, in words.
+        valid: &'static str,
+    },
+    /// A finite value outside its range.
+    #[error("`{key}` = {value} is out of range; valid: {valid}")]
+    OutOfRange {
+        /// Full TOML key.
+        key: &'static str,
+        /// The value found.
+        value: f64,
+        /// The valid range, in words.
+        valid: &'static str,
+    },
+    /// Values that are each valid but not together.
+    #[error("`{keys}` are inconsistent: {reason}")]
+    Inconsistent {
+        /// The keys involved.
+        keys: &'static str,
+        /// What is wrong and what would be valid.
+        reason: String,
+    },
+}
+
+/// Trunk (the whole body mass) and the points on it. Table 1: m_VPP, J_VPP, r_VPP, r_h.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyConfig {
+    /// m_VPP: body mass in kg, lumped in the trunk.
+    pub mass_kg: f64,
+    /// J_VPP: trunk moment of inertia about the CoM, kg m^2.
+    pub inertia_kg_m2: f64,
+    /// r_VPP: distance CoM -> virtual pivot point along the trunk axis (upwards), m.
+    pub vpp_distance_m: f64,
+    /// r_h: distance CoM -> hip along the trunk axis (downwards), m.
+    pub hip_distance_m: f64,
+    /// g: gravitational acceleration, m/s^2 (not in Table 1; 9.81).
+    pub gravity_mps2: f64,
+}
+
+/// The intact, massless spring leg(s). Table 1: l_0,L = l_0,R, k_L, alpha_0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LegConfig {
+    /// l_0: rest length of an intact leg, m.
+    pub rest_length_m: f64,
+    /// k_L: stiffness of an intact leg, N/m.
+    pub stiffness_n_per_m: f64,
+    /// alpha_0: touch-down angle between leg and ground, degrees, in (0, 90).
+    pub touchdown_angle_deg: f64,
+}
+
+/// The right leg of the amputee model (Section 3.1.1, Eq. 8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AmputatedLegConfig {
+    /// l_0,u: rest length of the residual (upper) leg spring, hip -> interface point, m.
+    pub upper_rest_length_m: f64,
+    /// k_u: stiffness of the residual leg spring, N/m.
+    pub upper_stiffness_n_per_m: f64,
+    /// d_u: damping of the residual leg, N s/m (= kg/s).
+    pub upper_damping_n_s_per_m: f64,
+    /// m_IFP: interface point mass at the ankle, kg.
+    pub interface_mass_kg: f64,
+    /// h_f: height of the prosthetic foot (interface point above the ground), m.
+    pub foot_height_m: f64,
+}
+
+/// Centre-of-pressure shift of Eq. (9) and the foot geometry it needs (not given in the paper).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CopShiftConfig {
+    /// Apply the CoP shift to both legs of the original VPP model (`--model vpp`).
+    pub in_vpp_model: bool,
+    /// Apply the CoP shift to both legs of the amputee model (`--model amputee`).
+    pub in_amputee_model: bool,
+    /// l_h: heel length, distance from the foot point back to the heel, m.
+    pub heel_length_m: f64,
+    /// l_ff: forefoot length, distance from the foot point forward to the toe, m.
+    pub forefoot_length_m: f64,
+    /// alpha_TO: leg angle at which the CoP reaches the toe, degrees, in (90, 180).
+    pub takeoff_angle_deg: f64,
+}
+
+/// The analytic stand-in for the prosthetic foot: a spring-damper between the interface point
+/// and the ground along the leg axis. It turns the amputee model into the numerical twin that a
+/// HiL run is compared with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalyticFootConfig {
+    /// Axial stiffness of the foot, N/m.
+    pub stiffness_n_per_m: f64,
+    /// Axial damping of the foot, N s/m.
+    pub damping_n_s_per_m: f64,
+}
+
+/// Initial state, Table 1 (a left-midstance state in single support of the left leg).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialConfig {
+    /// x_0: horizontal CoM position, m. The left foot point is placed under it.
+    pub x_m: f64,
+    /// y_0: CoM height, m.
+    pub y_m: f64,
+    /// dx_0: forward CoM speed, m/s.
+    pub vx_mps: f64,
+    /// dy_0: vertical CoM speed, m/s.
+    pub vy_mps: f64,
+    /// phi_VPP,0: trunk pitch, rad (positive = forward).
+    pub pitch_rad: f64,
+    /// dphi_VPP,0: trunk pitch rate, rad/s.
+    pub pitch_rate_radps: f64,
+}
+
+/// Time integration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegrationConfig {
+    /// dT_hat: explicit Euler step, s (Table 1: 0.0002 s).
+    pub time_step_s: f64,
+}
+
+/// When a run counts as a fall.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FallConfig {
+    /// The model has fallen when the hip drops below this height, m.
+    pub min_hip_height_m: f64,
+    /// ... or when the trunk pitches beyond this magnitude, rad.
+    pub max_trunk_pitch_rad: f64,
+}
+
+/// All parameters of the walking model, as under `[model]` in a config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Trunk.
+    pub body: BodyConfig,
+    /// Intact leg(s).
+    pub leg: LegConfig,
+    /// Amputated (right) leg.
+    pub amputated_leg: AmputatedLegConfig,
+    /// CoP shift, Eq. (9).
+    pub cop_shift: CopShiftConfig,
+    /// Analytic prosthetic foot of the numerical twin.
+    pub analytic_foot: AnalyticFootConfig,
+    /// Initial conditions.
+    pub initial: InitialConfig,
+    /// Integration.
+    pub integration: IntegrationConfig,
+    /// Fall detection.
+    pub fall: FallConfig,
+}
+
+/// Checks one value: finite and inside `(lo, hi)` (open or closed ends as given).
+fn check(key: &'static str, value: f64, ok: bool, valid: &'static str) -> Result<(), ParamError> {
+    if !value.is_finite() {
+        return Err(ParamError::NotFinite { key, value, valid });
+    }
+    if !ok {
+        return Err(ParamError::OutOfRange { key, value, valid });
+    }
+    Ok(())
+}
+
+fn positive(key: &'static str, v: f64) -> Result<(), ParamError> {
+    check(key, v, v > 0.0, "a finite number > 0")
+}
+
+fn non_negative(key: &'static str, v: f64) -> Result<(), ParamError> {
+    check(key, v, v >= 0.0, "a finite number >= 0")
+}
+
+fn finite(key: &'static str, v: f64) -> Result<(), ParamError> {
+    check(key, v, true, "a finite number")
+}
+
+impl ModelConfig {
+    /// Checks every value; the first problem found is returned.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let b = &self.body;
+        positive("model.body.mass_kg", b.mass_kg)?;
+        positive("model.body.inertia_kg_m2", b.inertia_kg_m2)?;
+        non_negative("model.body.vpp_distance_m", b.vpp_distance_m)?;
+        non_negative("model.body.hip_distance_m", b.hip_distance_m)?;
+        check(
+            "model.body.gravity_mps2",
+            b.gravity_mps2,
+            b.gravity_mps2 > 0.0 && b.gravity_mps2 < 100.0,
+            "a finite number in (0, 100) m/s^2",
+        )?;
+        let l = &self.leg;
+        positive("model.leg.rest_length_m", l.rest_length_m)?;
+        positive("model.leg.stiffness_n_per_m", l.stiffness_n_per_m)?;
+        check(
+            "model.leg.touchdown_angle_deg",
+            l.touchdown_angle_deg,
+            l.touchdown_angle_deg > 0.0 && l.touchdown_angle_deg < 90.0,
+            "an angle in (0, 90) degrees, exclusive",
+        )?;
+        let a = &self.amputated_leg;
+        positive(
+            "model.amputated_leg.upper_rest_length_m",
+            a.upper_rest_length_m,
+        )?;
+        positive(
+            "model.amputated_leg.upper_stiffness_n_per_m",
+            a.upper_stiffness_n_per_m,
+        )?;
+        non_negative(
+            "model.amputated_leg.upper_damping_n_s_per_m",
+            a.upper_damping_n_s_per_m,
+        )?;
+        positive("model.amputated_leg.interface_mass_kg", a.interface_mass_kg)?;
+        positive("model.amputated_leg.foot_height_m", a.foot_height_m)?;
+        if a.interface_mass_kg >= 0.1 * b.mass_kg {
+            return Err(ParamError::Inconsistent {
+                keys: "model.amputated_leg.interface_mass_kg, model.body.mass_kg",
+                reason: format!(
+                    "the interface mass ({} kg) must be much smaller than the body mass ({} kg): \
+                     below 10 % of it (Section 3.1.1: m_IFP << m_VPP)",
+                    a.interface_mass_kg, b.mass_kg
+                ),
+            });
+        }
+        let c = &self.cop_shift;
+        non_negative("model.cop_shift.heel_length_m", c.heel_length_m)?;
+        non_negative("model.cop_shift.forefoot_length_m", c.forefoot_length_m)?;
+        check(
+            "model.cop_shift.takeoff_angle_deg",
+            c.takeoff_angle_deg,
+            c.takeoff_angle_deg > 90.0 && c.takeoff_angle_deg < 180.0,
+            "an angle in (90, 180) degrees, exclusive",
+        )?;
+        let f = &self.analytic_foot;
+        positive("model.analytic_foot.stiffness_n_per_m", f.stiffness_n_per_m)?;
+        non_negative("model.analytic_foot.damping_n_s_per_m", f.damping_n_s_per_m)?;
+        let i = &self.initial;
+        finite("model.initial.x_m", i.x_m)?;
+        check(
+            "model.initial.y_m",
+            i.y_m,
+            i.y_m - b.hip_distance_m > 0.0,
+            "a CoM height that puts the hip above the ground (y_m > hip_distance_m)",
+        )?;
+        finite("model.initial.vx_mps", i.vx_mps)?;
+        finite("model.initial.vy_mps", i.vy_mps)?;
+        check(
+            "model.initial.pitch_rad",
+            i.pitch_rad,
+            i.pitch_rad.abs() < std::f64::consts::FRAC_PI_2,
+            "a pitch in (-pi/2, pi/2) rad",
+        )?;
+        finite("model.initial.pitch_rate_radps", i.pitch_rate_radps)?;
+        let hip_y = i.y_m - b.hip_distance_m * i.pitch_rad.cos();
+        if hip_y >= l.rest_length_m {
+            return Err(ParamError::Inconsistent {
+                keys: "model.initial.y_m, model.leg.rest_length_m",
+                reason: format!(
+                    "the run starts in left stance, so the hip ({hip_y} m) must be below \
+                     the leg rest length ({} m)",
+                    l.rest_length_m
+                ),
+            });
+        }
+        check(
+            "model.integration.time_step_s",
+            self.integration.time_step_s,
+            self.integration.time_step_s > 0.0 && self.integration.time_step_s <= 0.01,
+            "a step in (0, 0.01] s",
+        )?;
+        check(
+            "model.fall.min_hip_height_m",
+            self.fall.min_hip_height_m,
+            self.fall.min_hip_height_m >= 0.0 && self.fall.min_hip_height_m < hip_y,
+            "a height >= 0 and below the initial hip height",
+        )?;
+        check(
+            "model.fall.max_trunk_pitch_rad",
+            self.fall.max_trunk_pitch_rad,
+            self.fall.max_trunk_pitch_rad > i.pitch_rad.abs()
+                && self.fall.max_trunk_pitch_rad <= std::f64::consts::PI,
+            "a pitch in (|initial pitch|, pi] rad",
+        )?;
+        Ok(())
+    }
+
+    /// The explicit-Euler stability margin of the interface-point mode of the amputee model
+    /// with the analytic foot: explicit Euler on `m x'' + d x' + k x = 0` is stable only for
+    /// `d > k dt` (with `k = k_u + k_foot`, `d = d_u + d_foot`). Returns `d / (k dt)`; below 1
+    /// the twin diverges. A real bench has its own foot, so this is advice, not an error.
+    pub fn interface_mode_euler_margin(&self) -> f64 {
+        let a = &self.amputated_leg;
+        let f = &self.analytic_foot;
+        let k = a.upper_stiffness_n_per_m + f.stiffness_n_per_m;
+        let d = a.upper_damping_n_s_per_m + f.damping_n_s_per_m;
+        d / (k * self.integration.time_step_s)
+    }
+}
+
+impl ModelConfig {
+    /// Table 1 of the paper exactly as printed, completed with the values the paper does not
+    /// give (g, foot geometry, take-off angle, analytic foot, fall criteria); see
+    /// `configs/insam2021-table1.toml`, which must equal this.
+    pub fn insam2021_table1() -> ModelConfig {
+        ModelConfig {
+            body: BodyConfig {
+                mass_kg: 30.0,
+                inertia_kg_m2: 3.0,
+                vpp_distance_m: 0.25,
+                hip_distance_m: 0.1,
+                gravity_mps2: 9.81,
+            },
+            leg: LegConfig {
+                rest_length_m: 1.0,
+                stiffness_n_per_m: 5.4e3,
+                touchdown_angle_deg: 75.0,
+            },
+            amputated_leg: AmputatedLegConfig {
+                upper_rest_length_m: 0.84,
+                upper_stiffness_n_per_m: 1.1e3,
+                upper_damping_n_s_per_m: 4.69,
+                interface_mass_kg: 0.005,
+                foot_height_m: 0.16,
+            },
+            cop_shift: CopShiftConfig {
+                in_vpp_model: false,
+                in_amputee_model: true,
+                heel_length_m: 0.05,
+                forefoot_length_m: 0.13,
+                takeoff_angle_deg: 105.0,
+            },
+            analytic_foot: AnalyticFootConfig {
+                stiffness_n_per_m: 60.0e3,
+                damping_n_s_per_m: 0.0,
+            },
+            initial: InitialConfig {
+                x_m: 0.0,
+                y_m: 1.0709,
+                vx_mps: 0.97633,
+                vy_mps: 0.0,
+                pitch_rad: 0.0,
+                pitch_rate_radps: -0.0071,
+            },
+            integration: IntegrationConfig {
+                time_step_s: 0.0002,
+            },
+            fall: FallConfig {
+                min_hip_height_m: 0.5,
+                max_trunk_pitch_rad: 1.0,
+            },
+        }
+    }
+}
+
+/// The default configuration (`configs/default.toml`): Table 1 with a residual leg that can
+/// carry the body. See the README for the numbers behind it.
+pub fn default_model_config() -> ModelConfig {
+    let mut c = ModelConfig::insam2021_table1();
+    c.amputated_leg.upper_stiffness_n_per_m = 5.934e3;
+    c.amputated_leg.upper_damping_n_s_per_m = 36.3;
+    c
+}

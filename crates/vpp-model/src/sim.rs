@@ -1,0 +1,140 @@
+//! Running the model for a number of strides or steps, with the analytic foot for the amputee.
+//!
+//! Allocation happens here (the event list), never inside [`Model::step`].
+
+use crate::foot::AnalyticFoot;
+use crate::model::{EventKind, GaitEvent, InterfaceWrench, Model, ModelKind, Sample, StepError};
+use crate::params::{ModelConfig, ParamError};
+
+/// When a run stops (besides a fall).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopRule {
+    /// After this many gait cycles, each from left midstance to the next left midstance.
+    Strides(u32),
+    /// After this many touch-downs (either leg).
+    Steps(u32),
+    /// After this many ticks.
+    Ticks(u64),
+}
+
+/// One gait cycle: from a left midstance to the next (NOTES 7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GaitCycle {
+    /// Tick of the starting left midstance.
+    pub start_tick: u64,
+    /// Tick of the next left midstance.
+    pub end_tick: u64,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    /// The fall criteria were met (the run stopped there).
+    pub fell: bool,
+    /// The state became non-finite (the run stopped there).
+    pub diverged: Option<StepError>,
+    /// Touch-downs walked.
+    pub steps: u32,
+    /// Every touch-down and take-off.
+    pub events: Vec<GaitEvent>,
+    /// Completed gait cycles.
+    pub gait_cycles: Vec<GaitCycle>,
+    /// Ticks stepped.
+    pub ticks: u64,
+    /// The model's time step, s.
+    pub time_step_s: f64,
+    /// Whether the stop rule was reached.
+    pub completed: bool,
+}
+
+/// Detects left midstance: the CoM passes over the left foot point during left stance.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MidstanceDetector {
+    last_x_minus_fp: Option<f64>,
+}
+
+impl MidstanceDetector {
+    /// Feeds one sample; true when this sample is a left midstance (tick 0 of a run counts).
+    pub fn update(&mut self, sample: &Sample) -> bool {
+        if !sample.left.stance {
+            self.last_x_minus_fp = None;
+            return false;
+        }
+        let d = sample.com_m[0] - sample.left.foot_point_x_m;
+        let hit = match self.last_x_minus_fp {
+            None => d == 0.0 && sample.tick == 0,
+            Some(prev) => prev < 0.0 && d >= 0.0,
+        };
+        self.last_x_minus_fp = Some(d);
+        hit
+    }
+}
+
+/// Runs a model (with the analytic foot for the amputee) until `stop`, a fall, divergence or
+/// `max_ticks`. Every sample goes to `sink`.
+pub fn run(
+    config: &ModelConfig,
+    kind: ModelKind,
+    stop: StopRule,
+    max_ticks: u64,
+    mut sink: impl FnMut(&Sample, &[Option<GaitEvent>; 4]),
+) -> Result<RunOutcome, ParamError> {
+    let mut model = Model::new(config, kind)?;
+    let foot = AnalyticFoot::from_config(config);
+    let mut out = RunOutcome {
+        fell: false,
+        diverged: None,
+        steps: 0,
+        events: Vec::new(),
+        gait_cycles: Vec::new(),
+        ticks: 0,
+        time_step_s: model.time_step_s(),
+        completed: false,
+    };
+    let mut midstance = MidstanceDetector::default();
+    let mut last_midstance: Option<u64> = None;
+    while model.tick() < max_ticks {
+        let input = match kind {
+            ModelKind::Vpp => InterfaceWrench::default(),
+            ModelKind::Amputee => foot.wrench(&model.interface_command()),
+        };
+        let (sample, events) = match model.step(&input) {
+            Ok(r) => r,
+            Err(e) => {
+                out.diverged = Some(e);
+                break;
+            }
+        };
+        for e in events.iter().flatten() {
+            out.events.push(*e);
+            if e.kind == EventKind::TouchDown {
+                out.steps += 1;
+            }
+        }
+        sink(&sample, &events);
+        out.ticks = model.tick();
+        if midstance.update(&sample) {
+            if let Some(start) = last_midstance {
+                out.gait_cycles.push(GaitCycle {
+                    start_tick: start,
+                    end_tick: sample.tick,
+                });
+            }
+            last_midstance = Some(sample.tick);
+        }
+        let done = match stop {
+            StopRule::Strides(n) => out.gait_cycles.len() >= n as usize,
+            StopRule::Steps(n) => out.steps >= n,
+            StopRule::Ticks(n) => model.tick() >= n,
+        };
+        if done {
+            out.completed = true;
+            break;
+        }
+        if model.has_fallen() {
+            out.fell = true;
+            break;
+        }
+    }
+    Ok(out)
+}
