@@ -1,0 +1,101 @@
+//! Config parsing and geometry validation.
+
+use stewart::{Geometry, GeometryError, StewartConfig};
+
+const DEFAULT_TOML: &str = include_str!("../../../configs/stewart-default.toml");
+
+#[test]
+fn shipped_default_file_equals_default() {
+    let parsed = StewartConfig::from_toml_str(DEFAULT_TOML).unwrap();
+    assert_eq!(parsed, StewartConfig::default());
+    Geometry::new(&parsed.geometry, &parsed.legs).unwrap();
+}
+
+#[test]
+fn unknown_key_is_refused() {
+    let text = DEFAULT_TOML.replace("max_speed_mps", "max_sped_mps");
+    let err = StewartConfig::from_toml_str(&text).unwrap_err().to_string();
+    assert!(err.contains("max_sped_mps"), "{err}");
+}
+
+fn check(mutate: impl FnOnce(&mut StewartConfig), key: &str) -> GeometryError {
+    let mut c = StewartConfig::default();
+    mutate(&mut c);
+    let e = Geometry::new(&c.geometry, &c.legs).unwrap_err();
+    assert!(e.to_string().contains(key), "error `{e}` does not name `{key}`");
+    e
+}
+
+#[test]
+fn non_finite_values_are_refused_by_key() {
+    check(|c| c.geometry.base_radius_m = Some(f64::NAN), "geometry.base_radius_m");
+    check(|c| c.geometry.top_half_angle_deg = Some(f64::INFINITY), "geometry.top_half_angle_deg");
+    check(|c| c.geometry.neutral_height_m = f64::NAN, "geometry.neutral_height_m");
+    check(|c| c.legs.max_force_n = f64::INFINITY, "legs.max_force_n");
+    check(|c| c.legs.stroke_max_length_m = f64::NAN, "legs.stroke_max_length_m");
+}
+
+#[test]
+fn stroke_min_not_below_max_is_refused() {
+    let e = check(|c| c.legs.stroke_min_length_m = 0.95, "legs.stroke_min_length_m");
+    assert!(matches!(e, GeometryError::StrokeOrder { .. }));
+    let e = check(
+        |c| {
+            c.legs.stroke_min_length_m = 0.8;
+            c.legs.stroke_max_length_m = 0.8;
+        },
+        "legs.stroke_max_length_m",
+    );
+    assert!(matches!(e, GeometryError::StrokeOrder { .. }));
+}
+
+#[test]
+fn coincident_anchors_are_refused() {
+    // half angle 60 deg on the base makes neighbouring pairs share a joint
+    check(|c| c.geometry.base_half_angle_deg = Some(60.0), "geometry.base_half_angle_deg");
+    // explicit anchors with a duplicate
+    let e = check(
+        |c| {
+            let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+            let mut pts = g.top_anchors_m.map(|v| [v.x, v.y, v.z]);
+            pts[3] = pts[2];
+            c.geometry.top_radius_m = None;
+            c.geometry.top_half_angle_deg = None;
+            c.geometry.top_anchors_m = Some(pts);
+        },
+        "geometry.top_anchors_m",
+    );
+    assert!(matches!(e, GeometryError::CoincidentAnchors { first: 2, second: 3, .. }), "{e:?}");
+}
+
+#[test]
+fn explicit_anchors_equal_to_parametric_are_accepted() {
+    let mut c = StewartConfig::default();
+    let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+    c.geometry.base_radius_m = None;
+    c.geometry.base_half_angle_deg = None;
+    c.geometry.base_anchors_m = Some(g.base_anchors_m.map(|v| [v.x, v.y, v.z]));
+    let g2 = Geometry::new(&c.geometry, &c.legs).unwrap();
+    assert_eq!(g.base_anchors_m, g2.base_anchors_m);
+}
+
+#[test]
+fn both_or_neither_anchor_descriptions_are_refused() {
+    check(
+        |c| c.geometry.base_anchors_m = Some([[0.0; 3]; 6]),
+        "geometry.base_anchors_m",
+    );
+    check(|c| c.geometry.top_radius_m = None, "geometry.top_radius_m");
+}
+
+#[test]
+fn neutral_outside_stroke_is_refused() {
+    check(|c| c.geometry.neutral_height_m = 1.5, "geometry.neutral_height_m");
+}
+
+#[test]
+fn negative_limits_are_refused() {
+    check(|c| c.legs.max_speed_mps = -0.5, "legs.max_speed_mps");
+    check(|c| c.legs.max_accel_mps2 = 0.0, "legs.max_accel_mps2");
+    check(|c| c.legs.platform_mass_kg = -1.0, "legs.platform_mass_kg");
+}
