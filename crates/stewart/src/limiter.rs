@@ -33,6 +33,8 @@
 use crate::config::LimiterConfig;
 use crate::geometry::{Geometry, LEGS};
 use crate::kinematics::Pose;
+use crate::qp::BoxQp;
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// Which limit bounds a leg in the limiter's result.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -135,9 +137,9 @@ impl LimiterOutput {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LimiterError {
     /// A config value is out of range.
-    #[error("`limiter.{key}` = {value} is invalid: must be {valid}")]
+    #[error("`{key}` = {value} is invalid: must be {valid}")]
     InvalidConfig {
-        /// Key inside `[limiter]` (or `controller.sample_time_s`).
+        /// Full config key, e.g. `limiter.margin_m`.
         key: &'static str,
         /// Offending value.
         value: f64,
@@ -156,39 +158,143 @@ pub enum LimiterError {
 pub struct WorkspaceLimiter {
     geometry: Geometry,
     sample_time_s: f64,
+    weights: Vector6<f64>,
+    margin_m: f64,
+    /// Variable scaling of the QP, m: `x = scale_m z` with `scale_m = v_max dT`.
+    scale_m: f64,
     last: LimiterOutput,
+    last_jacobian: Matrix6<f64>,
     prev_lengths_m: [f64; LEGS],
-    qp: crate::qp::BoxQp,
+    qp: BoxQp,
 }
 
 impl std::fmt::Debug for WorkspaceLimiter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("WorkspaceLimiter")
             .field("sample_time_s", &self.sample_time_s)
+            .field("weights", &self.weights)
+            .field("margin_m", &self.margin_m)
             .field("last", &self.last)
             .finish_non_exhaustive()
     }
 }
 
+type Bounds = [(f64, ActiveLimit, f64, ActiveLimit); LEGS];
+
+fn invalid(key: &'static str, value: f64, valid: &'static str) -> LimiterError {
+    LimiterError::InvalidConfig { key, value, valid }
+}
+
+/// Left Jacobian of SO(3): `exp(theta + eps) = exp(J_l(theta) eps) exp(theta)` to
+/// first order (Barfoot, *State Estimation for Robotics*, 2017, Sec. 7.1.5).
+fn so3_left_jacobian(theta: &Vector3<f64>) -> Matrix3<f64> {
+    let t = theta.norm();
+    let k = theta.cross_matrix();
+    let k2 = k * k;
+    if t < 1e-6 {
+        Matrix3::identity() + k * 0.5 + k2 * (1.0 / 6.0)
+    } else {
+        Matrix3::identity() + k * ((1.0 - t.cos()) / (t * t)) + k2 * ((t - t.sin()) / (t * t * t))
+    }
+}
+
 impl WorkspaceLimiter {
     /// Builds the limiter (and the clarabel solver) at rest at `initial_pose`.
+    ///
+    /// `sample_time_s` is the control period dT (normally
+    /// `controller.sample_time_s`).
     pub fn new(
         geometry: &Geometry,
         config: &LimiterConfig,
         sample_time_s: f64,
         initial_pose: &Pose,
     ) -> Result<Self, LimiterError> {
-        todo!("{geometry:?}{config:?}{sample_time_s}{initial_pose:?}")
+        if !(sample_time_s.is_finite() && sample_time_s > 0.0) {
+            return Err(invalid("controller.sample_time_s", sample_time_s, "finite and > 0"));
+        }
+        let wt = config.translation_weight_per_m2;
+        if !(wt.is_finite() && wt > 0.0) {
+            return Err(invalid("limiter.translation_weight_per_m2", wt, "finite and > 0"));
+        }
+        let wr = config.rotation_weight_per_rad2;
+        if !(wr.is_finite() && wr > 0.0) {
+            return Err(invalid("limiter.rotation_weight_per_rad2", wr, "finite and > 0"));
+        }
+        let scale_m = geometry.limits.max_speed_mps * sample_time_s;
+        let margin_m = config.margin_m;
+        if !(margin_m.is_finite() && margin_m >= 0.0 && margin_m <= 1e-3 * scale_m) {
+            return Err(invalid(
+                "limiter.margin_m",
+                margin_m,
+                ">= 0 and <= 1e-3 x max_speed_mps x sample_time_s",
+            ));
+        }
+        if config.max_iterations == 0 {
+            return Err(invalid("limiter.max_iterations", 0.0, ">= 1"));
+        }
+        let tl = config.time_limit_s;
+        if !(tl.is_finite() && tl >= 0.0) {
+            return Err(invalid("limiter.time_limit_s", tl, "finite and >= 0 (0 = off)"));
+        }
+        let weights = Vector6::new(wt, wt, wt, wr, wr, wr);
+        let qp = BoxQp::new(
+            &weights,
+            config.max_iterations,
+            if tl == 0.0 { f64::INFINITY } else { tl },
+        )
+        .map_err(LimiterError::Setup)?;
+        let mut limiter = Self {
+            geometry: geometry.clone(),
+            sample_time_s,
+            weights,
+            margin_m,
+            scale_m,
+            last: LimiterOutput {
+                pose: *initial_pose,
+                leg_lengths_m: [0.0; LEGS],
+                leg_speeds_mps: [0.0; LEGS],
+                leg_accels_mps2: [0.0; LEGS],
+                active: [ActiveLimit::None; LEGS],
+                status: LimiterStatus::Unchanged,
+            },
+            last_jacobian: Matrix6::zeros(),
+            prev_lengths_m: [0.0; LEGS],
+            qp,
+        };
+        limiter.reset(initial_pose)?;
+        Ok(limiter)
     }
 
-    /// Restarts at rest at `pose` (zero speed; keeps the solver).
+    /// Restarts at rest at `pose` (zero speed; keeps the solver). The pose must be
+    /// finite, inside the stroke and not singular.
     pub fn reset(&mut self, pose: &Pose) -> Result<(), LimiterError> {
-        todo!("{pose:?}")
-    }
-
-    /// One tick: the nearest feasible pose to `desired` for the next `dT`.
-    pub fn limit(&mut self, desired: &Pose) -> LimiterOutput {
-        todo!("{desired:?}")
+        let ik = self
+            .geometry
+            .inverse_kinematics(pose)
+            .map_err(|e| LimiterError::InfeasibleInitialPose(e.to_string()))?;
+        if !self.geometry.lengths_within_stroke(&ik.lengths_m) {
+            return Err(LimiterError::InfeasibleInitialPose(format!(
+                "leg lengths {:?} m outside the stroke",
+                ik.lengths_m
+            )));
+        }
+        let cond = crate::kinematics::condition_number(&ik.jacobian);
+        if !(cond < crate::kinematics::MAX_CONDITION_NUMBER) {
+            return Err(LimiterError::InfeasibleInitialPose(format!(
+                "singular pose (condition number {cond:e})"
+            )));
+        }
+        self.last = LimiterOutput {
+            pose: *pose,
+            leg_lengths_m: ik.lengths_m,
+            leg_speeds_mps: [0.0; LEGS],
+            leg_accels_mps2: [0.0; LEGS],
+            active: [ActiveLimit::None; LEGS],
+            status: LimiterStatus::Unchanged,
+        };
+        self.last_jacobian = ik.jacobian;
+        self.prev_lengths_m = ik.lengths_m;
+        Ok(())
     }
 
     /// The last command passed on.
@@ -196,19 +302,196 @@ impl WorkspaceLimiter {
         &self.last
     }
 
-    /// Per-leg bounds `(lower, upper)` on `l_new - l_last` (m) for the next tick,
-    /// and the limit each side comes from. Exposed for tests and monitoring.
+    /// Per-leg bounds `(lower, source, upper, source)` on `l_new - l_last` (m) for
+    /// the next tick: the tightest of stroke (with braking distance at `max_accel`),
+    /// speed and acceleration. Exposed for tests and monitoring.
     pub fn increment_bounds_m(&self) -> [(f64, ActiveLimit, f64, ActiveLimit); LEGS] {
-        todo!()
+        let dt = self.sample_time_s;
+        let lim = &self.geometry.limits;
+        let adt2 = lim.max_accel_mps2 * dt * dt;
+        let vdt = lim.max_speed_mps * dt;
+        let mut out = [(0.0, ActiveLimit::None, 0.0, ActiveLimit::None); LEGS];
+        for (i, o) in out.iter_mut().enumerate() {
+            let l = self.last.leg_lengths_m[i];
+            let step = l - self.prev_lengths_m[i];
+            // Stroke with braking distance: delta + delta^2 / (2 a dT^2) <= s.
+            let s_up = lim.stroke_max_length_m - l;
+            let stroke_hi = if s_up > 0.0 {
+                adt2 * ((1.0 + 2.0 * s_up / adt2).sqrt() - 1.0)
+            } else {
+                s_up
+            };
+            let s_lo = l - lim.stroke_min_length_m;
+            let stroke_lo = if s_lo > 0.0 {
+                -adt2 * ((1.0 + 2.0 * s_lo / adt2).sqrt() - 1.0)
+            } else {
+                -s_lo
+            };
+            let mut hi = (stroke_hi, ActiveLimit::StrokeMax);
+            for c in [(vdt, ActiveLimit::SpeedMax), (step + adt2, ActiveLimit::AccelMax)] {
+                if c.0 < hi.0 {
+                    hi = c;
+                }
+            }
+            let mut lo = (stroke_lo, ActiveLimit::StrokeMin);
+            for c in [(-vdt, ActiveLimit::SpeedMin), (step - adt2, ActiveLimit::AccelMin)] {
+                if c.0 > lo.0 {
+                    lo = c;
+                }
+            }
+            *o = (lo.0, lo.1, hi.0, hi.1);
+        }
+        out
     }
 
     /// Sets clarabel's `max_iter` (e.g. 1 to force a failing solve in a test).
     pub fn set_max_iterations(&mut self, max_iterations: u32) {
-        todo!("{max_iterations}")
+        self.qp.set_max_iter(max_iterations.max(1));
     }
 
     /// The geometry this limiter uses.
     pub fn geometry(&self) -> &Geometry {
         &self.geometry
+    }
+
+    /// The first leg whose exact length increment is outside `[lo, hi]`.
+    fn violation(&self, lengths_m: &[f64; LEGS], bounds: &Bounds) -> Option<usize> {
+        (0..LEGS).find(|&i| {
+            let d = lengths_m[i] - self.last.leg_lengths_m[i];
+            !(d >= bounds[i].0 && d <= bounds[i].2)
+        })
+    }
+
+    fn accept(&mut self, pose: Pose, bounds: &Bounds, status: LimiterStatus) -> LimiterOutput {
+        let Ok(ik) = self.geometry.inverse_kinematics(&pose) else {
+            return self.hold(HoldReason::NonFiniteDesired);
+        };
+        let dt = self.sample_time_s;
+        let tol = 10.0 * self.margin_m + 1e-6 * self.scale_m;
+        let mut out = LimiterOutput {
+            pose,
+            leg_lengths_m: ik.lengths_m,
+            leg_speeds_mps: [0.0; LEGS],
+            leg_accels_mps2: [0.0; LEGS],
+            active: [ActiveLimit::None; LEGS],
+            status,
+        };
+        for i in 0..LEGS {
+            let l = ik.lengths_m[i];
+            let last = self.last.leg_lengths_m[i];
+            let d = l - last;
+            out.leg_speeds_mps[i] = d / dt;
+            out.leg_accels_mps2[i] = (l - 2.0 * last + self.prev_lengths_m[i]) / (dt * dt);
+            if d >= bounds[i].2 - tol {
+                out.active[i] = bounds[i].3;
+            } else if d <= bounds[i].0 + tol {
+                out.active[i] = bounds[i].1;
+            }
+        }
+        self.prev_lengths_m = self.last.leg_lengths_m;
+        self.last = out;
+        self.last_jacobian = ik.jacobian;
+        out
+    }
+
+    fn hold(&mut self, reason: HoldReason) -> LimiterOutput {
+        let dt = self.sample_time_s;
+        let mut out = self.last;
+        for i in 0..LEGS {
+            out.leg_speeds_mps[i] = 0.0;
+            out.leg_accels_mps2[i] =
+                (self.prev_lengths_m[i] - self.last.leg_lengths_m[i]) / (dt * dt);
+        }
+        out.active = [ActiveLimit::None; LEGS];
+        out.status = LimiterStatus::Held(reason);
+        self.prev_lengths_m = self.last.leg_lengths_m;
+        self.last = out;
+        out
+    }
+
+    /// One tick: the nearest feasible pose to `desired` for the next `dT`.
+    ///
+    /// Never panics and never returns an infeasible command; see the module docs.
+    pub fn limit(&mut self, desired: &Pose) -> LimiterOutput {
+        if !desired.is_finite() {
+            return self.hold(HoldReason::NonFiniteDesired);
+        }
+        let bounds = self.increment_bounds_m();
+        if let Some(leg) = (0..LEGS).find(|&i| !(bounds[i].0 <= bounds[i].2)) {
+            return self.hold(HoldReason::InconsistentBounds { leg });
+        }
+        // 1. Feasible as it is: pass on unchanged.
+        let l_des = self.geometry.leg_lengths_m(desired);
+        if self.violation(&l_des, &bounds).is_none() {
+            return self.accept(*desired, &bounds, LimiterStatus::Unchanged);
+        }
+        // 2. QP in scaled variables z = x / scale_m, rows scaled by 1 / scale_m.
+        let c = self.scale_m;
+        let d = self.last.pose.increment_to(desired);
+        let q = -self.weights.component_mul(&d) / c;
+        let mut lo = Vector6::zeros();
+        let mut hi = Vector6::zeros();
+        for i in 0..LEGS {
+            let (mut a, mut b) = (bounds[i].0 + self.margin_m, bounds[i].2 - self.margin_m);
+            if a > b {
+                let mid = 0.5 * (bounds[i].0 + bounds[i].2);
+                a = mid;
+                b = mid;
+            }
+            lo[i] = a;
+            hi[i] = b;
+        }
+        let g0 = self.last_jacobian;
+        let sol = match self.qp.solve(&q, &g0, &(lo / c), &(hi / c)) {
+            Ok(s) => s,
+            Err(f) => return self.hold(HoldReason::SolverFailed(f)),
+        };
+        let x1 = sol.z * c;
+        let pose1 = self.last.pose.retract(&x1);
+        let l1 = self.geometry.leg_lengths_m(&pose1);
+        if self.violation(&l1, &bounds).is_none() {
+            return self.accept(
+                pose1,
+                &bounds,
+                LimiterStatus::Limited {
+                    relinearised: false,
+                    iterations: sol.iterations,
+                },
+            );
+        }
+        // 3. Re-linearise once about the first solution.
+        let Ok(ik1) = self.geometry.inverse_kinematics(&pose1) else {
+            return self.hold(HoldReason::ExactCheckFailed { leg: 0 });
+        };
+        let jl = so3_left_jacobian(&Vector3::new(x1[3], x1[4], x1[5]));
+        let mut g1 = ik1.jacobian;
+        let rot = ik1.jacobian.fixed_view::<6, 3>(0, 3) * jl;
+        g1.fixed_view_mut::<6, 3>(0, 3).copy_from(&rot);
+        let g1x1 = g1 * x1;
+        let mut lo1 = Vector6::zeros();
+        let mut hi1 = Vector6::zeros();
+        for i in 0..LEGS {
+            let off = l1[i] - self.last.leg_lengths_m[i] - g1x1[i];
+            lo1[i] = (lo[i] - off) / c;
+            hi1[i] = (hi[i] - off) / c;
+        }
+        let sol2 = match self.qp.solve(&q, &g1, &lo1, &hi1) {
+            Ok(s) => s,
+            Err(f) => return self.hold(HoldReason::SolverFailed(f)),
+        };
+        let x2 = sol2.z * c;
+        let pose2 = self.last.pose.retract(&x2);
+        let l2 = self.geometry.leg_lengths_m(&pose2);
+        if let Some(leg) = self.violation(&l2, &bounds) {
+            return self.hold(HoldReason::ExactCheckFailed { leg });
+        }
+        self.accept(
+            pose2,
+            &bounds,
+            LimiterStatus::Limited {
+                relinearised: true,
+                iterations: sol.iterations + sol2.iterations,
+            },
+        )
     }
 }

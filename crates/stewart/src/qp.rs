@@ -1,3 +1,144 @@
-//! Thin wrapper around a reusable clarabel solver for the limiter's QP.
+//! A reusable clarabel solver for the limiter's 6-variable QP
+//!
+//! ```text
+//! min 1/2 z^T P z + q^T z   s.t.   lo <= G z <= hi
+//! ```
+//!
+//! with `P` diagonal (fixed), `G` a dense 6x6 matrix (updated every solve),
+//! written for clarabel as `A = [G; -G]`, `b = [hi; -lo]`, 12 nonnegative cones.
+//! Built once; each solve overwrites `q`, `A` and `b` in place through clarabel's
+//! data-update API (no re-factorisation of the sparsity pattern, no new solver).
 
-pub(crate) struct BoxQp {}
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
+    SupportedConeT,
+};
+use nalgebra::{Matrix6, Vector6};
+
+use crate::limiter::QpFailure;
+
+pub(crate) struct BoxQp {
+    solver: DefaultSolver<f64>,
+    settings: DefaultSettings<f64>,
+    /// CSC values of A (12x6 dense, column major).
+    a_values: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+pub(crate) struct QpSolution {
+    pub z: Vector6<f64>,
+    pub iterations: u32,
+}
+
+impl BoxQp {
+    /// Builds the solver. `p_diag` must be positive.
+    pub fn new(p_diag: &Vector6<f64>, max_iter: u32, time_limit_s: f64) -> Result<Self, String> {
+        let n = 6;
+        let m = 12;
+        let p = CscMatrix::new(
+            n,
+            n,
+            (0..=n).collect(),
+            (0..n).collect(),
+            p_diag.iter().copied().collect(),
+        );
+        // dense A pattern with a well-conditioned placeholder (identity blocks
+        // plus small fill, so no structural zero is an actual zero)
+        let mut colptr = Vec::with_capacity(n + 1);
+        let mut rowval = Vec::with_capacity(n * m);
+        let mut a_values = Vec::with_capacity(n * m);
+        colptr.push(0);
+        for c in 0..n {
+            for r in 0..m {
+                rowval.push(r);
+                let g = if r % 6 == c { 1.0 } else { 0.01 };
+                a_values.push(if r < 6 { g } else { -g });
+            }
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(m, n, colptr, rowval, a_values.clone());
+        let q = vec![0.0; n];
+        let b = vec![1.0; m];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .max_iter(max_iter)
+            .time_limit(time_limit_s)
+            .build()
+            .map_err(|e| e.to_string())?;
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings.clone())
+            .map_err(|e| format!("{e:?}"))?;
+        Ok(Self {
+            solver,
+            settings,
+            a_values,
+            q,
+            b,
+        })
+    }
+
+    pub fn set_max_iter(&mut self, max_iter: u32) {
+        self.settings.max_iter = max_iter;
+        // max_iter is a mutable setting; update_settings cannot fail for it
+        let _ = self.solver.update_settings(self.settings.clone());
+    }
+
+    /// Solves with new `q`, `G`, `lo`, `hi`. Allocation-free apart from what
+    /// clarabel does inside `solve`.
+    pub fn solve(
+        &mut self,
+        q: &Vector6<f64>,
+        g: &Matrix6<f64>,
+        lo: &Vector6<f64>,
+        hi: &Vector6<f64>,
+    ) -> Result<QpSolution, QpFailure> {
+        for c in 0..6 {
+            for r in 0..6 {
+                self.a_values[c * 12 + r] = g[(r, c)];
+                self.a_values[c * 12 + 6 + r] = -g[(r, c)];
+            }
+        }
+        for i in 0..6 {
+            self.q[i] = q[i];
+            self.b[i] = hi[i];
+            self.b[6 + i] = -lo[i];
+        }
+        let ok = self.solver.update_q(&self.q).is_ok()
+            && self.solver.update_A(&self.a_values).is_ok()
+            && self.solver.update_b(&self.b).is_ok();
+        if !ok {
+            return Err(QpFailure::Other);
+        }
+        self.solver.solve();
+        let sol = &self.solver.solution;
+        match sol.status {
+            SolverStatus::Solved => {
+                let z = Vector6::from_column_slice(&sol.x);
+                if z.iter().all(|v| v.is_finite()) {
+                    Ok(QpSolution {
+                        z,
+                        iterations: sol.iterations,
+                    })
+                } else {
+                    Err(QpFailure::Numerical)
+                }
+            }
+            SolverStatus::MaxIterations => Err(QpFailure::MaxIterations),
+            SolverStatus::MaxTime => Err(QpFailure::MaxTime),
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                Err(QpFailure::PrimalInfeasible)
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                Err(QpFailure::DualInfeasible)
+            }
+            SolverStatus::NumericalError | SolverStatus::InsufficientProgress => {
+                Err(QpFailure::Numerical)
+            }
+            _ => Err(QpFailure::Other),
+        }
+    }
+}
