@@ -1,1 +1,10 @@
-//! shared test helpers
+//! Helpers shared by the workspace-level tests.
+
+use std::path::PathBuf;
+
+/// `tests/golden/<name>`.
+pub fn golden_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("golden")
+        .join(name)
+}

@@ -283,8 +283,8 @@ impl ModelConfig {
         check(
             "model.integration.time_step_s",
             self.integration.time_step_s,
-            self.integration.time_step_s > 0.0 && self.integration.time_step_s <= 0.01,
-            "a step in (0, 0.01] s",
+            self.integration.time_step_s > 0.0 && self.integration.time_step_s < 0.01,
+            "a step in (0, 0.01) s, exclusive",
         )?;
         check(
             "model.fall.min_hip_height_m",

@@ -1,0 +1,258 @@
+//! Bad input: every config value out of range, non-finite or unknown gives an error naming the
+//! key, exit status 2 from the CLI, and no output file (not even half-written).
+
+use hil_cli::config::{HilConfig, DEFAULT_CONFIG_TOML};
+use proptest::prelude::*;
+use std::path::Path;
+use std::process::Command;
+
+#[derive(Debug, Clone, Copy)]
+enum Class {
+    Positive,
+    NonNegative,
+    Finite,
+    /// Open interval (lo, hi).
+    Between(f64, f64),
+}
+
+/// Every numeric key of `[model.*]` and what is valid for it.
+const KEYS: &[(&str, &str, Class)] = &[
+    ("body", "mass_kg", Class::Positive),
+    ("body", "inertia_kg_m2", Class::Positive),
+    ("body", "vpp_distance_m", Class::NonNegative),
+    ("body", "hip_distance_m", Class::NonNegative),
+    ("body", "gravity_mps2", Class::Between(0.0, 100.0)),
+    ("leg", "rest_length_m", Class::Positive),
+    ("leg", "stiffness_n_per_m", Class::Positive),
+    ("leg", "touchdown_angle_deg", Class::Between(0.0, 90.0)),
+    ("amputated_leg", "upper_rest_length_m", Class::Positive),
+    ("amputated_leg", "upper_stiffness_n_per_m", Class::Positive),
+    (
+        "amputated_leg",
+        "upper_damping_n_s_per_m",
+        Class::NonNegative,
+    ),
+    ("amputated_leg", "interface_mass_kg", Class::Positive),
+    ("amputated_leg", "foot_height_m", Class::Positive),
+    ("cop_shift", "heel_length_m", Class::NonNegative),
+    ("cop_shift", "forefoot_length_m", Class::NonNegative),
+    (
+        "cop_shift",
+        "takeoff_angle_deg",
+        Class::Between(90.0, 180.0),
+    ),
+    ("analytic_foot", "stiffness_n_per_m", Class::Positive),
+    ("analytic_foot", "damping_n_s_per_m", Class::NonNegative),
+    ("initial", "x_m", Class::Finite),
+    ("initial", "vx_mps", Class::Finite),
+    ("initial", "vy_mps", Class::Finite),
+    ("initial", "pitch_rate_radps", Class::Finite),
+    ("integration", "time_step_s", Class::Between(0.0, 0.01)),
+];
+
+fn with_value(section: &str, key: &str, value: toml::Value) -> String {
+    let mut t: toml::Table = toml::from_str(DEFAULT_CONFIG_TOML).unwrap();
+    let model = t.get_mut("model").unwrap().as_table_mut().unwrap();
+    model
+        .get_mut(section)
+        .unwrap()
+        .as_table_mut()
+        .unwrap()
+        .insert(key.to_string(), value);
+    toml::to_string(&t).unwrap()
+}
+
+/// A bad value for a class: index picks among non-finite, and out-of-range choices.
+fn bad_values(class: Class) -> Vec<f64> {
+    let mut v = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+    match class {
+        Class::Positive => v.extend([0.0, -1.0, -1e-9, -1e6]),
+        Class::NonNegative => v.extend([-1e-9, -1.0, -1e6]),
+        Class::Finite => {}
+        Class::Between(lo, hi) => v.extend([lo, hi, lo - 1.0, hi + 1.0, -1e6, 1e6]),
+    }
+    v
+}
+
+fn assert_refused(text: &str, key: &str) {
+    let err = HilConfig::from_toml_str(text, "test").expect_err("bad value accepted");
+    let msg = err.to_string();
+    assert!(msg.contains(key), "error does not name `{key}`: {msg}");
+    assert!(
+        msg.contains("valid"),
+        "error does not say what is valid: {msg}"
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, .. ProptestConfig::default() })]
+
+    #[test]
+    fn any_bad_value_is_refused_naming_its_key(k in 0..KEYS.len(), pick in 0usize..16) {
+        let (section, key, class) = KEYS[k];
+        let bad = bad_values(class);
+        let value = bad[pick % bad.len()];
+        let text = with_value(section, key, toml::Value::Float(value));
+        assert_refused(&text, &format!("model.{section}.{key}"));
+    }
+
+    #[test]
+    fn any_unknown_key_is_refused_naming_it(k in 0..KEYS.len(), name in "[a-z][a-z_]{0,12}") {
+        let (section, _, _) = KEYS[k];
+        let table: toml::Table = toml::from_str(DEFAULT_CONFIG_TOML).unwrap();
+        prop_assume!(!table["model"][section].as_table().unwrap().contains_key(&name));
+        let text = with_value(section, &name, toml::Value::Float(1.0));
+        let msg = HilConfig::from_toml_str(&text, "test").unwrap_err().to_string();
+        prop_assert!(msg.contains(&name) && msg.contains("unknown field"), "{}", msg);
+    }
+
+    /// Valid values inside the ranges are accepted (the checks are not over-strict).
+    #[test]
+    fn values_inside_their_range_are_accepted(m in 1.0f64..200.0, k in 1e3f64..1e5, a in 1.0f64..89.0) {
+        let mut t: toml::Table = toml::from_str(DEFAULT_CONFIG_TOML).unwrap();
+        let model = t["model"].as_table_mut().unwrap();
+        model["body"].as_table_mut().unwrap().insert("mass_kg".into(), m.into());
+        model["leg"].as_table_mut().unwrap().insert("stiffness_n_per_m".into(), k.into());
+        model["leg"].as_table_mut().unwrap().insert("touchdown_angle_deg".into(), a.into());
+        prop_assert!(HilConfig::from_toml_str(&toml::to_string(&t).unwrap(), "test").is_ok());
+    }
+}
+
+#[test]
+fn shipped_configs_equal_the_documented_ones() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let table1 = HilConfig::load(Some(&dir.join("insam2021-table1.toml"))).unwrap();
+    assert_eq!(table1.model, vpp_model::ModelConfig::insam2021_table1());
+    let default = HilConfig::load(Some(&dir.join("default.toml"))).unwrap();
+    assert_eq!(default.model, vpp_model::default_config());
+    assert_eq!(HilConfig::load(None).unwrap(), default);
+}
+
+#[test]
+fn missing_key_is_named() {
+    let text = DEFAULT_CONFIG_TOML.replace("mass_kg = 30.0", "");
+    let msg = HilConfig::from_toml_str(&text, "test")
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("mass_kg"), "{msg}");
+}
+
+fn hil_cli() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+}
+
+#[test]
+fn cli_refuses_bad_config_with_status_2_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(
+        &cfg,
+        with_value("leg", "touchdown_angle_deg", toml::Value::Float(95.0)),
+    )
+    .unwrap();
+    let csv = dir.path().join("trace.csv");
+    let json = dir.path().join("summary.json");
+    let out = hil_cli()
+        .args(["sim", "--config"])
+        .arg(&cfg)
+        .arg("--csv")
+        .arg(&csv)
+        .arg("--summary-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("model.leg.touchdown_angle_deg") && err.contains("(0, 90)"),
+        "{err}"
+    );
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        left,
+        vec![std::ffi::OsString::from("bad.toml")],
+        "files left behind: {left:?}"
+    );
+}
+
+#[test]
+fn cli_missing_config_file_is_named_with_status_2() {
+    let out = hil_cli()
+        .args(["sim", "--config", "/nonexistent/x.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/x.toml"));
+}
+
+#[test]
+fn cli_bad_arguments_exit_2() {
+    for args in [
+        &["sim", "--model", "robot"][..],
+        &["sim", "--strides", "0"],
+        &["sim", "--steps", "2", "--strides", "1"],
+    ] {
+        let out = hil_cli().args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+}
+
+#[test]
+fn cli_writes_complete_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("trace.csv");
+    let json = dir.path().join("summary.json");
+    let out = hil_cli()
+        .args(["sim", "--model", "vpp", "--steps", "50"])
+        .arg("--csv")
+        .arg(&csv)
+        .arg("--summary-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(summary["fell"], false);
+    assert_eq!(summary["steps"], 50);
+    let events = summary["events"].as_array().unwrap();
+    assert_eq!(
+        events.iter().filter(|e| e["kind"] == "touch_down").count(),
+        50
+    );
+    assert!(events
+        .iter()
+        .all(|e| e["leg"] == "left" || e["leg"] == "right"));
+    for key in [
+        "gait_cycle_s",
+        "stance_right_pct",
+        "stance_left_pct",
+        "single_support_right_pct",
+        "com_oscillation_m",
+        "speed_start_mps",
+        "speed_end_mps",
+        "grf_right_y_peaks_bw",
+        "grf_right_y_m_shape",
+        "grf_right_x_min_n",
+        "grf_right_x_max_n",
+        "hip_torque_right_first_half_sign",
+        "hip_torque_right_second_half_sign",
+        "damper_energy_pct",
+    ] {
+        assert!(!summary["metrics"][key].is_null(), "metric {key} missing");
+    }
+    let trace = hil_cli::trace::parse(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+    assert_eq!(trace.rows.len() as u64, summary["ticks"].as_u64().unwrap());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("50 steps") && stdout.contains("did not fall"),
+        "{stdout}"
+    );
+}
