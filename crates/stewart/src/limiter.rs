@@ -14,9 +14,10 @@
 //! sample, the **stroke** (with the braking distance at `max_accel`, so the leg
 //! can always stop before its end stop), the **speed** `|l_new - l_last| <=
 //! v_max dT` and the **acceleration** `|l_new - 2 l_last + l_prev| <= a_max dT^2`.
-//! `l(x)` is linearised with the exact Jacobian about the last command,
-//! re-linearised once about the first solution if the exact leg lengths there
-//! miss the bounds, and the final pose is always checked with the exact inverse
+//! `l(x)` is linearised with the exact Jacobian about the last command and
+//! re-linearised once about the first solution if the linearisation error there
+//! exceeds a tenth of `margin_m` (so active bounds are met to ~1e-10 m, not just
+//! respected), and the final pose is always checked with the exact inverse
 //! kinematics. If the desired pose already satisfies every bound it is passed on
 //! unchanged (bit for bit) without a solve.
 //!
@@ -449,7 +450,15 @@ impl WorkspaceLimiter {
         let x1 = sol.z * c;
         let pose1 = self.last.pose.retract(&x1);
         let l1 = self.geometry.leg_lengths_m(&pose1);
-        if self.violation(&l1, &bounds).is_none() {
+        // Linearisation error of the first solve: the exact increments minus J0 x1.
+        // It is second order in the step (~|x|^2 / l, up to ~1e-7 m at full leg
+        // speed), so an active bound could be missed by that much; re-linearise
+        // unless it is below a tenth of the margin.
+        let g0x1 = g0 * x1;
+        let lin_err = (0..LEGS).fold(0.0f64, |m, i| {
+            m.max((l1[i] - self.last.leg_lengths_m[i] - g0x1[i]).abs())
+        });
+        if lin_err <= 0.1 * self.margin_m && self.violation(&l1, &bounds).is_none() {
             return self.accept(
                 pose1,
                 &bounds,

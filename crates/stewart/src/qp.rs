@@ -67,6 +67,14 @@ impl BoxQp {
             .input_sparse_dropzeros(false)
             .max_iter(max_iter)
             .time_limit(time_limit_s)
+            // Tight tolerances: the objective scales with the (possibly far)
+            // desired pose, and the default relative gap of 1e-8 then leaves the
+            // solution ~1e-8 m inside active bounds. 1e-12 is reachable with the
+            // direct KKT solve of this tiny problem.
+            .tol_gap_abs(1e-12)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .tol_ktratio(1e-10)
             .build()
             .map_err(|e| e.to_string())?;
         let cones = [SupportedConeT::NonnegativeConeT(m)];
