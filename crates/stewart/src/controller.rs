@@ -11,8 +11,14 @@
 //! e_v   = v_ref - v
 //! u     = k_ff_a m a_sp + K_v e_v + I
 //! F     = clamp(u, -F_max, F_max)                       (the command)
-//! I    += dT (K_v / T_i e_v + (F - u) / T_t),  |I| <= F_max
+//! I    += dT (c K_v / T_i e_v + (F - u) / T_t),  |I| <= F_max
 //! ```
+//!
+//! where `c = 0` while the output is saturated and `e_v` pushes further into
+//! saturation (conditional integration), else `c = 1`; `(F - u) / T_t` is the
+//! back-calculation term (Astrom & Hagglund 2006, Sec. 3.5). Together the
+//! integrator keeps roughly the value it had when saturation began (the load it
+//! was carrying) instead of running to the limit.
 //!
 //! with `K_p = 2 pi f_pos` (1/s), `K_v = m 2 pi f_vel` (N s/m) and `m` the
 //! effective leg mass ([`crate::Geometry::effective_leg_mass_kg`]).
@@ -189,8 +195,18 @@ impl LegController {
             + self.velocity_gain_n_per_mps * e_v
             + self.integral_n;
         let force_n = u.clamp(-self.max_force_n, self.max_force_n);
+        // Conditional integration: no integral action while the output is
+        // saturated and the error pushes further into saturation; plus slow
+        // back-calculation towards the saturated output.
+        let pushing_further = (u > self.max_force_n && e_v > 0.0)
+            || (u < -self.max_force_n && e_v < 0.0);
+        let integral_term = if pushing_further {
+            0.0
+        } else {
+            self.integral_gain_n_per_m * e_v
+        };
         self.integral_n += self.sample_time_s
-            * (self.integral_gain_n_per_m * e_v + self.anti_windup_gain_per_s * (force_n - u));
+            * (integral_term + self.anti_windup_gain_per_s * (force_n - u));
         self.integral_n = self.integral_n.clamp(-self.max_force_n, self.max_force_n);
         LegCommand {
             force_n,
