@@ -237,6 +237,9 @@ struct P {
     l0: f64,
     k: f64,
     alpha0: f64,
+    sin_alpha0: f64,
+    cos_alpha0: f64,
+    cot_alpha0: f64,
     l0u: f64,
     ku: f64,
     du: f64,
@@ -275,6 +278,18 @@ pub struct Model {
     right: LegPhase,
     dissipated_j: f64,
     fallen: bool,
+    /// Hip and VPP of the current state (computed once per step).
+    kin: Kin,
+    /// Interface command of the current state and phases (computed once per step).
+    command: InterfaceCommand,
+}
+
+/// Hip position, VPP position and hip velocity of a state.
+#[derive(Debug, Clone, Copy)]
+struct Kin {
+    hip: [f64; 2],
+    vpp: [f64; 2],
+    hip_v: [f64; 2],
 }
 
 /// Rotates a vector by +90 degrees.
@@ -296,7 +311,7 @@ fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
 }
 #[inline]
 fn norm(a: [f64; 2]) -> f64 {
-    a[0].hypot(a[1])
+    (a[0] * a[0] + a[1] * a[1]).sqrt()
 }
 #[inline]
 fn scale(a: [f64; 2], s: f64) -> [f64; 2] {
@@ -355,6 +370,9 @@ impl P {
             l0: c.leg.rest_length_m,
             k: c.leg.stiffness_n_per_m,
             alpha0: c.leg.touchdown_angle_deg.to_radians(),
+            sin_alpha0: c.leg.touchdown_angle_deg.to_radians().sin(),
+            cos_alpha0: c.leg.touchdown_angle_deg.to_radians().cos(),
+            cot_alpha0: 1.0 / c.leg.touchdown_angle_deg.to_radians().tan(),
             l0u: c.amputated_leg.upper_rest_length_m,
             ku: c.amputated_leg.upper_stiffness_n_per_m,
             du: c.amputated_leg.upper_damping_n_s_per_m,
@@ -390,9 +408,14 @@ impl P {
     }
 
     /// Stance geometry for a leg with axial (compressive) force `axial`, redirected to the VPP.
-    fn stance(&self, fp: f64, hip: [f64; 2], vpp: [f64; 2], axial: f64) -> StanceGeom {
-        let d = sub(hip, [fp, 0.0]);
-        let length = norm(d);
+    fn stance(
+        &self,
+        fp: f64,
+        hip: [f64; 2],
+        vpp: [f64; 2],
+        (d, length): ([f64; 2], f64),
+        axial: f64,
+    ) -> StanceGeom {
         let e_up = scale(d, 1.0 / length);
         let alpha = ground_angle_rad(fp, hip);
         let cop_x = self.cop(fp, alpha);
@@ -452,7 +475,8 @@ impl Model {
             lu: p.l0u,
             vu: 0.0,
         };
-        Ok(Model {
+        let kin = Model::kinematics(&p, &s);
+        let mut model = Model {
             kind,
             p,
             s,
@@ -464,7 +488,11 @@ impl Model {
             right: LegPhase::Swing,
             dissipated_j: 0.0,
             fallen: false,
-        })
+            kin,
+            command: InterfaceCommand::default(),
+        };
+        model.command = model.compute_command();
+        Ok(model)
     }
 
     /// Which model this is.
@@ -516,25 +544,32 @@ impl Model {
     }
 
     fn hip_vpp(&self) -> ([f64; 2], [f64; 2], [f64; 2]) {
-        let (sp, cp) = self.s.phi.sin_cos();
+        (self.kin.hip, self.kin.vpp, self.kin.hip_v)
+    }
+
+    fn kinematics(p: &P, s: &S) -> Kin {
+        let (sp, cp) = s.phi.sin_cos();
         // Appendix A: x_h = x - r_h sin(phi), y_h = y - r_h cos(phi); VPP likewise above the CoM.
-        let hip = [self.s.x - self.p.r_h * sp, self.s.y - self.p.r_h * cp];
-        let vpp = [self.s.x + self.p.r_vpp * sp, self.s.y + self.p.r_vpp * cp];
-        let hip_v = [
-            self.s.vx - self.p.r_h * cp * self.s.w,
-            self.s.vy + self.p.r_h * sp * self.s.w,
-        ];
-        (hip, vpp, hip_v)
+        Kin {
+            hip: [s.x - p.r_h * sp, s.y - p.r_h * cp],
+            vpp: [s.x + p.r_vpp * sp, s.y + p.r_vpp * cp],
+            hip_v: [s.vx - p.r_h * cp * s.w, s.vy + p.r_h * sp * s.w],
+        }
     }
 
     /// Swing-leg axis (from the hip to the foot) held at alpha_0.
     fn swing_axis_down(&self) -> [f64; 2] {
-        [self.p.alpha0.cos(), -self.p.alpha0.sin()]
+        [self.p.cos_alpha0, -self.p.sin_alpha0]
     }
 
-    /// The interface command for the right leg of the amputee model in the current state.
+    /// The interface command for the right leg of the amputee model in the current state: the
+    /// motion the transfer system gives the foot before the next [`Model::step`].
     pub fn interface_command(&self) -> InterfaceCommand {
-        let (hip, vpp, hip_v) = self.hip_vpp();
+        self.command
+    }
+
+    fn compute_command(&self) -> InterfaceCommand {
+        let (hip, _, hip_v) = self.hip_vpp();
         match self.right {
             LegPhase::Stance { foot_point_x_m: fp } => {
                 let d = sub(hip, [fp, 0.0]);
@@ -556,7 +591,6 @@ impl Model {
                 // alpha = atan2(y_h, fp - x_h): d alpha/dt from the hip velocity.
                 let dx = fp - hip[0];
                 let alpha_rate = (dx * hip_v[1] + hip[1] * hip_v[0]) / (dx * dx + hip[1] * hip[1]);
-                let _ = vpp;
                 InterfaceCommand {
                     position_m: pos,
                     velocity_mps: vel,
@@ -580,7 +614,7 @@ impl Model {
                     hip_v[0] + self.s.vu * e_down[0],
                     hip_v[1] + self.s.vu * e_down[1],
                 ];
-                let fp = hip[0] + hip[1] / self.p.alpha0.tan();
+                let fp = hip[0] + hip[1] * self.p.cot_alpha0;
                 InterfaceCommand {
                     position_m: pos,
                     velocity_mps: vel,
@@ -643,11 +677,11 @@ impl Model {
             let fp = if leg == Leg::Right && self.kind == ModelKind::Amputee {
                 // The measured contact decides; the foot point is where the swing axis meets
                 // the ground.
-                input.contact.then(|| hip[0] + hip[1] / self.p.alpha0.tan())
+                input.contact.then(|| hip[0] + hip[1] * self.p.cot_alpha0)
             } else {
                 // The foot reached the ground: y_h <= l_0 sin(alpha_0). The foot point is placed
                 // where the leg is exactly at rest length, so the force starts from zero.
-                (hip[1] <= self.p.l0 * self.p.alpha0.sin())
+                (hip[1] <= self.p.l0 * self.p.sin_alpha0)
                     .then(|| hip[0] + (self.p.l0 * self.p.l0 - hip[1] * hip[1]).max(0.0).sqrt())
             };
             if let Some(fp) = fp {
@@ -692,7 +726,7 @@ impl Model {
             let amputated = leg == Leg::Right && self.kind == ModelKind::Amputee;
             let phase = self.phase(leg);
             if amputated {
-                command = self.interface_command();
+                command = self.command;
                 // Eq. (8): m_IFP l_u'' = F_int,par - d_u l_u' - k_u (l_u - l_0,u) = F_int,par - F_u
                 let f_u = p.du * s.vu + p.ku * (s.lu - p.l0u);
                 spring_j += 0.5 * p.ku * (s.lu - p.l0u).powi(2);
@@ -705,7 +739,8 @@ impl Model {
                 upper_acc = (input.force_parallel_n - f_u) / p.m_ifp;
                 // The axial load the foot carries, redirected into the VPP by the hip controller.
                 let axial = -input.force_parallel_n;
-                let g = p.stance(fp, hip, vpp, axial);
+                let d = sub(hip, [fp, 0.0]);
+                let g = p.stance(fp, hip, vpp, (d, norm(d)), axial);
                 let e_perp = perp(g.e_up);
                 // Eq. (12): F_tau,R = F_int,perp - F_int,par tan(gamma) in the paper's signs; here
                 // with F_perp as the force on the model: the total perpendicular force on the
@@ -733,11 +768,12 @@ impl Model {
                     hip_torque_n_m: g.hip_torque,
                 };
             } else if let LegPhase::Stance { foot_point_x_m: fp } = phase {
-                let l = norm(sub(hip, [fp, 0.0]));
+                let d = sub(hip, [fp, 0.0]);
+                let l = norm(d);
                 // Eq. (1): F_s = k (l_0 - l).
                 let f_s = p.k * (p.l0 - l);
                 spring_j += 0.5 * p.k * (p.l0 - l).powi(2);
-                let g = p.stance(fp, hip, vpp, f_s);
+                let g = p.stance(fp, hip, vpp, (d, l), f_s);
                 force[0] += g.grf[0];
                 force[1] += g.grf[1];
                 // Eq. (7): the GRF passes through the VPP, so its moment about the CoM is
@@ -824,7 +860,11 @@ impl Model {
             }
         }
         let mut events = [None; 4];
+        let right_before = self.right;
         self.update_phases(input, &mut events);
+        if self.kind == ModelKind::Amputee && self.right != right_before {
+            self.command = self.compute_command();
+        }
         let e = self.evaluate(input);
         let dt = self.p.dt;
         let s = self.s;
@@ -850,7 +890,11 @@ impl Model {
                 time_s: self.time_s(),
             });
         }
-        let (hip, _, _) = self.hip_vpp();
+        self.kin = Model::kinematics(&self.p, &self.s);
+        if self.kind == ModelKind::Amputee {
+            self.command = self.compute_command();
+        }
+        let hip = self.kin.hip;
         if hip[1] < self.p.min_hip || self.s.phi.abs() > self.p.max_pitch || self.s.vx <= 0.0 {
             self.fallen = true;
         }
