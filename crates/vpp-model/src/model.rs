@@ -359,6 +359,22 @@ struct StanceGeom {
     hip_torque: f64,
 }
 
+impl StanceGeom {
+    fn sample(&self, foot_point_x_m: f64, axial_force_n: f64) -> LegSample {
+        LegSample {
+            stance: true,
+            foot_point_x_m,
+            cop_x_m: self.cop_x,
+            length_m: self.length,
+            angle_rad: self.alpha,
+            gamma_rad: self.gamma,
+            axial_force_n,
+            grf_n: self.grf,
+            hip_torque_n_m: self.hip_torque,
+        }
+    }
+}
+
 impl P {
     fn from_config(c: &ModelConfig, kind: ModelKind) -> P {
         P {
@@ -756,17 +772,7 @@ impl Model {
                 force[1] += f_trunk[1];
                 // Eq. (15): forces at the hip plus the total hip torque tau_h,R (Eq. 10-11).
                 torque_z += cross(sub(hip, com), f_trunk) + g.hip_torque;
-                legs[idx] = LegSample {
-                    stance: true,
-                    foot_point_x_m: fp,
-                    cop_x_m: g.cop_x,
-                    length_m: g.length,
-                    angle_rad: g.alpha,
-                    gamma_rad: g.gamma,
-                    axial_force_n: axial,
-                    grf_n: g.grf,
-                    hip_torque_n_m: g.hip_torque,
-                };
+                legs[idx] = g.sample(fp, axial);
             } else if let LegPhase::Stance { foot_point_x_m: fp } = phase {
                 let d = sub(hip, [fp, 0.0]);
                 let l = norm(d);
@@ -779,17 +785,7 @@ impl Model {
                 // Eq. (7): the GRF passes through the VPP, so its moment about the CoM is
                 // r_VPP (sin(phi) GRF_y - cos(phi) GRF_x); computed at the CoP, same line.
                 torque_z += cross(sub([g.cop_x, 0.0], com), g.grf);
-                legs[idx] = LegSample {
-                    stance: true,
-                    foot_point_x_m: fp,
-                    cop_x_m: g.cop_x,
-                    length_m: g.length,
-                    angle_rad: g.alpha,
-                    gamma_rad: g.gamma,
-                    axial_force_n: f_s,
-                    grf_n: g.grf,
-                    hip_torque_n_m: g.hip_torque,
-                };
+                legs[idx] = g.sample(fp, f_s);
             }
         }
         let amputee = self.kind == ModelKind::Amputee;
