@@ -155,10 +155,10 @@ pub struct LegSample {
     pub cop_x_m: f64,
     /// Hip -> foot point distance, m (swing: its swing length).
     pub length_m: f64,
-    /// alpha: leg angle from the ground, rad.
-    pub angle_rad: f64,
-    /// gamma_VPP: angle between leg axis and CoP -> VPP, rad.
-    pub gamma_rad: f64,
+    /// Unit vector of the leg axis from the foot point to the hip (swing: the held axis).
+    pub axis_up: [f64; 2],
+    /// Unit vector from the CoP to the VPP (NaN in swing): the GRF's direction.
+    pub cop_to_vpp: [f64; 2],
     /// Axial leg force (compression positive), N: F_s for an intact leg, -F_int,par for the
     /// amputated one.
     pub axial_force_n: f64,
@@ -166,6 +166,19 @@ pub struct LegSample {
     pub grf_n: [f64; 2],
     /// tau_h: hip torque on the trunk, N m, about +z (the paper's sign).
     pub hip_torque_n_m: f64,
+}
+
+impl LegSample {
+    /// alpha: leg angle from the ground, rad (Appendix A: `atan(y_h / (x_FP - x_h))`).
+    pub fn angle_rad(&self) -> f64 {
+        self.axis_up[1].atan2(-self.axis_up[0])
+    }
+
+    /// gamma_VPP: angle between the leg axis and CoP -> VPP, rad (Appendix A, with the CoP in
+    /// place of the foot point: `atan(y_VPP / (x_CoP - x_VPP)) - alpha`). NaN in swing.
+    pub fn gamma_rad(&self) -> f64 {
+        self.cop_to_vpp[1].atan2(-self.cop_to_vpp[0]) - self.angle_rad()
+    }
 }
 
 /// The full output of one step: the state at the step's start and every force acting then.
@@ -352,9 +365,8 @@ pub fn cop_shift_x_m(
 struct StanceGeom {
     cop_x: f64,
     length: f64,
-    alpha: f64,
-    gamma: f64,
     e_up: [f64; 2],
+    u_hat: [f64; 2],
     grf: [f64; 2],
     hip_torque: f64,
 }
@@ -366,8 +378,8 @@ impl StanceGeom {
             foot_point_x_m,
             cop_x_m: self.cop_x,
             length_m: self.length,
-            angle_rad: self.alpha,
-            gamma_rad: self.gamma,
+            axis_up: self.e_up,
+            cop_to_vpp: self.u_hat,
             axial_force_n,
             grf_n: self.grf,
             hip_torque_n_m: self.hip_torque,
@@ -433,13 +445,16 @@ impl P {
         axial: f64,
     ) -> StanceGeom {
         let e_up = scale(d, 1.0 / length);
-        let alpha = ground_angle_rad(fp, hip);
-        let cop_x = self.cop(fp, alpha);
+        // Eq. (9) needs alpha (Appendix A); without the shift the CoP is the foot point.
+        let cop_x = if self.cop_on {
+            self.cop(fp, ground_angle_rad(fp, hip))
+        } else {
+            fp
+        };
         let cop = [cop_x, 0.0];
         let u = sub(vpp, cop);
         let u_hat = scale(u, 1.0 / norm(u));
-        // Appendix A, gamma_VPP = atan(y_VPP / (x_CoP - x_VPP)) - alpha.
-        let gamma = ground_angle_rad(cop_x, vpp) - alpha;
+        // gamma_VPP (Appendix A) is the angle between e_up and u_hat; LegSample::gamma_rad.
         // Eq. (2): |GRF| = F_s sqrt(1 + tan^2 gamma) = F_s / cos gamma, along CoP -> VPP.
         let cos_gamma = dot(e_up, u_hat);
         let grf = scale(u_hat, axial / cos_gamma);
@@ -448,9 +463,8 @@ impl P {
         StanceGeom {
             cop_x,
             length,
-            alpha,
-            gamma,
             e_up,
+            u_hat,
             grf,
             hip_torque,
         }
@@ -729,8 +743,8 @@ impl Model {
             foot_point_x_m: nan,
             cop_x_m: nan,
             length_m: length,
-            angle_rad: p.alpha0,
-            gamma_rad: nan,
+            axis_up: [-p.cos_alpha0, p.sin_alpha0],
+            cop_to_vpp: [nan, nan],
             axial_force_n: 0.0,
             grf_n: [0.0, 0.0],
             hip_torque_n_m: 0.0,
