@@ -118,6 +118,34 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
+
+    /// The same through the binary: exit status 2, the key on stderr, no file written.
+    #[test]
+    fn cli_refuses_any_bad_value_with_status_2(k in 0..KEYS.len(), pick in 0usize..16) {
+        let (section, key, class) = KEYS[k];
+        let bad = bad_values(class);
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = dir.path().join("bad.toml");
+        std::fs::write(&cfg, with_value(section, key, toml::Value::Float(bad[pick % bad.len()]))).unwrap();
+        let out = hil_cli()
+            .args(["sim", "--config"])
+            .arg(&cfg)
+            .arg("--csv")
+            .arg(dir.path().join("t.csv"))
+            .arg("--summary-json")
+            .arg(dir.path().join("s.json"))
+            .output()
+            .unwrap();
+        prop_assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        let full_key = format!("model.{section}.{key}");
+        prop_assert!(err.contains(&full_key), "{}", err);
+        prop_assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+}
+
 #[test]
 fn shipped_configs_equal_the_documented_ones() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
