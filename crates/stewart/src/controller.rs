@@ -117,7 +117,12 @@ impl LegController {
         if !(mass_kg.is_finite() && mass_kg > 0.0) {
             return Err(ControllerError::Mass { mass_kg });
         }
-        let dt = check("sample_time_s", config.sample_time_s, |v| v > 0.0 && v <= 0.1, "in (0, 0.1] s")?;
+        let dt = check(
+            "sample_time_s",
+            config.sample_time_s,
+            |v| v > 0.0 && v <= 0.1,
+            "in (0, 0.1] s",
+        )?;
         let fv = check(
             "velocity_bandwidth_hz",
             config.velocity_bandwidth_hz,
@@ -198,15 +203,15 @@ impl LegController {
         // Conditional integration: no integral action while the output is
         // saturated and the error pushes further into saturation; plus slow
         // back-calculation towards the saturated output.
-        let pushing_further = (u > self.max_force_n && e_v > 0.0)
-            || (u < -self.max_force_n && e_v < 0.0);
+        let pushing_further =
+            (u > self.max_force_n && e_v > 0.0) || (u < -self.max_force_n && e_v < 0.0);
         let integral_term = if pushing_further {
             0.0
         } else {
             self.integral_gain_n_per_m * e_v
         };
-        self.integral_n += self.sample_time_s
-            * (integral_term + self.anti_windup_gain_per_s * (force_n - u));
+        self.integral_n +=
+            self.sample_time_s * (integral_term + self.anti_windup_gain_per_s * (force_n - u));
         self.integral_n = self.integral_n.clamp(-self.max_force_n, self.max_force_n);
         LegCommand {
             force_n,

@@ -130,9 +130,9 @@ impl Geometry {
 
     /// True if every length is within `[stroke_min_length_m, stroke_max_length_m]`.
     pub fn lengths_within_stroke(&self, leg_lengths_m: &[f64; LEGS]) -> bool {
-        leg_lengths_m.iter().all(|&l| {
-            l >= self.limits.stroke_min_length_m && l <= self.limits.stroke_max_length_m
-        })
+        leg_lengths_m
+            .iter()
+            .all(|&l| l >= self.limits.stroke_min_length_m && l <= self.limits.stroke_max_length_m)
     }
 }
 

@@ -165,7 +165,10 @@ impl LegKinematics {
     }
 
     /// Twist (rad/s, m/s) that produces the given leg rates (m/s): `J^-1 l_dot`.
-    pub fn twist_from_leg_rates(&self, leg_rates_mps: &[f64; LEGS]) -> Result<Twist, SingularJacobian> {
+    pub fn twist_from_leg_rates(
+        &self,
+        leg_rates_mps: &[f64; LEGS],
+    ) -> Result<Twist, SingularJacobian> {
         self.jacobian
             .lu()
             .solve(&Vector6::from_column_slice(leg_rates_mps))
@@ -284,7 +287,10 @@ impl Geometry {
             let s = pose.translation_m + ra - self.base_anchors_m[i];
             let l = s.norm();
             if !(l > 1e-9) {
-                return Err(InverseKinematicsError::ZeroLengthLeg { leg: i, length_m: l });
+                return Err(InverseKinematicsError::ZeroLengthLeg {
+                    leg: i,
+                    length_m: l,
+                });
             }
             let u = s / l;
             let m = ra.cross(&u);
@@ -326,11 +332,11 @@ impl Geometry {
         let mut pose = *initial_guess;
         let mut residual_m = f64::INFINITY;
         for it in 0..=settings.max_iterations {
-            let ik = self
-                .inverse_kinematics(&pose)
-                .map_err(|_| ForwardKinematicsError::Singular {
-                    condition_number: f64::INFINITY,
-                })?;
+            let ik =
+                self.inverse_kinematics(&pose)
+                    .map_err(|_| ForwardKinematicsError::Singular {
+                        condition_number: f64::INFINITY,
+                    })?;
             let mut res = Vector6::zeros();
             for i in 0..LEGS {
                 res[i] = leg_lengths_m[i] - ik.lengths_m[i];

@@ -49,6 +49,10 @@
 //! }
 //! ```
 #![warn(missing_docs)]
+// `!(a < b)` is deliberate: it is also true for NaN (refuse non-finite values).
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Fixed six-leg loops index several parallel arrays; indices read clearer.
+#![allow(clippy::needless_range_loop)]
 
 pub mod config;
 pub mod controller;
@@ -59,8 +63,7 @@ pub mod platform;
 mod qp;
 
 pub use config::{
-    ConfigError, GeometryConfig, LegControllerConfig, LegLimitsConfig, LimiterConfig,
-    StewartConfig,
+    ConfigError, GeometryConfig, LegControllerConfig, LegLimitsConfig, LimiterConfig, StewartConfig,
 };
 pub use controller::{ControllerError, LegCommand, LegController, LegMeasurement, LegSetpoint};
 pub use geometry::{Geometry, GeometryError, LegLimits, LEGS};

@@ -15,14 +15,17 @@
 //! can always stop before its end stop), the **speed** `|l_new - l_last| <=
 //! v_max dT` and the **acceleration** `|l_new - 2 l_last + l_prev| <= a_max dT^2`.
 //! `l(x)` is linearised with the exact Jacobian about the last command and
-//! re-linearised once about the first solution if the linearisation error there
-//! exceeds a tenth of `margin_m` (so active bounds are met to ~1e-10 m, not just
-//! respected), and the final pose is always checked with the exact inverse
+//! re-linearised about the solution if the linearisation error there exceeds a
+//! tenth of `margin_m` (so active bounds are met to ~1e-10 m, not just
+//! respected); normally once, at most three times when the active set moved
+//! far. Each QP solution is polished on its active set (exact 12x12 KKT solve,
+//! accepted only if it verifiably meets the KKT conditions), and the final pose is always checked with the exact inverse
 //! kinematics. If the desired pose already satisfies every bound it is passed on
 //! unchanged (bit for bit) without a solve.
 //!
 //! If the solver does not report `Solved` (including `max_iter` / `time_limit`
-//! reached), the bounds are inconsistent, or the exact check fails, the last
+//! reached; `AlmostSolved` counts only if its polished solution verifiably meets
+//! the KKT conditions), the bounds are inconsistent, or the exact check fails, the last
 //! feasible command is held and the output says why ([`HoldReason`]). An
 //! infeasible command is never passed on.
 //!
@@ -70,7 +73,7 @@ pub enum QpFailure {
     DualInfeasible,
     /// Numerical error or insufficient progress.
     Numerical,
-    /// Any other non-`Solved` status (including "almost solved").
+    /// Any other non-`Solved` status (including "almost solved" whose polish failed).
     Other,
 }
 
@@ -180,6 +183,9 @@ impl std::fmt::Debug for WorkspaceLimiter {
     }
 }
 
+/// Most re-linearisations per tick (normally one suffices).
+const MAX_RELINEARISATIONS: usize = 3;
+
 type Bounds = [(f64, ActiveLimit, f64, ActiveLimit); LEGS];
 
 fn invalid(key: &'static str, value: f64, valid: &'static str) -> LimiterError {
@@ -211,15 +217,27 @@ impl WorkspaceLimiter {
         initial_pose: &Pose,
     ) -> Result<Self, LimiterError> {
         if !(sample_time_s.is_finite() && sample_time_s > 0.0) {
-            return Err(invalid("controller.sample_time_s", sample_time_s, "finite and > 0"));
+            return Err(invalid(
+                "controller.sample_time_s",
+                sample_time_s,
+                "finite and > 0",
+            ));
         }
         let wt = config.translation_weight_per_m2;
         if !(wt.is_finite() && wt > 0.0) {
-            return Err(invalid("limiter.translation_weight_per_m2", wt, "finite and > 0"));
+            return Err(invalid(
+                "limiter.translation_weight_per_m2",
+                wt,
+                "finite and > 0",
+            ));
         }
         let wr = config.rotation_weight_per_rad2;
         if !(wr.is_finite() && wr > 0.0) {
-            return Err(invalid("limiter.rotation_weight_per_rad2", wr, "finite and > 0"));
+            return Err(invalid(
+                "limiter.rotation_weight_per_rad2",
+                wr,
+                "finite and > 0",
+            ));
         }
         let scale_m = geometry.limits.max_speed_mps * sample_time_s;
         let margin_m = config.margin_m;
@@ -235,7 +253,11 @@ impl WorkspaceLimiter {
         }
         let tl = config.time_limit_s;
         if !(tl.is_finite() && tl >= 0.0) {
-            return Err(invalid("limiter.time_limit_s", tl, "finite and >= 0 (0 = off)"));
+            return Err(invalid(
+                "limiter.time_limit_s",
+                tl,
+                "finite and >= 0 (0 = off)",
+            ));
         }
         let weights = Vector6::new(wt, wt, wt, wr, wr, wr);
         let qp = BoxQp::new(
@@ -329,13 +351,19 @@ impl WorkspaceLimiter {
                 -s_lo
             };
             let mut hi = (stroke_hi, ActiveLimit::StrokeMax);
-            for c in [(vdt, ActiveLimit::SpeedMax), (step + adt2, ActiveLimit::AccelMax)] {
+            for c in [
+                (vdt, ActiveLimit::SpeedMax),
+                (step + adt2, ActiveLimit::AccelMax),
+            ] {
                 if c.0 < hi.0 {
                     hi = c;
                 }
             }
             let mut lo = (stroke_lo, ActiveLimit::StrokeMin);
-            for c in [(-vdt, ActiveLimit::SpeedMin), (step - adt2, ActiveLimit::AccelMin)] {
+            for c in [
+                (-vdt, ActiveLimit::SpeedMin),
+                (step - adt2, ActiveLimit::AccelMin),
+            ] {
                 if c.0 > lo.0 {
                     lo = c;
                 }
@@ -468,38 +496,57 @@ impl WorkspaceLimiter {
                 },
             );
         }
-        // 3. Re-linearise once about the first solution.
-        let Ok(ik1) = self.geometry.inverse_kinematics(&pose1) else {
-            return self.hold(HoldReason::ExactCheckFailed { leg: 0 });
-        };
-        let jl = so3_left_jacobian(&Vector3::new(x1[3], x1[4], x1[5]));
-        let mut g1 = ik1.jacobian;
-        let rot = ik1.jacobian.fixed_view::<6, 3>(0, 3) * jl;
-        g1.fixed_view_mut::<6, 3>(0, 3).copy_from(&rot);
-        let g1x1 = g1 * x1;
-        let mut lo1 = Vector6::zeros();
-        let mut hi1 = Vector6::zeros();
-        for i in 0..LEGS {
-            let off = l1[i] - self.last.leg_lengths_m[i] - g1x1[i];
-            lo1[i] = (lo[i] - off) / c;
-            hi1[i] = (hi[i] - off) / c;
+        // 3. Re-linearise about the latest solution (normally once; up to
+        //    MAX_RELINEARISATIONS times if the active set moved far).
+        let mut x = x1;
+        let mut pose_k = pose1;
+        let mut l_k = l1;
+        let mut iterations = sol.iterations;
+        for _ in 0..MAX_RELINEARISATIONS {
+            let Ok(ik) = self.geometry.inverse_kinematics(&pose_k) else {
+                return self.hold(HoldReason::ExactCheckFailed { leg: 0 });
+            };
+            let jl = so3_left_jacobian(&Vector3::new(x[3], x[4], x[5]));
+            let mut gk = ik.jacobian;
+            let rot = ik.jacobian.fixed_view::<6, 3>(0, 3) * jl;
+            gk.fixed_view_mut::<6, 3>(0, 3).copy_from(&rot);
+            let gkx = gk * x;
+            let mut lo_k = Vector6::zeros();
+            let mut hi_k = Vector6::zeros();
+            for i in 0..LEGS {
+                let off = l_k[i] - self.last.leg_lengths_m[i] - gkx[i];
+                lo_k[i] = (lo[i] - off) / c;
+                hi_k[i] = (hi[i] - off) / c;
+            }
+            let sol_k = match self.qp.solve(&q, &gk, &lo_k, &hi_k) {
+                Ok(s) => s,
+                Err(f) => return self.hold(HoldReason::SolverFailed(f)),
+            };
+            iterations += sol_k.iterations;
+            let x_new = sol_k.z * c;
+            let pose_new = self.last.pose.retract(&x_new);
+            let l_new = self.geometry.leg_lengths_m(&pose_new);
+            let gx_new = gk * x_new;
+            let lin_err = (0..LEGS).fold(0.0f64, |m, i| {
+                let predicted = l_k[i] - self.last.leg_lengths_m[i] + gx_new[i] - gkx[i];
+                m.max((l_new[i] - self.last.leg_lengths_m[i] - predicted).abs())
+            });
+            x = x_new;
+            pose_k = pose_new;
+            l_k = l_new;
+            if lin_err <= 0.1 * self.margin_m && self.violation(&l_k, &bounds).is_none() {
+                break;
+            }
         }
-        let sol2 = match self.qp.solve(&q, &g1, &lo1, &hi1) {
-            Ok(s) => s,
-            Err(f) => return self.hold(HoldReason::SolverFailed(f)),
-        };
-        let x2 = sol2.z * c;
-        let pose2 = self.last.pose.retract(&x2);
-        let l2 = self.geometry.leg_lengths_m(&pose2);
-        if let Some(leg) = self.violation(&l2, &bounds) {
+        if let Some(leg) = self.violation(&l_k, &bounds) {
             return self.hold(HoldReason::ExactCheckFailed { leg });
         }
         self.accept(
-            pose2,
+            pose_k,
             &bounds,
             LimiterStatus::Limited {
                 relinearised: true,
-                iterations: sol.iterations + sol2.iterations,
+                iterations,
             },
         )
     }

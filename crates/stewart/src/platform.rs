@@ -55,7 +55,14 @@ impl PlatformController {
         Ok(Self {
             geometry,
             limiter,
-            legs: [leg.clone(), leg.clone(), leg.clone(), leg.clone(), leg.clone(), leg],
+            legs: [
+                leg.clone(),
+                leg.clone(),
+                leg.clone(),
+                leg.clone(),
+                leg.clone(),
+                leg,
+            ],
         })
     }
 

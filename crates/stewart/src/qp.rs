@@ -11,15 +11,15 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
-    SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
 
 use crate::limiter::QpFailure;
 
 pub(crate) struct BoxQp {
     solver: DefaultSolver<f64>,
+    p_diag: Vector6<f64>,
     settings: DefaultSettings<f64>,
     /// CSC values of A (12x6 dense, column major).
     a_values: Vec<f64>,
@@ -30,6 +30,69 @@ pub(crate) struct BoxQp {
 pub(crate) struct QpSolution {
     pub z: Vector6<f64>,
     pub iterations: u32,
+}
+
+/// Active-set polish of an interior-point solution (as in OSQP's "polish"):
+/// take the constraints the IPM marks active (dual > slack), solve the
+/// equality-constrained QP exactly from its 12x12 KKT system (stack-allocated),
+/// and accept the result only if it is primal feasible and every multiplier has
+/// the right sign, i.e. it verifiably satisfies the KKT conditions. Otherwise
+/// the IPM solution is kept. This turns the IPM's ~tolerance accuracy on active
+/// bounds into machine precision.
+#[allow(clippy::too_many_arguments)]
+fn polish(
+    p_diag: &Vector6<f64>,
+    q: &Vector6<f64>,
+    g: &Matrix6<f64>,
+    lo: &Vector6<f64>,
+    hi: &Vector6<f64>,
+    dual: &[f64],
+    slack: &[f64],
+) -> Option<Vector6<f64>> {
+    // side[i]: +1 upper active, -1 lower active, 0 inactive
+    let mut side = [0i8; 6];
+    for i in 0..6 {
+        if dual[i] > slack[i] {
+            side[i] = 1;
+        } else if dual[6 + i] > slack[6 + i] {
+            side[i] = -1;
+        }
+    }
+    let mut kkt = SMatrix::<f64, 12, 12>::zeros();
+    let mut rhs = SVector::<f64, 12>::zeros();
+    for i in 0..6 {
+        kkt[(i, i)] = p_diag[i];
+        rhs[i] = -q[i];
+    }
+    for i in 0..6 {
+        if side[i] == 0 {
+            kkt[(6 + i, 6 + i)] = 1.0;
+        } else {
+            for k in 0..6 {
+                kkt[(6 + i, k)] = g[(i, k)];
+                kkt[(k, 6 + i)] = g[(i, k)];
+            }
+            rhs[6 + i] = if side[i] > 0 { hi[i] } else { lo[i] };
+        }
+    }
+    let sol = kkt.lu().solve(&rhs)?;
+    let z = Vector6::from_iterator(sol.iter().take(6).copied());
+    let gz = g * z;
+    let tol = 1e-12 * (1.0 + z.amax());
+    for i in 0..6 {
+        let lambda = sol[6 + i];
+        // stationarity P z + q + G_A^T lambda = 0 with lambda = mu_up - mu_lo,
+        // mu >= 0: an active upper bound needs lambda >= 0, a lower one <= 0
+        let dual_ok = match side[i] {
+            1 => lambda >= -tol,
+            -1 => lambda <= tol,
+            _ => true,
+        };
+        if !dual_ok || !lambda.is_finite() || gz[i] < lo[i] - tol || gz[i] > hi[i] + tol {
+            return None;
+        }
+    }
+    Some(z)
 }
 
 impl BoxQp {
@@ -67,14 +130,6 @@ impl BoxQp {
             .input_sparse_dropzeros(false)
             .max_iter(max_iter)
             .time_limit(time_limit_s)
-            // Tight tolerances: the objective scales with the (possibly far)
-            // desired pose, and the default relative gap of 1e-8 then leaves the
-            // solution ~1e-8 m inside active bounds. 1e-12 is reachable with the
-            // direct KKT solve of this tiny problem.
-            .tol_gap_abs(1e-12)
-            .tol_gap_rel(1e-12)
-            .tol_feas(1e-12)
-            .tol_ktratio(1e-10)
             .build()
             .map_err(|e| e.to_string())?;
         let cones = [SupportedConeT::NonnegativeConeT(m)];
@@ -82,6 +137,7 @@ impl BoxQp {
             .map_err(|e| format!("{e:?}"))?;
         Ok(Self {
             solver,
+            p_diag: *p_diag,
             settings,
             a_values,
             q,
@@ -125,7 +181,10 @@ impl BoxQp {
         let sol = &self.solver.solution;
         match sol.status {
             SolverStatus::Solved => {
-                let z = Vector6::from_column_slice(&sol.x);
+                let mut z = Vector6::from_column_slice(&sol.x);
+                if let Some(zp) = polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s) {
+                    z = zp;
+                }
                 if z.iter().all(|v| v.is_finite()) {
                     Ok(QpSolution {
                         z,
@@ -133,6 +192,18 @@ impl BoxQp {
                     })
                 } else {
                     Err(QpFailure::Numerical)
+                }
+            }
+            // "Almost solved" (reduced accuracy) is accepted only when the
+            // active-set polish verifiably meets the KKT conditions; the exact
+            // IK check in the limiter follows in any case.
+            SolverStatus::AlmostSolved => {
+                match polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s) {
+                    Some(z) => Ok(QpSolution {
+                        z,
+                        iterations: sol.iterations,
+                    }),
+                    None => Err(QpFailure::Other),
                 }
             }
             SolverStatus::MaxIterations => Err(QpFailure::MaxIterations),

@@ -1,5 +1,7 @@
 //! Config parsing and geometry validation.
 
+#![allow(clippy::needless_range_loop)]
+
 use stewart::{Geometry, GeometryError, StewartConfig};
 
 const DEFAULT_TOML: &str = include_str!("../../../configs/stewart-default.toml");
@@ -22,22 +24,40 @@ fn check(mutate: impl FnOnce(&mut StewartConfig), key: &str) -> GeometryError {
     let mut c = StewartConfig::default();
     mutate(&mut c);
     let e = Geometry::new(&c.geometry, &c.legs).unwrap_err();
-    assert!(e.to_string().contains(key), "error `{e}` does not name `{key}`");
+    assert!(
+        e.to_string().contains(key),
+        "error `{e}` does not name `{key}`"
+    );
     e
 }
 
 #[test]
 fn non_finite_values_are_refused_by_key() {
-    check(|c| c.geometry.base_radius_m = Some(f64::NAN), "geometry.base_radius_m");
-    check(|c| c.geometry.top_half_angle_deg = Some(f64::INFINITY), "geometry.top_half_angle_deg");
-    check(|c| c.geometry.neutral_height_m = f64::NAN, "geometry.neutral_height_m");
+    check(
+        |c| c.geometry.base_radius_m = Some(f64::NAN),
+        "geometry.base_radius_m",
+    );
+    check(
+        |c| c.geometry.top_half_angle_deg = Some(f64::INFINITY),
+        "geometry.top_half_angle_deg",
+    );
+    check(
+        |c| c.geometry.neutral_height_m = f64::NAN,
+        "geometry.neutral_height_m",
+    );
     check(|c| c.legs.max_force_n = f64::INFINITY, "legs.max_force_n");
-    check(|c| c.legs.stroke_max_length_m = f64::NAN, "legs.stroke_max_length_m");
+    check(
+        |c| c.legs.stroke_max_length_m = f64::NAN,
+        "legs.stroke_max_length_m",
+    );
 }
 
 #[test]
 fn stroke_min_not_below_max_is_refused() {
-    let e = check(|c| c.legs.stroke_min_length_m = 0.95, "legs.stroke_min_length_m");
+    let e = check(
+        |c| c.legs.stroke_min_length_m = 0.95,
+        "legs.stroke_min_length_m",
+    );
     assert!(matches!(e, GeometryError::StrokeOrder { .. }));
     let e = check(
         |c| {
@@ -52,7 +72,10 @@ fn stroke_min_not_below_max_is_refused() {
 #[test]
 fn coincident_anchors_are_refused() {
     // half angle 60 deg on the base makes neighbouring pairs share a joint
-    check(|c| c.geometry.base_half_angle_deg = Some(60.0), "geometry.base_half_angle_deg");
+    check(
+        |c| c.geometry.base_half_angle_deg = Some(60.0),
+        "geometry.base_half_angle_deg",
+    );
     // explicit anchors with a duplicate
     let e = check(
         |c| {
@@ -65,7 +88,17 @@ fn coincident_anchors_are_refused() {
         },
         "geometry.top_anchors_m",
     );
-    assert!(matches!(e, GeometryError::CoincidentAnchors { first: 2, second: 3, .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            GeometryError::CoincidentAnchors {
+                first: 2,
+                second: 3,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
 }
 
 #[test]
@@ -90,7 +123,10 @@ fn both_or_neither_anchor_descriptions_are_refused() {
 
 #[test]
 fn neutral_outside_stroke_is_refused() {
-    check(|c| c.geometry.neutral_height_m = 1.5, "geometry.neutral_height_m");
+    check(
+        |c| c.geometry.neutral_height_m = 1.5,
+        "geometry.neutral_height_m",
+    );
 }
 
 #[test]

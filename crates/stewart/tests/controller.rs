@@ -3,6 +3,8 @@
 //! 1 ms tick (zero-order hold) and the leg integrated with 20 sub-steps
 //! (semi-implicit Euler).
 
+#![allow(clippy::needless_range_loop)]
+
 use stewart::{Geometry, LegCommand, LegController, LegMeasurement, LegSetpoint, StewartConfig};
 
 const G_MPS2: f64 = 9.81;
@@ -76,7 +78,11 @@ fn run(
             ..Default::default()
         };
         let cmd = c.update(&sp, &leg.measure());
-        assert!(cmd.force_n.abs() <= c.max_force_n(), "force limit exceeded: {}", cmd.force_n);
+        assert!(
+            cmd.force_n.abs() <= c.max_force_n(),
+            "force limit exceeded: {}",
+            cmd.force_n
+        );
         leg.step(cmd.force_n, load_n(k), dt);
         xs.push(leg.position_m);
         cmds.push(cmd);
@@ -104,8 +110,15 @@ fn small_step_settles_with_bounded_overshoot() {
     let (xs, cmds) = run(&mut c, &mut leg, l0 + step, |_| 300.0, 1000);
     let peak = xs.iter().cloned().fold(f64::MIN, f64::max);
     let overshoot = (peak - (l0 + step)) / step;
-    assert!(overshoot < OVERSHOOT_BOUND, "overshoot {:.2} %", overshoot * 100.0);
-    assert!(xs.iter().skip(500).all(|x| (x - l0 - step).abs() < 0.01 * step));
+    assert!(
+        overshoot < OVERSHOOT_BOUND,
+        "overshoot {:.2} %",
+        overshoot * 100.0
+    );
+    assert!(xs
+        .iter()
+        .skip(500)
+        .all(|x| (x - l0 - step).abs() < 0.01 * step));
     assert!(!cmds.iter().skip(50).any(|c| c.saturated));
     // and it does move: rise to 90 % within 0.2 s
     assert!(xs[200] - l0 > 0.9 * step, "too slow: {}", xs[200] - l0);
@@ -127,13 +140,26 @@ fn large_step_is_speed_limited_and_settles() {
     }
     let peak = xs.iter().cloned().fold(f64::MIN, f64::max);
     let overshoot = (peak - (l0 + step)) / step;
-    assert!(overshoot < OVERSHOOT_BOUND, "overshoot {:.2} %", overshoot * 100.0);
-    assert!(xs.iter().skip(1000).all(|x| (x - l0 - step).abs() < 0.01 * step));
+    assert!(
+        overshoot < OVERSHOOT_BOUND,
+        "overshoot {:.2} %",
+        overshoot * 100.0
+    );
+    assert!(xs
+        .iter()
+        .skip(1000)
+        .all(|x| (x - l0 - step).abs() < 0.01 * step));
     // the position loop limits the speed reference to max_speed_mps; the PI
     // velocity loop overshoots it by < 15 % (the QP limiter upstream is what
     // keeps commanded trajectories within the speed limit)
-    assert!(max_speed < 1.15 * cfg.legs.max_speed_mps, "speed {max_speed}");
-    assert!(max_speed > 0.9 * cfg.legs.max_speed_mps, "speed {max_speed}");
+    assert!(
+        max_speed < 1.15 * cfg.legs.max_speed_mps,
+        "speed {max_speed}"
+    );
+    assert!(
+        max_speed > 0.9 * cfg.legs.max_speed_mps,
+        "speed {max_speed}"
+    );
 }
 
 #[test]
@@ -145,7 +171,10 @@ fn force_limit_is_never_exceeded_and_saturates_under_overload() {
     // integrator builds up until the command reaches the limit, and it stays
     // exactly at the limit (never above; `run` asserts |F| <= F_max every tick)
     let (_, cmds) = run(&mut c, &mut leg, l0, |_| 2.0 * f_max, 3000);
-    assert!(cmds.iter().skip(1000).all(|c| c.saturated && c.force_n == f_max));
+    assert!(cmds
+        .iter()
+        .skip(1000)
+        .all(|c| c.saturated && c.force_n == f_max));
 }
 
 #[test]
@@ -159,7 +188,10 @@ fn no_integral_windup_after_long_saturation() {
     // to its end stop while the controller is saturated the whole time
     let (_, cmds) = run(&mut c, &mut leg, l0, |_| 1.5 * f_max, 3000);
     let saturated = cmds.iter().filter(|c| c.saturated).count();
-    assert!(saturated > 2500, "saturated for only {saturated} of 3000 ticks");
+    assert!(
+        saturated > 2500,
+        "saturated for only {saturated} of 3000 ticks"
+    );
     assert_eq!(leg.position_m, leg.min_m);
     // the integrator did not run away (it would sit at the clamp, f_max)
     let drift = (c.integral_n() - integral_before).abs();
@@ -169,7 +201,11 @@ fn no_integral_windup_after_long_saturation() {
     let stroke = l0 - leg.min_m;
     let (xs, _) = run(&mut c, &mut leg, l0, |_| stance_load_n, 2000);
     let peak = xs.iter().cloned().fold(f64::MIN, f64::max);
-    assert!((peak - l0) / stroke < OVERSHOOT_BOUND, "overshoot {} m", peak - l0);
+    assert!(
+        (peak - l0) / stroke < OVERSHOOT_BOUND,
+        "overshoot {} m",
+        peak - l0
+    );
     assert!((xs[1999] - l0).abs() < 1e-4);
 }
 
@@ -200,7 +236,10 @@ fn feedforward_tracks_a_ramp_better_than_feedback_alone() {
     };
     let with = run_ramp(1.0);
     let without = run_ramp(0.0);
-    assert!(with < 0.2 * without, "with ff {with} m, without {without} m");
+    assert!(
+        with < 0.2 * without,
+        "with ff {with} m, without {without} m"
+    );
 }
 
 #[test]
@@ -209,7 +248,10 @@ fn invalid_controller_config_names_the_key() {
     cfg.controller.velocity_bandwidth_hz = 500.0;
     let g = Geometry::new(&cfg.geometry, &cfg.legs).unwrap();
     let e = LegController::new(&cfg.controller, &g.limits, 5.0).unwrap_err();
-    assert!(e.to_string().contains("controller.velocity_bandwidth_hz"), "{e}");
+    assert!(
+        e.to_string().contains("controller.velocity_bandwidth_hz"),
+        "{e}"
+    );
     let mut cfg = StewartConfig::default();
     cfg.controller.sample_time_s = f64::NAN;
     let e = LegController::new(&cfg.controller, &g.limits, 5.0).unwrap_err();

@@ -1,5 +1,7 @@
 //! Property tests of IK / Jacobian / statics / FK over the reachable workspace.
 
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use proptest::prelude::*;
 use stewart::kinematics::condition_number;
@@ -135,7 +137,10 @@ fn fk_reports_not_converged_instead_of_a_wrong_pose() {
         UnitQuaternion::from_euler_angles(0.2, 0.1, 0.0),
     );
     match g.forward_kinematics(&l, &far, &settings) {
-        Err(ForwardKinematicsError::NotConverged { iterations: 1, residual_m }) => {
+        Err(ForwardKinematicsError::NotConverged {
+            iterations: 1,
+            residual_m,
+        }) => {
             assert!(residual_m > 1e-12)
         }
         other => panic!("expected NotConverged, got {other:?}"),
@@ -149,7 +154,10 @@ fn fk_refuses_impossible_lengths() {
     let r = g.forward_kinematics(&[0.01; 6], &g.neutral_pose(), &FkSettings::default());
     assert!(r.is_err(), "got {r:?}");
     let r = g.forward_kinematics(&[f64::NAN; 6], &g.neutral_pose(), &FkSettings::default());
-    assert!(matches!(r, Err(ForwardKinematicsError::InvalidInput { .. })));
+    assert!(matches!(
+        r,
+        Err(ForwardKinematicsError::InvalidInput { .. })
+    ));
 }
 
 #[test]

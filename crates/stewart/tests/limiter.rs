@@ -1,6 +1,8 @@
 //! QP workspace limiter: pass-through, boundary + KKT, limits never violated,
 //! forced solver failure -> hold.
 
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3, Vector6};
 use proptest::prelude::*;
 use stewart::{
@@ -44,7 +46,8 @@ fn inner_pose() -> impl Strategy<Value = Pose> {
 
 /// Any pose, also far outside the workspace.
 fn any_pose() -> impl Strategy<Value = Pose> {
-    prop::array::uniform6(-0.3..0.3f64).prop_map(|a| pose_from([a[0], a[1], a[2], a[3] * 2.0, a[4] * 2.0, a[5] * 2.0]))
+    prop::array::uniform6(-0.3..0.3f64)
+        .prop_map(|a| pose_from([a[0], a[1], a[2], a[3] * 2.0, a[4] * 2.0, a[5] * 2.0]))
 }
 
 /// The exact leg-length increments of `last.retract(x)`.
@@ -222,11 +225,19 @@ fn running_into_the_end_stop_brakes_in_time() {
     assert!(saw_accel && saw_speed);
     let out = lim.last_output();
     // at rest at the end stop, reported as the active limit
-    assert!(out.leg_speeds_mps.iter().all(|v| v.abs() < 1e-6), "{:?}", out.leg_speeds_mps);
+    assert!(
+        out.leg_speeds_mps.iter().all(|v| v.abs() < 1e-6),
+        "{:?}",
+        out.leg_speeds_mps
+    );
     for i in 0..6 {
         assert!(g.limits.stroke_max_length_m - out.leg_lengths_m[i] < 1e-4);
     }
-    assert!(out.active.contains(&ActiveLimit::StrokeMax), "{:?}", out.active);
+    assert!(
+        out.active.contains(&ActiveLimit::StrokeMax),
+        "{:?}",
+        out.active
+    );
 }
 
 #[test]
@@ -235,7 +246,10 @@ fn forced_solver_failure_holds_the_last_command() {
     let (_, mut lim, _) = setup(&g.neutral_pose());
     let target = Pose::from_translation_m(Vector3::new(0.05, 0.0, 0.75));
     for _ in 0..10 {
-        assert!(matches!(lim.limit(&target).status, LimiterStatus::Limited { .. }));
+        assert!(matches!(
+            lim.limit(&target).status,
+            LimiterStatus::Limited { .. }
+        ));
     }
     let before = *lim.last_output();
     lim.set_max_iterations(1);
@@ -250,7 +264,11 @@ fn forced_solver_failure_holds_the_last_command() {
     // recovers once the solver may iterate again
     lim.set_max_iterations(50);
     let out = lim.limit(&target);
-    assert!(matches!(out.status, LimiterStatus::Limited { .. }), "{:?}", out.status);
+    assert!(
+        matches!(out.status, LimiterStatus::Limited { .. }),
+        "{:?}",
+        out.status
+    );
 }
 
 #[test]
@@ -269,7 +287,10 @@ fn non_finite_desired_is_held() {
     let g = geometry();
     let (_, mut lim, _) = setup(&g.neutral_pose());
     let out = lim.limit(&Pose::from_translation_m(Vector3::new(f64::NAN, 0.0, 0.7)));
-    assert_eq!(out.status, LimiterStatus::Held(HoldReason::NonFiniteDesired));
+    assert_eq!(
+        out.status,
+        LimiterStatus::Held(HoldReason::NonFiniteDesired)
+    );
     assert_eq!(out.pose, g.neutral_pose());
 }
 
@@ -280,7 +301,10 @@ fn bad_limiter_config_names_the_key() {
     let mut lc = c.limiter.clone();
     lc.rotation_weight_per_rad2 = f64::NAN;
     let e = WorkspaceLimiter::new(&g, &lc, DT, &g.neutral_pose()).unwrap_err();
-    assert!(e.to_string().contains("limiter.rotation_weight_per_rad2"), "{e}");
+    assert!(
+        e.to_string().contains("limiter.rotation_weight_per_rad2"),
+        "{e}"
+    );
     let mut lc = c.limiter.clone();
     lc.max_iterations = 0;
     let e = WorkspaceLimiter::new(&g, &lc, DT, &g.neutral_pose()).unwrap_err();
