@@ -1,0 +1,497 @@
+//! Serde configuration of the virtual bench (`configs/bench-default.toml`) and of
+//! the prosthetic feet (`configs/feet/*.toml`).
+//!
+//! Every key carries its unit in its name (`_m`, `_n`, `_nm`, `_kg`, `_hz`,
+//! `_npm` = N/m, `_nspm` = N s/m, `_mps` = m/s). All structs use
+//! `#[serde(deny_unknown_fields)]`; [`BenchConfig::validate`] and
+//! [`FootConfig::validate`] refuse out-of-range values with an error naming the
+//! key, the value and the valid range.
+
+use serde::{Deserialize, Serialize};
+
+/// A configuration that cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// Malformed TOML, an unknown key or a wrong type.
+    #[error("invalid config: {0}")]
+    Parse(String),
+    /// A value outside its valid range (NaN and infinities included).
+    #[error("`{key}` = {value} is out of range: valid is {valid}")]
+    OutOfRange {
+        /// Full key, e.g. `sensor.cutoff_hz`.
+        key: String,
+        /// Offending value.
+        value: f64,
+        /// Human-readable valid range.
+        valid: String,
+    },
+    /// The stewart platform configuration was refused.
+    #[error("stewart config: {0}")]
+    Stewart(String),
+}
+
+pub(crate) fn check(key: &str, value: f64, min: f64, max: f64) -> Result<(), ConfigError> {
+    if value.is_finite() && value >= min && value <= max {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            key: key.to_string(),
+            value,
+            valid: format!("[{min}, {max}]"),
+        })
+    }
+}
+
+pub(crate) fn check_pos(key: &str, value: f64, max: f64) -> Result<(), ConfigError> {
+    if value.is_finite() && value > 0.0 && value <= max {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            key: key.to_string(),
+            value,
+            valid: format!("(0, {max}]"),
+        })
+    }
+}
+
+/// Root of `configs/bench-default.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchConfig {
+    /// Solver settings.
+    pub physics: PhysicsConfig,
+    /// Where the platform hangs above the ground plate.
+    pub mount: MountConfig,
+    /// Leg drives (plant side; the controller's model is in the stewart config).
+    pub drives: DriveConfig,
+    /// Leg encoders.
+    pub encoders: EncoderConfig,
+    /// Force-torque sensor.
+    pub sensor: SensorConfig,
+    /// Ground plate.
+    pub ground: GroundConfig,
+}
+
+/// rapier solver settings. The step is always one base tick (0.2 ms).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsConfig {
+    /// rapier substeps (`num_solver_iterations`) per base tick, 1..=32.
+    pub substeps: usize,
+    /// PGS iterations per substep (`num_internal_pgs_iterations`), 1..=32.
+    pub pgs_iterations: usize,
+    /// Penetration the contact solver leaves uncorrected (rapier's allowed linear
+    /// error), m.
+    pub allowed_penetration_m: f64,
+    /// Gravitational acceleration, m/s^2, acting along -z of the world frame.
+    pub gravity_mps2: f64,
+    /// Natural frequency of rapier's contact regularisation, Hz. rapier's
+    /// contacts are soft with a stiffness of about `m_eff (2 pi f)^2`; the
+    /// default 30/60 Hz would let a 60 g heel segment sink into the ground, so
+    /// the bench uses a far stiffer value.
+    pub contact_natural_frequency_hz: f64,
+    /// Damping ratio of rapier's contact regularisation, -.
+    pub contact_damping_ratio: f64,
+}
+
+/// Mounting of the inverted hexapod above the ground plate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MountConfig {
+    /// Height of the sole above the ground plate in the platform's neutral pose,
+    /// m. The base height follows from it and the foot height.
+    pub home_sole_clearance_m: f64,
+    /// Distance from the top-plate frame origin to the sensor origin along the
+    /// plate normal (toward the foot), m.
+    pub sensor_offset_m: f64,
+    /// Radius of the top plate (for its inertia), m.
+    pub top_plate_radius_m: f64,
+}
+
+/// Leg drives: force-limited linear actuators.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveConfig {
+    /// Stall force limit of a drive, N. Absent: `legs.max_force_n` of the stewart
+    /// config.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_force_n: Option<f64>,
+    /// No-load speed of the drive, m/s (maximum motor voltage): the force
+    /// available in the direction of motion falls linearly from `max_force_n` at
+    /// rest to 0 at this speed; braking force stays at `max_force_n`. Absent: no
+    /// speed dependence.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub no_load_speed_mps: Option<f64>,
+    /// Viscous friction of a drive, N s/m.
+    pub viscous_damping_nspm: f64,
+    /// Mass of the cylinder housing (rotates with the leg, does not translate
+    /// along it), kg.
+    pub cylinder_mass_kg: f64,
+    /// Moving mass of the piston, kg. Absent: `legs.leg_moving_mass_kg`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub piston_mass_kg: Option<f64>,
+    /// Mass of the top plate with the sensor's upper half, kg. Absent:
+    /// `legs.platform_mass_kg`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub top_plate_mass_kg: Option<f64>,
+}
+
+/// Leg length encoders.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncoderConfig {
+    /// Length resolution, m (0 = ideal).
+    pub resolution_m: f64,
+}
+
+/// Force-torque sensor (the paper's Kistler 9129AA): its mechanics and its
+/// signal chain. The signal chain per channel is
+/// `quantise(saturate(lowpass(x) + bias + noise))`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Seed of the noise generator (ChaCha8).
+    pub seed: u64,
+    /// Standard deviation of the white noise on each force channel, N.
+    pub noise_force_std_n: f64,
+    /// Standard deviation of the white noise on each torque channel, N m.
+    pub noise_torque_std_nm: f64,
+    /// Constant offset per force channel, N.
+    pub bias_force_n: [f64; 3],
+    /// Constant offset per torque channel, N m.
+    pub bias_torque_nm: [f64; 3],
+    /// Measuring range per force channel (symmetric), N.
+    pub range_force_n: [f64; 3],
+    /// Measuring range per torque channel (symmetric), N m.
+    pub range_torque_nm: [f64; 3],
+    /// Quantisation step of the force channels, N (0 = none).
+    pub resolution_force_n: f64,
+    /// Quantisation step of the torque channels, N m (0 = none).
+    pub resolution_torque_nm: f64,
+    /// Bandwidth of the first-order low-pass (charge amplifier), Hz (0 = none).
+    pub cutoff_hz: f64,
+    /// Translational stiffness of the sensor element, N/m.
+    pub stiffness_force_npm: f64,
+    /// Rotational stiffness of the sensor element, N m/rad.
+    pub stiffness_torque_nmprad: f64,
+    /// Damping ratio of the sensor element, -.
+    pub damping_ratio: f64,
+    /// Mass of the sensor's lower half (moves with the foot), kg.
+    pub lower_mass_kg: f64,
+}
+
+/// The ground plate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundConfig {
+    /// Friction coefficient of the plate surface (combined with the foot's by
+    /// taking the minimum), -.
+    pub friction: f64,
+    /// Half length (x) of the plate, m.
+    pub half_length_m: f64,
+    /// Half width (y) of the plate, m.
+    pub half_width_m: f64,
+}
+
+impl SensorConfig {
+    /// The noiseless, ideal signal chain (no noise, bias, quantisation, range or
+    /// filter), keeping the mechanical values of `self`.
+    pub fn ideal(&self) -> Self {
+        Self {
+            noise_force_std_n: 0.0,
+            noise_torque_std_nm: 0.0,
+            bias_force_n: [0.0; 3],
+            bias_torque_nm: [0.0; 3],
+            range_force_n: [f64::MAX; 3],
+            range_torque_nm: [f64::MAX; 3],
+            resolution_force_n: 0.0,
+            resolution_torque_nm: 0.0,
+            cutoff_hz: 0.0,
+            ..self.clone()
+        }
+    }
+
+    /// Validates the sensor keys (`prefix` is prepended to each key name).
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = |s: &str| format!("{prefix}{s}");
+        check(&k("noise_force_std_n"), self.noise_force_std_n, 0.0, 1e4)?;
+        check(
+            &k("noise_torque_std_nm"),
+            self.noise_torque_std_nm,
+            0.0,
+            1e3,
+        )?;
+        for i in 0..3 {
+            check(
+                &k(&format!("bias_force_n[{i}]")),
+                self.bias_force_n[i],
+                -1e5,
+                1e5,
+            )?;
+            check(
+                &k(&format!("bias_torque_nm[{i}]")),
+                self.bias_torque_nm[i],
+                -1e4,
+                1e4,
+            )?;
+            check_pos(
+                &k(&format!("range_force_n[{i}]")),
+                self.range_force_n[i],
+                f64::MAX,
+            )?;
+            check_pos(
+                &k(&format!("range_torque_nm[{i}]")),
+                self.range_torque_nm[i],
+                f64::MAX,
+            )?;
+        }
+        check(&k("resolution_force_n"), self.resolution_force_n, 0.0, 1e3)?;
+        check(
+            &k("resolution_torque_nm"),
+            self.resolution_torque_nm,
+            0.0,
+            1e2,
+        )?;
+        // The filter is discretised at 0.2 ms; above Nyquist (2.5 kHz) it is meaningless.
+        check(&k("cutoff_hz"), self.cutoff_hz, 0.0, 2500.0)?;
+        check(
+            &k("stiffness_force_npm"),
+            self.stiffness_force_npm,
+            1e5,
+            1e11,
+        )?;
+        check(
+            &k("stiffness_torque_nmprad"),
+            self.stiffness_torque_nmprad,
+            1e3,
+            1e9,
+        )?;
+        check(&k("damping_ratio"), self.damping_ratio, 0.0, 10.0)?;
+        check_pos(&k("lower_mass_kg"), self.lower_mass_kg, 100.0)?;
+        Ok(())
+    }
+}
+
+impl BenchConfig {
+    /// The shipped default (`configs/bench-default.toml`, embedded).
+    pub fn default_config() -> Self {
+        Self::from_toml_str(include_str!("../../../configs/bench-default.toml"))
+            .expect("the shipped bench-default.toml is valid")
+    }
+
+    /// Parses and validates a TOML document.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Refuses out-of-range values; the error names key, value and valid range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let p = &self.physics;
+        check("physics.substeps", p.substeps as f64, 1.0, 32.0)?;
+        check("physics.pgs_iterations", p.pgs_iterations as f64, 1.0, 32.0)?;
+        check(
+            "physics.allowed_penetration_m",
+            p.allowed_penetration_m,
+            0.0,
+            0.005,
+        )?;
+        check("physics.gravity_mps2", p.gravity_mps2, 0.0, 100.0)?;
+        check_pos(
+            "physics.contact_natural_frequency_hz",
+            p.contact_natural_frequency_hz,
+            1e5,
+        )?;
+        check(
+            "physics.contact_damping_ratio",
+            p.contact_damping_ratio,
+            0.0,
+            100.0,
+        )?;
+        let m = &self.mount;
+        check(
+            "mount.home_sole_clearance_m",
+            m.home_sole_clearance_m,
+            0.0,
+            0.5,
+        )?;
+        check("mount.sensor_offset_m", m.sensor_offset_m, 0.0, 0.5)?;
+        check_pos("mount.top_plate_radius_m", m.top_plate_radius_m, 2.0)?;
+        let d = &self.drives;
+        if let Some(f) = d.max_force_n {
+            check_pos("drives.max_force_n", f, 1e6)?;
+        }
+        if let Some(v) = d.no_load_speed_mps {
+            check_pos("drives.no_load_speed_mps", v, 100.0)?;
+        }
+        check(
+            "drives.viscous_damping_nspm",
+            d.viscous_damping_nspm,
+            0.0,
+            1e5,
+        )?;
+        check_pos("drives.cylinder_mass_kg", d.cylinder_mass_kg, 1e3)?;
+        if let Some(mp) = d.piston_mass_kg {
+            check_pos("drives.piston_mass_kg", mp, 1e3)?;
+        }
+        if let Some(mp) = d.top_plate_mass_kg {
+            check_pos("drives.top_plate_mass_kg", mp, 1e4)?;
+        }
+        check(
+            "encoders.resolution_m",
+            self.encoders.resolution_m,
+            0.0,
+            1e-3,
+        )?;
+        self.sensor.validate("sensor.")?;
+        let g = &self.ground;
+        check("ground.friction", g.friction, 0.0, 5.0)?;
+        check_pos("ground.half_length_m", g.half_length_m, 10.0)?;
+        check_pos("ground.half_width_m", g.half_width_m, 10.0)?;
+        Ok(())
+    }
+}
+
+/// A prosthetic foot: a rigid keel (pyramid adapter, pylon interface, midfoot)
+/// with a heel and a forefoot spring, each a segment joined to the keel by a
+/// sprung revolute joint about the foot's lateral (y) axis.
+///
+/// Foot frame F: origin at the interface (sensor origin), x forward (toward the
+/// toe), y left, z up along the pylon axis; the sole is at `z = -height_m`.
+/// Both spring pivots sit on the pylon axis at the height of the contact-capsule
+/// centres; the heel contact lies `heel_length_m` behind the axis, the toe
+/// contact `forefoot_length_m` ahead of it.
+///
+/// Stiffnesses are given as the **linear vertical stiffness at the contact
+/// point** (small deflection); the joint's torsional stiffness is
+/// `k * length^2`. Pressed flat (heel and toe loaded, keel held level) the foot's
+/// vertical stiffness is `heel_stiffness_npm + forefoot_stiffness_npm`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FootConfig {
+    /// Short name.
+    pub name: String,
+    /// What it models.
+    pub description: String,
+    /// Interface (sensor origin) to sole, m.
+    pub height_m: f64,
+    /// Heel contact behind the pylon axis, m.
+    pub heel_length_m: f64,
+    /// Toe contact ahead of the pylon axis, m.
+    pub forefoot_length_m: f64,
+    /// Width of the contact capsules (lateral), m.
+    pub width_m: f64,
+    /// Radius of the contact capsules, m.
+    pub contact_radius_m: f64,
+    /// Heel spring, linear at the heel contact, N/m.
+    pub heel_stiffness_npm: f64,
+    /// Forefoot spring, linear at the toe contact, N/m.
+    pub forefoot_stiffness_npm: f64,
+    /// Heel damping, linear at the heel contact, N s/m.
+    pub heel_damping_nspm: f64,
+    /// Forefoot damping, linear at the toe contact, N s/m.
+    pub forefoot_damping_nspm: f64,
+    /// Spring end stop: maximum deflection at the contact point, m.
+    pub max_deflection_m: f64,
+    /// Position of the midfoot contact ahead of the pylon axis, m.
+    pub midfoot_x_m: f64,
+    /// Gap between the midfoot contact and the ground when the springs are
+    /// unloaded, m (it bottoms out beyond this deflection).
+    pub midfoot_clearance_m: f64,
+    /// Friction coefficient of the sole, -.
+    pub friction: f64,
+    /// Mass of the keel with the adapter, kg.
+    pub keel_mass_kg: f64,
+    /// Mass of the heel segment, kg.
+    pub heel_mass_kg: f64,
+    /// Mass of the forefoot segment, kg.
+    pub forefoot_mass_kg: f64,
+    /// Lock the heel and forefoot joints (a rigid foot): the stiffness keys are
+    /// then ignored and the foot is as stiff as the contact allows.
+    #[serde(default)]
+    pub rigid_keel: bool,
+}
+
+impl FootConfig {
+    /// Parses and validates a TOML document.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The shipped C-Walk-like foot (`configs/feet/c-walk.toml`).
+    pub fn c_walk() -> Self {
+        Self::from_toml_str(include_str!("../../../configs/feet/c-walk.toml"))
+            .expect("shipped foot config is valid")
+    }
+
+    /// The shipped soft foot (`configs/feet/soft.toml`).
+    pub fn soft() -> Self {
+        Self::from_toml_str(include_str!("../../../configs/feet/soft.toml"))
+            .expect("shipped foot config is valid")
+    }
+
+    /// The shipped rigid foot (`configs/feet/rigid.toml`).
+    pub fn rigid() -> Self {
+        Self::from_toml_str(include_str!("../../../configs/feet/rigid.toml"))
+            .expect("shipped foot config is valid")
+    }
+
+    /// All shipped feet.
+    pub fn shipped() -> Vec<Self> {
+        vec![Self::c_walk(), Self::soft(), Self::rigid()]
+    }
+
+    /// Vertical stiffness of the foot pressed flat, N/m (infinite for a rigid
+    /// keel).
+    pub fn flat_stiffness_npm(&self) -> f64 {
+        if self.rigid_keel {
+            f64::INFINITY
+        } else {
+            self.heel_stiffness_npm + self.forefoot_stiffness_npm
+        }
+    }
+
+    /// Total mass, kg.
+    pub fn mass_kg(&self) -> f64 {
+        self.keel_mass_kg + self.heel_mass_kg + self.forefoot_mass_kg
+    }
+
+    /// Refuses out-of-range values; the error names key, value and valid range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check("height_m", self.height_m, 0.03, 0.5)?;
+        check("heel_length_m", self.heel_length_m, 0.02, 0.3)?;
+        check("forefoot_length_m", self.forefoot_length_m, 0.03, 0.4)?;
+        check("width_m", self.width_m, 0.01, 0.2)?;
+        check("contact_radius_m", self.contact_radius_m, 0.002, 0.02)?;
+        check("heel_stiffness_npm", self.heel_stiffness_npm, 1e3, 1e7)?;
+        check(
+            "forefoot_stiffness_npm",
+            self.forefoot_stiffness_npm,
+            1e3,
+            1e7,
+        )?;
+        check("heel_damping_nspm", self.heel_damping_nspm, 0.0, 1e5)?;
+        check(
+            "forefoot_damping_nspm",
+            self.forefoot_damping_nspm,
+            0.0,
+            1e5,
+        )?;
+        check_pos("max_deflection_m", self.max_deflection_m, 0.1)?;
+        check(
+            "midfoot_x_m",
+            self.midfoot_x_m,
+            -self.heel_length_m,
+            self.forefoot_length_m,
+        )?;
+        check("midfoot_clearance_m", self.midfoot_clearance_m, 0.0, 0.1)?;
+        check("friction", self.friction, 0.0, 5.0)?;
+        check_pos("keel_mass_kg", self.keel_mass_kg, 20.0)?;
+        check_pos("heel_mass_kg", self.heel_mass_kg, 5.0)?;
+        check_pos("forefoot_mass_kg", self.forefoot_mass_kg, 5.0)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,248 @@
+//! Building the prosthetic foot and the force-torque sensor joint in a rapier
+//! world, and reading them back (shared by [`crate::VirtualBench`] and
+//! [`crate::FootRig`]).
+//!
+//! ```text
+//!            mount body (top plate / rig mount)
+//!                 |  frame1 = sensor frame S on the mount
+//!   [FTS joint]  6 stiff ForceBased motor springs (x, y, z, rx, ry, rz)
+//!                 |  frame2 = keel origin = foot frame F (= S at rest)
+//!            keel body (adapter + sensor lower half), midfoot capsule
+//!             /                                   \
+//!   revolute about y, spring k_h l_h^2       revolute about y, spring k_ff l_ff^2
+//!      heel segment (heel capsule)            forefoot segment (toe capsule)
+//! ```
+//!
+//! The sensor reads the motor impulses of the FTS joint: rapier writes them
+//! back unaltered (motor rows are not Gram-Schmidt orthogonalised, unlike the
+//! locked rows of a fixed joint, whose impulses are not a wrench). The impulse
+//! of the last substep divided by the substep length is the force; axes are
+//! those of frame1 (S), the torque is about the origin of S, and it acts on the
+//! mount, i.e. it is the wrench the foot exerts on the platform.
+
+use rapier3d_f64::glamx::{DQuat, DVec3};
+use rapier3d_f64::prelude::*;
+use transfer::Wrench;
+
+use crate::config::{FootConfig, SensorConfig};
+
+/// Collision group of the ground plate.
+pub(crate) const GROUND_GROUP: Group = Group::GROUP_1;
+/// Collision group of the foot's colliders.
+pub(crate) const FOOT_GROUP: Group = Group::GROUP_2;
+
+/// Handles of one foot and its sensor joint.
+#[derive(Debug, Clone)]
+pub struct FootHandles {
+    /// Keel (adapter, sensor lower half, midfoot contact).
+    pub keel: RigidBodyHandle,
+    /// Heel spring segment.
+    pub heel: RigidBodyHandle,
+    /// Forefoot spring segment.
+    pub forefoot: RigidBodyHandle,
+    /// Colliders: heel, midfoot, toe.
+    pub colliders: [ColliderHandle; 3],
+    /// The force-torque sensor joint (mount = body1, keel = body2).
+    pub sensor_joint: ImpulseJointHandle,
+    /// Total mass of the load side (foot + sensor lower half), kg.
+    pub load_mass_kg: f64,
+}
+
+fn box_inertia(m: f64, a: f64, b: f64, c: f64) -> DVec3 {
+    DVec3::new(
+        m * (b * b + c * c) / 12.0,
+        m * (a * a + c * c) / 12.0,
+        m * (a * a + b * b) / 12.0,
+    )
+}
+
+fn foot_collider(foot: &FootConfig, centre: DVec3) -> ColliderBuilder {
+    ColliderBuilder::capsule_y(0.5 * foot.width_m, foot.contact_radius_m)
+        .translation(centre)
+        .density(0.0)
+        .friction(foot.friction)
+        .friction_combine_rule(CoefficientCombineRule::Min)
+        .restitution(0.0)
+        .collision_groups(InteractionGroups::new(
+            FOOT_GROUP,
+            GROUND_GROUP,
+            InteractionTestMode::And,
+        ))
+}
+
+/// Builds the foot hanging from `mount` through the sensor joint.
+///
+/// `sensor_on_mount` is the sensor frame S in the mount's body frame;
+/// `foot_pose_world` is the world pose of S (= F) at build time, consistent with
+/// the mount's pose.
+pub fn build_foot(
+    world: &mut PhysicsWorld,
+    mount: RigidBodyHandle,
+    sensor_on_mount: Pose,
+    foot_pose_world: Pose,
+    foot: &FootConfig,
+    sensor: &SensorConfig,
+) -> FootHandles {
+    let h = foot.height_m;
+    let r = foot.contact_radius_m;
+    let pivot = DVec3::new(0.0, 0.0, -h + r);
+
+    // Keel: adapter + sensor lower half; CoM halfway down the pylon.
+    let keel_mass = foot.keel_mass_kg + sensor.lower_mass_kg;
+    let keel = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .pose(foot_pose_world)
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(
+                DVec3::new(0.0, 0.0, -0.5 * h),
+                keel_mass,
+                box_inertia(keel_mass, 0.08, 0.06, h),
+            )),
+    );
+    let mid = world.insert_collider(
+        foot_collider(
+            foot,
+            DVec3::new(foot.midfoot_x_m, 0.0, -h + r + foot.midfoot_clearance_m),
+        ),
+        Some(keel),
+    );
+
+    // Spring segments: body frame at the pivot, same orientation as F.
+    let seg_pose = foot_pose_world * Pose::from_translation(pivot);
+    let mut segment = |len_signed: f64, mass: f64, k_lin: f64, d_lin: f64| {
+        let len = len_signed.abs();
+        let body = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(seg_pose)
+                .can_sleep(false)
+                .additional_mass_properties(MassProperties::new(
+                    DVec3::new(0.5 * len_signed, 0.0, 0.0),
+                    mass,
+                    box_inertia(mass, len, foot.width_m, 2.0 * r),
+                )),
+        );
+        let col = world.insert_collider(
+            foot_collider(foot, DVec3::new(len_signed, 0.0, 0.0)),
+            Some(body),
+        );
+        let theta_max = (foot.max_deflection_m / len).min(0.5);
+        if foot.rigid_keel {
+            let joint = FixedJointBuilder::new()
+                .local_anchor1(pivot)
+                .local_anchor2(DVec3::ZERO)
+                .contacts_enabled(false)
+                .build();
+            world.insert_impulse_joint(keel, body, joint);
+            return (body, col);
+        }
+        let joint = RevoluteJointBuilder::new(DVec3::Y)
+            .local_anchor1(pivot)
+            .local_anchor2(DVec3::ZERO)
+            .contacts_enabled(false)
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(0.0, k_lin * len * len, d_lin * len * len)
+            .limits([-theta_max, theta_max])
+            .build();
+        world.insert_impulse_joint(keel, body, joint);
+        (body, col)
+    };
+    let (heel, heel_col) = segment(
+        -foot.heel_length_m,
+        foot.heel_mass_kg,
+        foot.heel_stiffness_npm,
+        foot.heel_damping_nspm,
+    );
+    let (forefoot, toe_col) = segment(
+        foot.forefoot_length_m,
+        foot.forefoot_mass_kg,
+        foot.forefoot_stiffness_npm,
+        foot.forefoot_damping_nspm,
+    );
+
+    let load_mass_kg = keel_mass + foot.heel_mass_kg + foot.forefoot_mass_kg;
+    let sensor_joint =
+        insert_sensor_joint(world, mount, keel, sensor_on_mount, sensor, load_mass_kg);
+    FootHandles {
+        keel,
+        heel,
+        forefoot,
+        colliders: [heel_col, mid, toe_col],
+        sensor_joint,
+        load_mass_kg,
+    }
+}
+
+fn insert_sensor_joint(
+    world: &mut PhysicsWorld,
+    mount: RigidBodyHandle,
+    keel: RigidBodyHandle,
+    sensor_on_mount: Pose,
+    sensor: &SensorConfig,
+    load_mass_kg: f64,
+) -> ImpulseJointHandle {
+    let k = sensor.stiffness_force_npm;
+    let kt = sensor.stiffness_torque_nmprad;
+    let d = 2.0 * sensor.damping_ratio * (k * load_mass_kg).sqrt();
+    // Rotational damping with a nominal 1e-3 kg m^2 load inertia.
+    let dt = 2.0 * sensor.damping_ratio * (kt * 1e-3).sqrt();
+    let mut b = GenericJointBuilder::new(JointAxesMask::empty())
+        .local_frame1(sensor_on_mount)
+        .local_frame2(Pose::IDENTITY)
+        .contacts_enabled(false);
+    for (axis, stiff, damp) in [
+        (JointAxis::LinX, k, d),
+        (JointAxis::LinY, k, d),
+        (JointAxis::LinZ, k, d),
+        (JointAxis::AngX, kt, dt),
+        (JointAxis::AngY, kt, dt),
+        (JointAxis::AngZ, kt, dt),
+    ] {
+        b = b
+            .motor_model(axis, MotorModel::ForceBased)
+            .motor_position(axis, 0.0, stiff, damp)
+            // Finite bound: keeps the rows out of the Gram-Schmidt pass.
+            .motor_max_force(axis, 1e9);
+    }
+    world.insert_impulse_joint(mount, keel, b.build())
+}
+
+/// The true (noiseless, unfiltered) wrench the foot exerted on the mount over
+/// the last step, in the sensor frame S, torque about its origin.
+pub fn sensor_wrench(world: &PhysicsWorld, joint: ImpulseJointHandle) -> Wrench {
+    let ip = &world.integration_parameters;
+    let dt_sub = ip.dt / ip.num_solver_iterations.max(1) as f64;
+    let j = world
+        .impulse_joints
+        .get(joint)
+        .expect("sensor joint exists");
+    let m = &j.data.motors;
+    Wrench::from_array(std::array::from_fn(|i| m[i].impulse / dt_sub))
+}
+
+/// Ground reaction on the foot over the last step (normal part; world frame,
+/// N) and the deepest penetration of a foot collider into the ground, m
+/// (positive = penetrating).
+pub fn ground_contact(world: &PhysicsWorld, foot: &FootHandles) -> (DVec3, f64) {
+    let dt = world.integration_parameters.dt;
+    let mut force = DVec3::ZERO;
+    let mut depth: f64 = 0.0;
+    for &c in &foot.colliders {
+        for pair in world.narrow_phase.contact_pairs_with(c) {
+            let sign = if pair.collider1 == c { 1.0 } else { -1.0 };
+            for m in pair.manifolds() {
+                for p in &m.points {
+                    // `impulse` acts on collider1's body along `normal` ... pointing
+                    // from collider1 to collider2; the reaction on collider1 is -normal.
+                    force -= sign * m.data.normal * p.data.impulse / dt;
+                    depth = depth.max(-p.dist);
+                }
+            }
+        }
+    }
+    (force, depth)
+}
+
+/// Rotation about x by pi (flips z and y).
+pub(crate) fn flip_x() -> DQuat {
+    DQuat::from_rotation_x(std::f64::consts::PI)
+}

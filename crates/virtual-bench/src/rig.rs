@@ -1,0 +1,190 @@
+//! A foot test rig: the same foot and sensor as on the bench, hung from a mount
+//! that is either moved on a prescribed path (displacement-controlled, like a
+//! materials tester) or pressed with a prescribed force (a weightless slider
+//! on a vertical prismatic guide). Used for the static checks and the
+//! force-deflection curves of the feet, without the platform in the load path.
+//!
+//! Frames: world W (z up, origin on the ground plate's surface); the mount's
+//! body frame coincides with the sensor frame S and the foot frame F (level,
+//! x forward). `mount_height_m` is the height of S above the ground; the sole
+//! touches the ground when it equals the foot height.
+
+use rapier3d_f64::glamx::DVec3;
+use rapier3d_f64::prelude::*;
+use transfer::{Wrench, BASE_TICK_S};
+
+use crate::config::{BenchConfig, FootConfig};
+use crate::foot::{
+    build_foot, ground_contact, sensor_wrench, FootHandles, FOOT_GROUP, GROUND_GROUP,
+};
+use crate::sensor::SensorModel;
+
+/// How the rig's mount is driven.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RigMode {
+    /// Mount height prescribed every tick ([`FootRig::set_mount_height_m`]).
+    Displacement,
+    /// Mount pressed down with a force ([`FootRig::set_press_force_n`]); the
+    /// mount is weightless and slides on a frictionless vertical guide with
+    /// viscous damping `damping_nspm` (N s/m) to settle.
+    Force {
+        /// Damping of the guide, N s/m.
+        damping_nspm: f64,
+    },
+}
+
+/// The rig.
+pub struct FootRig {
+    world: PhysicsWorld,
+    mount: RigidBodyHandle,
+    foot: FootHandles,
+    foot_cfg: FootConfig,
+    mode: RigMode,
+    press_force_n: f64,
+    sensor: SensorModel,
+    reading: Wrench,
+    tick: u64,
+}
+
+impl FootRig {
+    /// A rig with the sole `clearance_m` above the ground, using the physics,
+    /// ground and sensor settings of `bench`.
+    pub fn new(bench: &BenchConfig, foot: &FootConfig, mode: RigMode, clearance_m: f64) -> Self {
+        let mut world = PhysicsWorld::new();
+        crate::bench::configure_world(&mut world, bench);
+        let g = &bench.ground;
+        let ground = world.insert_body(RigidBodyBuilder::fixed());
+        world.insert_collider(
+            ColliderBuilder::cuboid(g.half_length_m, g.half_width_m, 0.01)
+                .translation(DVec3::new(0.0, 0.0, -0.01))
+                .friction(g.friction)
+                .collision_groups(InteractionGroups::new(
+                    GROUND_GROUP,
+                    FOOT_GROUP,
+                    InteractionTestMode::And,
+                )),
+            Some(ground),
+        );
+        let z0 = foot.height_m + clearance_m;
+        let pose = Pose::from_translation(DVec3::new(0.0, 0.0, z0));
+        let mount = match mode {
+            RigMode::Displacement => {
+                world.insert_body(RigidBodyBuilder::kinematic_position_based().pose(pose))
+            }
+            RigMode::Force { damping_nspm } => {
+                let m = world.insert_body(
+                    RigidBodyBuilder::dynamic()
+                        .pose(pose)
+                        .can_sleep(false)
+                        .gravity_scale(0.0)
+                        .additional_mass_properties(MassProperties::new(
+                            DVec3::ZERO,
+                            1.0,
+                            DVec3::splat(0.01),
+                        )),
+                );
+                // Vertical guide, no rotation; damping as a velocity motor.
+                let guide = PrismaticJointBuilder::new(DVec3::Z)
+                    .local_anchor1(DVec3::new(0.0, 0.0, z0))
+                    .local_anchor2(DVec3::ZERO)
+                    .motor_model(MotorModel::ForceBased)
+                    .motor_velocity(0.0, damping_nspm)
+                    .contacts_enabled(false)
+                    .build();
+                world.insert_impulse_joint(ground, m, guide);
+                m
+            }
+        };
+        let foot_h = build_foot(&mut world, mount, Pose::IDENTITY, pose, foot, &bench.sensor);
+        Self {
+            world,
+            mount,
+            foot: foot_h,
+            foot_cfg: foot.clone(),
+            mode,
+            press_force_n: 0.0,
+            sensor: SensorModel::new(&bench.sensor),
+            reading: Wrench::default(),
+            tick: 0,
+        }
+    }
+
+    /// Prescribes the mount height for the next tick (displacement mode), m.
+    pub fn set_mount_height_m(&mut self, z_m: f64) {
+        assert_eq!(self.mode, RigMode::Displacement, "rig is force-driven");
+        self.world.bodies[self.mount].set_next_kinematic_translation(DVec3::new(0.0, 0.0, z_m));
+    }
+
+    /// Sets the downward press force on the mount (force mode), N.
+    pub fn set_press_force_n(&mut self, f_n: f64) {
+        assert!(
+            matches!(self.mode, RigMode::Force { .. }),
+            "rig is displacement-driven"
+        );
+        self.press_force_n = f_n;
+    }
+
+    /// Advances one base tick.
+    pub fn step(&mut self) {
+        if matches!(self.mode, RigMode::Force { .. }) {
+            let b = &mut self.world.bodies[self.mount];
+            b.reset_forces(false);
+            b.add_force(DVec3::new(0.0, 0.0, -self.press_force_n), true);
+        }
+        self.world.step();
+        self.tick += 1;
+        let w = self.true_wrench();
+        self.reading = self.sensor.sample(&w);
+    }
+
+    /// Mount (sensor origin) height above the ground, m.
+    pub fn mount_height_m(&self) -> f64 {
+        self.world.bodies[self.mount].translation().z
+    }
+
+    /// Keel origin (foot frame F) height above the ground, m.
+    pub fn keel_height_m(&self) -> f64 {
+        self.world.bodies[self.foot.keel].translation().z
+    }
+
+    /// True wrench on the mount, sensor frame (here parallel to the world).
+    pub fn true_wrench(&self) -> Wrench {
+        sensor_wrench(&self.world, self.foot.sensor_joint)
+    }
+
+    /// The sensor model's reading of the last tick.
+    pub fn reading(&self) -> Wrench {
+        self.reading
+    }
+
+    /// Ground reaction on the foot (normal part, world, N) and the deepest
+    /// penetration, m.
+    pub fn ground_contact(&self) -> (DVec3, f64) {
+        ground_contact(&self.world, &self.foot)
+    }
+
+    /// Mass of everything below the sensor, kg.
+    pub fn load_mass_kg(&self) -> f64 {
+        self.foot.load_mass_kg
+    }
+
+    /// The foot config.
+    pub fn foot(&self) -> &FootConfig {
+        &self.foot_cfg
+    }
+
+    /// Ticks done.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Time simulated, s.
+    pub fn time_s(&self) -> f64 {
+        self.tick as f64 * BASE_TICK_S
+    }
+
+    /// Gravity magnitude, m/s^2.
+    pub fn gravity_mps2(&self) -> f64 {
+        -self.world.gravity.z
+    }
+}
