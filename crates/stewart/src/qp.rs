@@ -8,6 +8,10 @@
 //! written for clarabel as `A = [G; -G]`, `b = [hi; -lo]`, 12 nonnegative cones.
 //! Built once; each solve overwrites `q`, `A` and `b` in place through clarabel's
 //! data-update API (no re-factorisation of the sparsity pattern, no new solver).
+//!
+//! Allocation: everything here is preallocated; clarabel 0.11's `solve()` itself
+//! makes about one small heap allocation per call (its HashMap-based timers),
+//! which cannot be switched off from outside. `tests/no_alloc.rs` bounds it.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
