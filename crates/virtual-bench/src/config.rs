@@ -495,3 +495,38 @@ impl FootConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_configs_parse_and_validate() {
+        BenchConfig::default_config();
+        assert_eq!(FootConfig::shipped().len(), 3);
+    }
+
+    #[test]
+    fn unknown_key_is_refused() {
+        let text = include_str!("../../../configs/feet/c-walk.toml").to_string()
+            + "\nheel_stifness = 1.0\n";
+        let e = FootConfig::from_toml_str(&text).unwrap_err();
+        assert!(matches!(e, ConfigError::Parse(_)), "{e}");
+        assert!(e.to_string().contains("heel_stifness"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_names_key_value_and_range() {
+        let mut c = BenchConfig::default_config();
+        c.sensor.cutoff_hz = 9000.0;
+        let s = c.validate().unwrap_err().to_string();
+        assert!(
+            s.contains("sensor.cutoff_hz") && s.contains("9000") && s.contains("2500"),
+            "{s}"
+        );
+        let mut f = FootConfig::c_walk();
+        f.heel_stiffness_npm = f64::NAN;
+        let s = f.validate().unwrap_err().to_string();
+        assert!(s.contains("heel_stiffness_npm") && s.contains("NaN"), "{s}");
+    }
+}
