@@ -138,6 +138,11 @@ fn unloaded_platform_tracks_2hz_20mm_sine_and_loaded_one_lags() {
         "loaded error {err_load} vs free {err_free}"
     );
     assert!(peak > 5_000.0, "peak force {peak} N");
+    // The paper's finding: the overloaded platform lags its command (measured: 25 ms).
+    assert!(
+        lag_load >= 0.010 && lag_load > lag_free + 0.005,
+        "loaded lag {lag_load} s vs free {lag_free} s"
+    );
 }
 
 #[test]
