@@ -90,7 +90,7 @@ pub struct VirtualBench {
     foot: FootHandles,
     max_force_n: f64,
     no_load_speed_mps: Option<f64>,
-    damping_nspm: f64,
+    damping_n_s_per_m: f64,
     encoder_resolution_m: f64,
     command_n: [f64; LEGS],
     applied_n: [f64; LEGS],
@@ -236,7 +236,7 @@ impl VirtualBench {
             foot: foot_h,
             max_force_n,
             no_load_speed_mps: d.no_load_speed_mps,
-            damping_nspm: d.viscous_damping_nspm,
+            damping_n_s_per_m: d.viscous_damping_n_s_per_m,
             encoder_resolution_m: bench.encoders.resolution_m,
             command_n: [0.0; LEGS],
             applied_n: [0.0; LEGS],
@@ -389,7 +389,7 @@ impl Bench for VirtualBench {
             let (_, speed, u) = self.leg_state(i);
             let f = self.drive_force(i, speed);
             self.applied_n[i] = f;
-            let total = f - self.damping_nspm * speed;
+            let total = f - self.damping_n_s_per_m * speed;
             let (cyl, pis) = (self.legs[i].cylinder, self.legs[i].piston);
             let b = &mut self.world.bodies[pis];
             b.reset_forces(false);

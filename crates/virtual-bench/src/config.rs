@@ -2,7 +2,7 @@
 //! the prosthetic feet (`configs/feet/*.toml`).
 //!
 //! Every key carries its unit in its name (`_m`, `_n`, `_nm`, `_kg`, `_hz`,
-//! `_npm` = N/m, `_nspm` = N s/m, `_mps` = m/s). All structs use
+//! `_n_per_m` = N/m, `_n_s_per_m` = N s/m, `_n_m_per_rad` = N m/rad, `_mps` = m/s). All structs use
 //! `#[serde(deny_unknown_fields)]`; [`BenchConfig::validate`] and
 //! [`FootConfig::validate`] refuse out-of-range values with an error naming the
 //! key, the value and the valid range.
@@ -123,7 +123,7 @@ pub struct DriveConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub no_load_speed_mps: Option<f64>,
     /// Viscous friction of a drive, N s/m.
-    pub viscous_damping_nspm: f64,
+    pub viscous_damping_n_s_per_m: f64,
     /// Mass of the cylinder housing (rotates with the leg, does not translate
     /// along it), kg.
     pub cylinder_mass_kg: f64,
@@ -171,9 +171,9 @@ pub struct SensorConfig {
     /// Bandwidth of the first-order low-pass (charge amplifier), Hz (0 = none).
     pub cutoff_hz: f64,
     /// Translational stiffness of the sensor element, N/m.
-    pub stiffness_force_npm: f64,
+    pub stiffness_force_n_per_m: f64,
     /// Rotational stiffness of the sensor element, N m/rad.
-    pub stiffness_torque_nmprad: f64,
+    pub stiffness_torque_n_m_per_rad: f64,
     /// Damping ratio of the sensor element, -.
     pub damping_ratio: f64,
     /// Mass of the sensor's lower half (moves with the foot), kg.
@@ -255,14 +255,14 @@ impl SensorConfig {
         // The filter is discretised at 0.2 ms; above Nyquist (2.5 kHz) it is meaningless.
         check(&k("cutoff_hz"), self.cutoff_hz, 0.0, 2500.0)?;
         check(
-            &k("stiffness_force_npm"),
-            self.stiffness_force_npm,
+            &k("stiffness_force_n_per_m"),
+            self.stiffness_force_n_per_m,
             1e5,
             1e11,
         )?;
         check(
-            &k("stiffness_torque_nmprad"),
-            self.stiffness_torque_nmprad,
+            &k("stiffness_torque_n_m_per_rad"),
+            self.stiffness_torque_n_m_per_rad,
             1e3,
             1e9,
         )?;
@@ -326,8 +326,8 @@ impl BenchConfig {
             check_pos("drives.no_load_speed_mps", v, 100.0)?;
         }
         check(
-            "drives.viscous_damping_nspm",
-            d.viscous_damping_nspm,
+            "drives.viscous_damping_n_s_per_m",
+            d.viscous_damping_n_s_per_m,
             0.0,
             1e5,
         )?;
@@ -366,7 +366,7 @@ impl BenchConfig {
 /// Stiffnesses are given as the **linear vertical stiffness at the contact
 /// point** (small deflection); the joint's torsional stiffness is
 /// `k * length^2`. Pressed flat (heel and toe loaded, keel held level) the foot's
-/// vertical stiffness is `heel_stiffness_npm + forefoot_stiffness_npm`.
+/// vertical stiffness is `heel_stiffness_n_per_m + forefoot_stiffness_n_per_m`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FootConfig {
@@ -385,13 +385,13 @@ pub struct FootConfig {
     /// Radius of the contact capsules, m.
     pub contact_radius_m: f64,
     /// Heel spring, linear at the heel contact, N/m.
-    pub heel_stiffness_npm: f64,
+    pub heel_stiffness_n_per_m: f64,
     /// Forefoot spring, linear at the toe contact, N/m.
-    pub forefoot_stiffness_npm: f64,
+    pub forefoot_stiffness_n_per_m: f64,
     /// Heel damping, linear at the heel contact, N s/m.
-    pub heel_damping_nspm: f64,
+    pub heel_damping_n_s_per_m: f64,
     /// Forefoot damping, linear at the toe contact, N s/m.
-    pub forefoot_damping_nspm: f64,
+    pub forefoot_damping_n_s_per_m: f64,
     /// Spring end stop: maximum deflection at the contact point, m.
     pub max_deflection_m: f64,
     /// Position of the midfoot contact ahead of the pylon axis, m.
@@ -446,11 +446,11 @@ impl FootConfig {
 
     /// Vertical stiffness of the foot pressed flat, N/m (infinite for a rigid
     /// keel).
-    pub fn flat_stiffness_npm(&self) -> f64 {
+    pub fn flat_stiffness_n_per_m(&self) -> f64 {
         if self.rigid_keel {
             f64::INFINITY
         } else {
-            self.heel_stiffness_npm + self.forefoot_stiffness_npm
+            self.heel_stiffness_n_per_m + self.forefoot_stiffness_n_per_m
         }
     }
 
@@ -466,17 +466,27 @@ impl FootConfig {
         check("forefoot_length_m", self.forefoot_length_m, 0.03, 0.4)?;
         check("width_m", self.width_m, 0.01, 0.2)?;
         check("contact_radius_m", self.contact_radius_m, 0.002, 0.02)?;
-        check("heel_stiffness_npm", self.heel_stiffness_npm, 1e3, 1e7)?;
         check(
-            "forefoot_stiffness_npm",
-            self.forefoot_stiffness_npm,
+            "heel_stiffness_n_per_m",
+            self.heel_stiffness_n_per_m,
             1e3,
             1e7,
         )?;
-        check("heel_damping_nspm", self.heel_damping_nspm, 0.0, 1e5)?;
         check(
-            "forefoot_damping_nspm",
-            self.forefoot_damping_nspm,
+            "forefoot_stiffness_n_per_m",
+            self.forefoot_stiffness_n_per_m,
+            1e3,
+            1e7,
+        )?;
+        check(
+            "heel_damping_n_s_per_m",
+            self.heel_damping_n_s_per_m,
+            0.0,
+            1e5,
+        )?;
+        check(
+            "forefoot_damping_n_s_per_m",
+            self.forefoot_damping_n_s_per_m,
             0.0,
             1e5,
         )?;
@@ -525,8 +535,11 @@ mod tests {
             "{s}"
         );
         let mut f = FootConfig::c_walk();
-        f.heel_stiffness_npm = f64::NAN;
+        f.heel_stiffness_n_per_m = f64::NAN;
         let s = f.validate().unwrap_err().to_string();
-        assert!(s.contains("heel_stiffness_npm") && s.contains("NaN"), "{s}");
+        assert!(
+            s.contains("heel_stiffness_n_per_m") && s.contains("NaN"),
+            "{s}"
+        );
     }
 }

@@ -149,14 +149,14 @@ pub fn build_foot(
     let (heel, heel_col) = segment(
         -foot.heel_length_m,
         foot.heel_mass_kg,
-        foot.heel_stiffness_npm,
-        foot.heel_damping_nspm,
+        foot.heel_stiffness_n_per_m,
+        foot.heel_damping_n_s_per_m,
     );
     let (forefoot, toe_col) = segment(
         foot.forefoot_length_m,
         foot.forefoot_mass_kg,
-        foot.forefoot_stiffness_npm,
-        foot.forefoot_damping_nspm,
+        foot.forefoot_stiffness_n_per_m,
+        foot.forefoot_damping_n_s_per_m,
     );
 
     let load_mass_kg = keel_mass + foot.heel_mass_kg + foot.forefoot_mass_kg;
@@ -180,8 +180,8 @@ fn insert_sensor_joint(
     sensor: &SensorConfig,
     load_mass_kg: f64,
 ) -> ImpulseJointHandle {
-    let k = sensor.stiffness_force_npm;
-    let kt = sensor.stiffness_torque_nmprad;
+    let k = sensor.stiffness_force_n_per_m;
+    let kt = sensor.stiffness_torque_n_m_per_rad;
     let d = 2.0 * sensor.damping_ratio * (k * load_mass_kg).sqrt();
     // Rotational damping with a nominal 1e-3 kg m^2 load inertia.
     let dt = 2.0 * sensor.damping_ratio * (kt * 1e-3).sqrt();

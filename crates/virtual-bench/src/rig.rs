@@ -26,10 +26,10 @@ pub enum RigMode {
     Displacement,
     /// Mount pressed down with a force ([`FootRig::set_press_force_n`]); the
     /// mount is weightless and slides on a frictionless vertical guide with
-    /// viscous damping `damping_nspm` (N s/m) to settle.
+    /// viscous damping `damping_n_s_per_m` (N s/m) to settle.
     Force {
         /// Damping of the guide, N s/m.
-        damping_nspm: f64,
+        damping_n_s_per_m: f64,
     },
 }
 
@@ -71,7 +71,7 @@ impl FootRig {
             RigMode::Displacement => {
                 world.insert_body(RigidBodyBuilder::kinematic_position_based().pose(pose))
             }
-            RigMode::Force { damping_nspm } => {
+            RigMode::Force { damping_n_s_per_m } => {
                 let m = world.insert_body(
                     RigidBodyBuilder::dynamic()
                         .pose(pose)
@@ -88,7 +88,7 @@ impl FootRig {
                     .local_anchor1(DVec3::new(0.0, 0.0, z0))
                     .local_anchor2(DVec3::ZERO)
                     .motor_model(MotorModel::ForceBased)
-                    .motor_velocity(0.0, damping_nspm)
+                    .motor_velocity(0.0, damping_n_s_per_m)
                     .contacts_enabled(false)
                     .build();
                 world.insert_impulse_joint(ground, m, guide);

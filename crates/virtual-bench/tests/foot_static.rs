@@ -48,7 +48,7 @@ fn pressed_foot_reads_the_press_force_within_one_percent_and_ground_carries_all(
                 &ideal_bench(),
                 &foot,
                 RigMode::Force {
-                    damping_nspm: 2000.0,
+                    damping_n_s_per_m: 2000.0,
                 },
                 0.001,
             );
@@ -96,7 +96,7 @@ fn measured_stiffness(foot: &FootConfig, max_force_n: f64) -> f64 {
     let k0 = rig.keel_height_m();
     // 10 mm/s; 0.5 mm/s for the rigid foot (enough points on its steep curve).
     let speed = if foot.rigid_keel { 0.0005 } else { 0.01 }; // m/s
-    let travel = max_force_n / foot.flat_stiffness_npm().min(1e6) + 0.0006;
+    let travel = max_force_n / foot.flat_stiffness_n_per_m().min(1e6) + 0.0006;
     let ticks = (travel / speed / 2e-4) as usize;
     let mut xs = Vec::new();
     let mut ys = Vec::new();
@@ -123,7 +123,7 @@ fn measured_stiffness(foot: &FootConfig, max_force_n: f64) -> f64 {
 fn force_deflection_stiffness_matches_config_within_five_percent() {
     for foot in FootConfig::shipped() {
         // Small-deflection stiffness: load up to 5 mm deflection (at most 400 N).
-        let f_max = (foot.flat_stiffness_npm() * 0.005).min(400.0);
+        let f_max = (foot.flat_stiffness_n_per_m() * 0.005).min(400.0);
         let k = measured_stiffness(&foot, f_max);
         if foot.rigid_keel {
             // Rigid: only the contact and the sensor deflect.
@@ -131,7 +131,7 @@ fn force_deflection_stiffness_matches_config_within_five_percent() {
             assert!(k > 1e6, "{}: rigid foot only {k} N/m", foot.name);
             continue;
         }
-        let expect = foot.flat_stiffness_npm();
+        let expect = foot.flat_stiffness_n_per_m();
         eprintln!(
             "{}: measured {k:.0} N/m, config {expect:.0} N/m, err {:.2} %",
             foot.name,
