@@ -239,43 +239,68 @@ pub enum StepError {
     },
 }
 
-/// Parameters in the units and form the step uses.
+/// Parameters in the form the step uses, SI units, named after the paper's symbols.
 #[derive(Debug, Clone, Copy)]
 struct P {
+    /// m_VPP, kg.
     m: f64,
+    /// J_VPP, kg m^2.
     j: f64,
+    /// r_VPP, m.
     r_vpp: f64,
+    /// r_h, m.
     r_h: f64,
+    /// g, m/s^2.
     g: f64,
+    /// l_0 of an intact leg, m.
     l0: f64,
+    /// k_L, N/m.
     k: f64,
+    /// alpha_0, rad, and its sine, cosine and cotangent.
     alpha0: f64,
     sin_alpha0: f64,
     cos_alpha0: f64,
     cot_alpha0: f64,
+    /// l_0,u, m.
     l0u: f64,
+    /// k_u, N/m.
     ku: f64,
+    /// d_u, N s/m.
     du: f64,
+    /// m_IFP, kg.
     m_ifp: f64,
+    /// h_f, m.
     h_f: f64,
+    /// Whether Eq. (9) applies to this model.
     cop_on: bool,
+    /// l_h, m.
     l_heel: f64,
+    /// l_ff, m.
     l_ff: f64,
+    /// alpha_TO, rad.
     alpha_to: f64,
+    /// dT_hat, s.
     dt: f64,
+    /// Fall criterion: minimum hip height, m.
     min_hip: f64,
+    /// Fall criterion: maximum |phi|, rad.
     max_pitch: f64,
 }
 
 /// The state vector.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct S {
+    /// CoM position x, y, m.
     x: f64,
     y: f64,
+    /// phi_VPP, rad.
     phi: f64,
+    /// CoM velocity, m/s.
     vx: f64,
     vy: f64,
+    /// dphi_VPP/dt, rad/s.
     w: f64,
+    /// l_u, m, and dl_u/dt, m/s (amputee model).
     lu: f64,
     vu: f64,
 }
