@@ -131,6 +131,48 @@ fn grf_points_from_cop_to_vpp() {
     }
 }
 
+/// The reported GRFs are the forces that move the VPP model: Eq. (5)-(7) recovered from
+/// consecutive samples (explicit Euler: v_{k+1} = v_k + dT a_k).
+#[test]
+fn reported_grfs_drive_the_vpp_model() {
+    let mut c = default_config();
+    c.cop_shift.in_vpp_model = true;
+    let (m, j, g, dt) = (
+        c.body.mass_kg,
+        c.body.inertia_kg_m2,
+        c.body.gravity_mps2,
+        c.integration.time_step_s,
+    );
+    let (_, s) = collect(&c, ModelKind::Vpp, StopRule::Strides(1));
+    let mut worst = [0.0f64; 3];
+    for w in s.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let mut f = [0.0, -m * g];
+        let mut tau = 0.0;
+        for leg in [&a.left, &a.right] {
+            if leg.stance {
+                f[0] += leg.grf_n[0];
+                f[1] += leg.grf_n[1];
+                // Eq. (7): moment about the CoM of the GRF through the VPP.
+                let r = [a.vpp_m[0] - a.com_m[0], a.vpp_m[1] - a.com_m[1]];
+                tau += r[0] * leg.grf_n[1] - r[1] * leg.grf_n[0];
+            }
+        }
+        let acc = [
+            (b.com_velocity_mps[0] - a.com_velocity_mps[0]) / dt,
+            (b.com_velocity_mps[1] - a.com_velocity_mps[1]) / dt,
+            (b.pitch_rate_radps - a.pitch_rate_radps) / dt,
+        ];
+        worst[0] = worst[0].max((m * acc[0] - f[0]).abs());
+        worst[1] = worst[1].max((m * acc[1] - f[1]).abs());
+        worst[2] = worst[2].max((-j * acc[2] - tau).abs());
+    }
+    assert!(
+        worst.iter().all(|w| *w < 1e-6),
+        "EoM residuals {worst:?} (N, N, N m)"
+    );
+}
+
 /// The dissipated-energy account equals the integral of d_u (dl_u/dt)^2 over the trace
 /// (trapezoidal quadrature of the logged rate), and it closes the energy balance of a
 /// configuration whose only loss is d_u.
