@@ -1,5 +1,6 @@
 //! The virtual bench: an inverted 6-UPS hexapod in rapier moving the foot over
-//! a fixed ground plate. See `ARCHITECTURE-bench.md` for the drawing.
+//! a fixed ground plate. See `ARCHITECTURE.md`, section
+//! "virtual-bench", for the drawing.
 //!
 //! Frames (all right-handed, SI):
 //!
@@ -291,6 +292,29 @@ impl VirtualBench {
     /// Height of the foot frame origin (interface) above the ground, m.
     pub fn foot_interface_height_m(&self) -> f64 {
         self.world.bodies[self.foot.keel].translation().z
+    }
+
+    /// Ground truth: velocity of the foot frame origin (the interface point,
+    /// = sensor origin) in the world frame W, m/s (x forward, z up).
+    pub fn foot_interface_velocity_mps(&self) -> Vector3<f64> {
+        let keel = &self.world.bodies[self.foot.keel];
+        to_na_v(keel.velocity_at_point(keel.translation()))
+    }
+
+    /// Clamps a point-like test weight of `mass_kg` to the keel at `position_m`
+    /// in the foot frame F. Returns the new load mass, kg. Errors name
+    /// `payload.mass_kg` (in (0, 500] kg) or `payload.position_m[i]` (+-0.5 m).
+    pub fn add_payload(&mut self, mass_kg: f64, position_m: [f64; 3]) -> Result<f64, ConfigError> {
+        crate::config::check_pos("payload.mass_kg", mass_kg, 500.0)?;
+        for (i, &p) in position_m.iter().enumerate() {
+            crate::config::check(&format!("payload.position_m[{i}]"), p, -0.5, 0.5)?;
+        }
+        Ok(crate::foot::attach_payload(
+            &mut self.world,
+            &mut self.foot,
+            mass_kg,
+            position_m,
+        ))
     }
 
     /// Drive force limit, N.

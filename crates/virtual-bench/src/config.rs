@@ -28,6 +28,14 @@ pub enum ConfigError {
     /// The stewart platform configuration was refused.
     #[error("stewart config: {0}")]
     Stewart(String),
+    /// A key that must be given is absent, or one that must be absent is given.
+    #[error("`{key}`: {reason}")]
+    Inconsistent {
+        /// Full key, e.g. `heel_stiffness_n_per_m`.
+        key: String,
+        /// Why the combination is refused.
+        reason: String,
+    },
 }
 
 pub(crate) fn check(key: &str, value: f64, min: f64, max: f64) -> Result<(), ConfigError> {
@@ -52,6 +60,22 @@ pub(crate) fn check_pos(key: &str, value: f64, max: f64) -> Result<(), ConfigErr
             valid: format!("(0, {max}]"),
         })
     }
+}
+
+/// The springs of a sprung foot (see [`FootConfig`]), all linear at the contact
+/// point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootSprings {
+    /// Heel spring, N/m.
+    pub heel_stiffness_n_per_m: f64,
+    /// Forefoot spring, N/m.
+    pub forefoot_stiffness_n_per_m: f64,
+    /// Heel damping, N s/m.
+    pub heel_damping_n_s_per_m: f64,
+    /// Forefoot damping, N s/m.
+    pub forefoot_damping_n_s_per_m: f64,
+    /// End stop: maximum deflection at the contact point, m.
+    pub max_deflection_m: f64,
 }
 
 /// Root of `configs/bench-default.toml`.
@@ -366,7 +390,16 @@ impl BenchConfig {
 /// Stiffnesses are given as the **linear vertical stiffness at the contact
 /// point** (small deflection); the joint's torsional stiffness is
 /// `k * length^2`. Pressed flat (heel and toe loaded, keel held level) the foot's
-/// vertical stiffness is `heel_stiffness_n_per_m + forefoot_stiffness_n_per_m`.
+/// vertical stiffness is `heel_stiffness_n_per_m + forefoot_stiffness_n_per_m`;
+/// loaded under the heel only (toe only) it is the heel (forefoot) value.
+///
+/// **Rigid foot** (`rigid_keel = true`): keel, heel and forefoot are one rigid
+/// body (the heel, midfoot and toe colliders are all on the keel); there are no
+/// springs, so the spring keys (`heel_/forefoot_stiffness_n_per_m`,
+/// `heel_/forefoot_damping_n_s_per_m`, `max_deflection_m`) must be absent and
+/// validation refuses them. The only compliances left in the load path are the
+/// sensor element and rapier's contact regularisation (measured at the keel:
+/// > 5e7 N/m flat, heel only and toe only). For a sprung foot those five keys are required.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FootConfig {
@@ -384,16 +417,22 @@ pub struct FootConfig {
     pub width_m: f64,
     /// Radius of the contact capsules, m.
     pub contact_radius_m: f64,
-    /// Heel spring, linear at the heel contact, N/m.
-    pub heel_stiffness_n_per_m: f64,
-    /// Forefoot spring, linear at the toe contact, N/m.
-    pub forefoot_stiffness_n_per_m: f64,
-    /// Heel damping, linear at the heel contact, N s/m.
-    pub heel_damping_n_s_per_m: f64,
-    /// Forefoot damping, linear at the toe contact, N s/m.
-    pub forefoot_damping_n_s_per_m: f64,
-    /// Spring end stop: maximum deflection at the contact point, m.
-    pub max_deflection_m: f64,
+    /// Heel spring, linear at the heel contact, N/m (sprung foot only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heel_stiffness_n_per_m: Option<f64>,
+    /// Forefoot spring, linear at the toe contact, N/m (sprung foot only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forefoot_stiffness_n_per_m: Option<f64>,
+    /// Heel damping, linear at the heel contact, N s/m (sprung foot only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heel_damping_n_s_per_m: Option<f64>,
+    /// Forefoot damping, linear at the toe contact, N s/m (sprung foot only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forefoot_damping_n_s_per_m: Option<f64>,
+    /// Spring end stop: maximum deflection at the contact point, m (sprung foot
+    /// only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_deflection_m: Option<f64>,
     /// Position of the midfoot contact ahead of the pylon axis, m.
     pub midfoot_x_m: f64,
     /// Gap between the midfoot contact and the ground when the springs are
@@ -407,8 +446,8 @@ pub struct FootConfig {
     pub heel_mass_kg: f64,
     /// Mass of the forefoot segment, kg.
     pub forefoot_mass_kg: f64,
-    /// Lock the heel and forefoot joints (a rigid foot): the stiffness keys are
-    /// then ignored and the foot is as stiff as the contact allows.
+    /// A rigid foot: keel, heel and forefoot are one body, no springs; the
+    /// spring keys must then be absent (see the type's docs).
     #[serde(default)]
     pub rigid_keel: bool,
 }
@@ -447,11 +486,25 @@ impl FootConfig {
     /// Vertical stiffness of the foot pressed flat, N/m (infinite for a rigid
     /// keel).
     pub fn flat_stiffness_n_per_m(&self) -> f64 {
-        if self.rigid_keel {
-            f64::INFINITY
-        } else {
-            self.heel_stiffness_n_per_m + self.forefoot_stiffness_n_per_m
+        match self.springs() {
+            Some(s) => s.heel_stiffness_n_per_m + s.forefoot_stiffness_n_per_m,
+            None => f64::INFINITY,
         }
+    }
+
+    /// The heel and forefoot springs; `None` for a rigid foot (or a sprung foot
+    /// whose spring keys are missing, which validation refuses).
+    pub fn springs(&self) -> Option<FootSprings> {
+        if self.rigid_keel {
+            return None;
+        }
+        Some(FootSprings {
+            heel_stiffness_n_per_m: self.heel_stiffness_n_per_m?,
+            forefoot_stiffness_n_per_m: self.forefoot_stiffness_n_per_m?,
+            heel_damping_n_s_per_m: self.heel_damping_n_s_per_m?,
+            forefoot_damping_n_s_per_m: self.forefoot_damping_n_s_per_m?,
+            max_deflection_m: self.max_deflection_m?,
+        })
     }
 
     /// Total mass, kg.
@@ -466,31 +519,52 @@ impl FootConfig {
         check("forefoot_length_m", self.forefoot_length_m, 0.03, 0.4)?;
         check("width_m", self.width_m, 0.01, 0.2)?;
         check("contact_radius_m", self.contact_radius_m, 0.002, 0.02)?;
-        check(
-            "heel_stiffness_n_per_m",
-            self.heel_stiffness_n_per_m,
-            1e3,
-            1e7,
-        )?;
-        check(
-            "forefoot_stiffness_n_per_m",
-            self.forefoot_stiffness_n_per_m,
-            1e3,
-            1e7,
-        )?;
-        check(
-            "heel_damping_n_s_per_m",
-            self.heel_damping_n_s_per_m,
-            0.0,
-            1e5,
-        )?;
-        check(
-            "forefoot_damping_n_s_per_m",
-            self.forefoot_damping_n_s_per_m,
-            0.0,
-            1e5,
-        )?;
-        check_pos("max_deflection_m", self.max_deflection_m, 0.1)?;
+        let spring_keys: [(&str, Option<f64>, f64, f64); 5] = [
+            (
+                "heel_stiffness_n_per_m",
+                self.heel_stiffness_n_per_m,
+                1e3,
+                1e7,
+            ),
+            (
+                "forefoot_stiffness_n_per_m",
+                self.forefoot_stiffness_n_per_m,
+                1e3,
+                1e7,
+            ),
+            (
+                "heel_damping_n_s_per_m",
+                self.heel_damping_n_s_per_m,
+                0.0,
+                1e5,
+            ),
+            (
+                "forefoot_damping_n_s_per_m",
+                self.forefoot_damping_n_s_per_m,
+                0.0,
+                1e5,
+            ),
+            ("max_deflection_m", self.max_deflection_m, 1e-4, 0.1),
+        ];
+        for (key, value, min, max) in spring_keys {
+            match (self.rigid_keel, value) {
+                (true, Some(_)) => {
+                    return Err(ConfigError::Inconsistent {
+                        key: key.into(),
+                        reason: "must be absent for a rigid foot (`rigid_keel = true`: no springs)"
+                            .into(),
+                    })
+                }
+                (false, None) => {
+                    return Err(ConfigError::Inconsistent {
+                        key: key.into(),
+                        reason: "required for a sprung foot (`rigid_keel = false`)".into(),
+                    })
+                }
+                (false, Some(v)) => check(key, v, min, max)?,
+                (true, None) => {}
+            }
+        }
         check(
             "midfoot_x_m",
             self.midfoot_x_m,
@@ -535,11 +609,37 @@ mod tests {
             "{s}"
         );
         let mut f = FootConfig::c_walk();
-        f.heel_stiffness_n_per_m = f64::NAN;
+        f.heel_stiffness_n_per_m = Some(f64::NAN);
         let s = f.validate().unwrap_err().to_string();
         assert!(
             s.contains("heel_stiffness_n_per_m") && s.contains("NaN"),
             "{s}"
+        );
+    }
+
+    #[test]
+    fn rigid_foot_refuses_spring_keys_and_sprung_foot_requires_them() {
+        let text = include_str!("../../../configs/feet/rigid.toml").to_string()
+            + "\nheel_stiffness_n_per_m = 1e6\n";
+        let s = FootConfig::from_toml_str(&text).unwrap_err().to_string();
+        assert!(
+            s.contains("heel_stiffness_n_per_m") && s.contains("absent"),
+            "{s}"
+        );
+        let mut f = FootConfig::c_walk();
+        f.max_deflection_m = None;
+        let s = f.validate().unwrap_err().to_string();
+        assert!(
+            s.contains("max_deflection_m") && s.contains("required"),
+            "{s}"
+        );
+        assert!(FootConfig::rigid().springs().is_none());
+        assert_eq!(
+            FootConfig::c_walk()
+                .springs()
+                .unwrap()
+                .heel_stiffness_n_per_m,
+            30_000.0
         );
     }
 }

@@ -70,11 +70,28 @@ fn foot_collider(foot: &FootConfig, centre: DVec3) -> ColliderBuilder {
         ))
 }
 
+/// Inertia of a body about axes through a point, given its mass, its centre of
+/// mass relative to that point and its principal inertia at the centre of mass
+/// (axes parallel to the point's frame), kg m^2 (parallel-axis theorem).
+fn inertia_about(m: f64, com: DVec3, at_com: DVec3) -> DVec3 {
+    DVec3::new(
+        at_com.x + m * (com.y * com.y + com.z * com.z),
+        at_com.y + m * (com.x * com.x + com.z * com.z),
+        at_com.z + m * (com.x * com.x + com.y * com.y),
+    )
+}
+
 /// Builds the foot hanging from `mount` through the sensor joint.
 ///
 /// `sensor_on_mount` is the sensor frame S in the mount's body frame;
 /// `foot_pose_world` is the world pose of S (= F) at build time, consistent with
 /// the mount's pose.
+///
+/// A sprung foot is three bodies (keel, heel and forefoot segment, joined by
+/// sprung revolute joints). A rigid foot (`rigid_keel`) is one body: the heel,
+/// midfoot and toe colliders and all three masses are on the keel (one body
+/// rather than three welded by fixed joints, whose iterative solve would yield
+/// under the drives' full force).
 pub fn build_foot(
     world: &mut PhysicsWorld,
     mount: RigidBodyHandle,
@@ -89,16 +106,17 @@ pub fn build_foot(
 
     // Keel: adapter + sensor lower half; CoM halfway down the pylon.
     let keel_mass = foot.keel_mass_kg + sensor.lower_mass_kg;
+    let keel_com = DVec3::new(0.0, 0.0, -0.5 * h);
+    let keel_inertia = box_inertia(keel_mass, 0.08, 0.06, h);
     let keel = world.insert_body(
         RigidBodyBuilder::dynamic()
             .pose(foot_pose_world)
             .can_sleep(false)
-            .additional_mass_properties(MassProperties::new(
-                DVec3::new(0.0, 0.0, -0.5 * h),
-                keel_mass,
-                box_inertia(keel_mass, 0.08, 0.06, h),
-            )),
+            .additional_mass_properties(MassProperties::new(keel_com, keel_mass, keel_inertia)),
     );
+    // Load inertia about the sensor origin (axes of S), kg m^2: sets the
+    // sensor element's rotational damping below.
+    let mut load_inertia_kg_m2 = inertia_about(keel_mass, keel_com, keel_inertia);
     let mid = world.insert_collider(
         foot_collider(
             foot,
@@ -107,61 +125,95 @@ pub fn build_foot(
         Some(keel),
     );
 
-    // Spring segments: body frame at the pivot, same orientation as F.
-    let seg_pose = foot_pose_world * Pose::from_translation(pivot);
-    let mut segment = |len_signed: f64, mass: f64, k_lin: f64, d_lin: f64| {
+    // A segment of signed length (heel < 0, toe > 0): mass properties in the
+    // segment's frame (origin at the pivot, same orientation as F).
+    let segment_mass = |len_signed: f64, mass: f64| {
         let len = len_signed.abs();
-        let body = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .pose(seg_pose)
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    DVec3::new(0.5 * len_signed, 0.0, 0.0),
-                    mass,
-                    box_inertia(mass, len, foot.width_m, 2.0 * r),
-                )),
-        );
-        let col = world.insert_collider(
-            foot_collider(foot, DVec3::new(len_signed, 0.0, 0.0)),
-            Some(body),
-        );
-        let theta_max = (foot.max_deflection_m / len).min(0.5);
-        if foot.rigid_keel {
-            let joint = FixedJointBuilder::new()
-                .local_anchor1(pivot)
-                .local_anchor2(DVec3::ZERO)
-                .contacts_enabled(false)
-                .build();
-            world.insert_impulse_joint(keel, body, joint);
-            return (body, col);
-        }
-        let joint = RevoluteJointBuilder::new(DVec3::Y)
-            .local_anchor1(pivot)
-            .local_anchor2(DVec3::ZERO)
-            .contacts_enabled(false)
-            .motor_model(MotorModel::ForceBased)
-            .motor_position(0.0, k_lin * len * len, d_lin * len * len)
-            .limits([-theta_max, theta_max])
-            .build();
-        world.insert_impulse_joint(keel, body, joint);
-        (body, col)
+        (
+            DVec3::new(0.5 * len_signed, 0.0, 0.0),
+            box_inertia(mass, len, foot.width_m, 2.0 * r),
+        )
     };
-    let (heel, heel_col) = segment(
-        -foot.heel_length_m,
-        foot.heel_mass_kg,
-        foot.heel_stiffness_n_per_m,
-        foot.heel_damping_n_s_per_m,
-    );
-    let (forefoot, toe_col) = segment(
-        foot.forefoot_length_m,
-        foot.forefoot_mass_kg,
-        foot.forefoot_stiffness_n_per_m,
-        foot.forefoot_damping_n_s_per_m,
-    );
+    let segments = [
+        (-foot.heel_length_m, foot.heel_mass_kg),
+        (foot.forefoot_length_m, foot.forefoot_mass_kg),
+    ];
+    let (heel, heel_col, forefoot, toe_col) = match foot.springs() {
+        None => {
+            // Rigid foot: the segments' masses and colliders on the keel.
+            let mut cols = [mid; 2];
+            for (i, &(len_signed, mass)) in segments.iter().enumerate() {
+                let (com, inertia) = segment_mass(len_signed, mass);
+                let com_f = pivot + com;
+                load_inertia_kg_m2 += inertia_about(mass, com_f, inertia);
+                let collider = ColliderBuilder::ball(r)
+                    .mass_properties(MassProperties::new(com_f - pivot, mass, inertia))
+                    .translation(pivot)
+                    .collision_groups(InteractionGroups::none());
+                world.insert_collider(collider, Some(keel));
+                cols[i] = world.insert_collider(
+                    foot_collider(foot, pivot + DVec3::new(len_signed, 0.0, 0.0)),
+                    Some(keel),
+                );
+            }
+            (keel, cols[0], keel, cols[1])
+        }
+        Some(springs) => {
+            let seg_pose = foot_pose_world * Pose::from_translation(pivot);
+            let params = [
+                (
+                    springs.heel_stiffness_n_per_m,
+                    springs.heel_damping_n_s_per_m,
+                ),
+                (
+                    springs.forefoot_stiffness_n_per_m,
+                    springs.forefoot_damping_n_s_per_m,
+                ),
+            ];
+            let mut out = Vec::with_capacity(2);
+            for (&(len_signed, mass), (k_lin_n_per_m, d_lin_n_s_per_m)) in
+                segments.iter().zip(params)
+            {
+                let len = len_signed.abs();
+                let (com, inertia) = segment_mass(len_signed, mass);
+                load_inertia_kg_m2 += inertia_about(mass, pivot + com, inertia);
+                let body = world.insert_body(
+                    RigidBodyBuilder::dynamic()
+                        .pose(seg_pose)
+                        .can_sleep(false)
+                        .additional_mass_properties(MassProperties::new(com, mass, inertia)),
+                );
+                let col = world.insert_collider(
+                    foot_collider(foot, DVec3::new(len_signed, 0.0, 0.0)),
+                    Some(body),
+                );
+                let theta_max_rad = (springs.max_deflection_m / len).min(0.5);
+                // Linear stiffness / damping at the contact -> torsional: k l^2.
+                let joint = RevoluteJointBuilder::new(DVec3::Y)
+                    .local_anchor1(pivot)
+                    .local_anchor2(DVec3::ZERO)
+                    .contacts_enabled(false)
+                    .motor_model(MotorModel::ForceBased)
+                    .motor_position(0.0, k_lin_n_per_m * len * len, d_lin_n_s_per_m * len * len)
+                    .limits([-theta_max_rad, theta_max_rad])
+                    .build();
+                world.insert_impulse_joint(keel, body, joint);
+                out.push((body, col));
+            }
+            (out[0].0, out[0].1, out[1].0, out[1].1)
+        }
+    };
 
     let load_mass_kg = keel_mass + foot.heel_mass_kg + foot.forefoot_mass_kg;
-    let sensor_joint =
-        insert_sensor_joint(world, mount, keel, sensor_on_mount, sensor, load_mass_kg);
+    let sensor_joint = insert_sensor_joint(
+        world,
+        mount,
+        keel,
+        sensor_on_mount,
+        sensor,
+        load_mass_kg,
+        load_inertia_kg_m2,
+    );
     FootHandles {
         keel,
         heel,
@@ -172,6 +224,32 @@ pub fn build_foot(
     }
 }
 
+/// Adds a point-like payload (a test weight clamped to the adapter) of
+/// `mass_kg` at `position_m` in the foot frame F to the keel. Returns the new
+/// load mass, kg.
+pub(crate) fn attach_payload(
+    world: &mut PhysicsWorld,
+    foot: &mut FootHandles,
+    mass_kg: f64,
+    position_m: [f64; 3],
+) -> f64 {
+    let p = DVec3::new(position_m[0], position_m[1], position_m[2]);
+    // Solid steel-like sphere of 10 mm radius: inertia 2/5 m r^2.
+    let i = 0.4 * mass_kg * 0.01 * 0.01;
+    let collider = ColliderBuilder::ball(0.01)
+        .mass_properties(MassProperties::new(DVec3::ZERO, mass_kg, DVec3::splat(i)))
+        .translation(p)
+        .collision_groups(InteractionGroups::none());
+    world.insert_collider(collider, Some(foot.keel));
+    foot.load_mass_kg += mass_kg;
+    foot.load_mass_kg
+}
+
+/// The sensor element: six stiff ForceBased position motors between the mount
+/// (frame1 = S) and the keel (frame2 = F). Damping ratio `sensor.damping_ratio`
+/// on each axis: translational about the load mass, rotational about the load's
+/// inertia about the sensor origin (`load_inertia_kg_m2`, per axis of S,
+/// computed from the foot's bodies in [`build_foot`]).
 fn insert_sensor_joint(
     world: &mut PhysicsWorld,
     mount: RigidBodyHandle,
@@ -179,23 +257,37 @@ fn insert_sensor_joint(
     sensor_on_mount: Pose,
     sensor: &SensorConfig,
     load_mass_kg: f64,
+    load_inertia_kg_m2: DVec3,
 ) -> ImpulseJointHandle {
-    let k = sensor.stiffness_force_n_per_m;
-    let kt = sensor.stiffness_torque_n_m_per_rad;
-    let d = 2.0 * sensor.damping_ratio * (k * load_mass_kg).sqrt();
-    // Rotational damping with a nominal 1e-3 kg m^2 load inertia.
-    let dt = 2.0 * sensor.damping_ratio * (kt * 1e-3).sqrt();
+    let k_n_per_m = sensor.stiffness_force_n_per_m;
+    let kt_n_m_per_rad = sensor.stiffness_torque_n_m_per_rad;
+    let zeta = sensor.damping_ratio;
+    let d_n_s_per_m = 2.0 * zeta * (k_n_per_m * load_mass_kg).sqrt();
+    let rot_damping_n_m_s_per_rad =
+        |inertia_kg_m2: f64| 2.0 * zeta * (kt_n_m_per_rad * inertia_kg_m2).sqrt();
     let mut b = GenericJointBuilder::new(JointAxesMask::empty())
         .local_frame1(sensor_on_mount)
         .local_frame2(Pose::IDENTITY)
         .contacts_enabled(false);
     for (axis, stiff, damp) in [
-        (JointAxis::LinX, k, d),
-        (JointAxis::LinY, k, d),
-        (JointAxis::LinZ, k, d),
-        (JointAxis::AngX, kt, dt),
-        (JointAxis::AngY, kt, dt),
-        (JointAxis::AngZ, kt, dt),
+        (JointAxis::LinX, k_n_per_m, d_n_s_per_m),
+        (JointAxis::LinY, k_n_per_m, d_n_s_per_m),
+        (JointAxis::LinZ, k_n_per_m, d_n_s_per_m),
+        (
+            JointAxis::AngX,
+            kt_n_m_per_rad,
+            rot_damping_n_m_s_per_rad(load_inertia_kg_m2.x),
+        ),
+        (
+            JointAxis::AngY,
+            kt_n_m_per_rad,
+            rot_damping_n_m_s_per_rad(load_inertia_kg_m2.y),
+        ),
+        (
+            JointAxis::AngZ,
+            kt_n_m_per_rad,
+            rot_damping_n_m_s_per_rad(load_inertia_kg_m2.z),
+        ),
     ] {
         b = b
             .motor_model(axis, MotorModel::ForceBased)

@@ -15,7 +15,7 @@
 //!   (`configs/feet/*.toml`): serde, `deny_unknown_fields`, validated.
 //! * [`SensorModel`]: noise (seeded), bias, quantisation, range, bandwidth.
 //!
-//! Frames are documented in [`bench`] and in `ARCHITECTURE-bench.md`.
+//! Frames are documented in [`bench`] and in `ARCHITECTURE.md` (section "virtual-bench").
 //! Deterministic: the same calls give bitwise the same frames (single-threaded
 //! rapier, seeded noise, no wall clock).
 //!
@@ -42,8 +42,8 @@ pub mod sensor;
 
 pub use bench::VirtualBench;
 pub use config::{
-    BenchConfig, ConfigError, DriveConfig, EncoderConfig, FootConfig, GroundConfig, MountConfig,
-    PhysicsConfig, SensorConfig,
+    BenchConfig, ConfigError, DriveConfig, EncoderConfig, FootConfig, FootSprings, GroundConfig,
+    MountConfig, PhysicsConfig, SensorConfig,
 };
-pub use rig::{FootRig, RigMode};
+pub use rig::{FootRig, RigMode, RigSupport};
 pub use sensor::SensorModel;

@@ -13,11 +13,31 @@ use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::prelude::*;
 use transfer::{Wrench, BASE_TICK_S};
 
-use crate::config::{BenchConfig, FootConfig};
+use crate::config::{check, check_pos, BenchConfig, ConfigError, FootConfig};
 use crate::foot::{
-    build_foot, ground_contact, sensor_wrench, FootHandles, FOOT_GROUP, GROUND_GROUP,
+    attach_payload, build_foot, ground_contact, sensor_wrench, FootHandles, FOOT_GROUP,
+    GROUND_GROUP,
 };
 use crate::sensor::SensorModel;
+
+/// What the foot stands on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RigSupport {
+    /// The full ground plate (`ground.half_length_m` x `ground.half_width_m`).
+    Plate,
+    /// A narrow strip (x extent `2 * half_length_m`, full plate width) centred
+    /// under the heel contact: only the heel is loaded.
+    UnderHeel {
+        /// Half length of the strip along x, m.
+        half_length_m: f64,
+    },
+    /// A narrow strip centred under the toe contact: only the forefoot is
+    /// loaded.
+    UnderToe {
+        /// Half length of the strip along x, m.
+        half_length_m: f64,
+    },
+}
 
 /// How the rig's mount is driven.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,16 +67,55 @@ pub struct FootRig {
 }
 
 impl FootRig {
-    /// A rig with the sole `clearance_m` above the ground, using the physics,
-    /// ground and sensor settings of `bench`.
-    pub fn new(bench: &BenchConfig, foot: &FootConfig, mode: RigMode, clearance_m: f64) -> Self {
+    /// A rig with the sole `clearance_m` above the full ground plate, using the
+    /// physics, ground and sensor settings of `bench`. See [`FootRig::with_support`].
+    pub fn new(
+        bench: &BenchConfig,
+        foot: &FootConfig,
+        mode: RigMode,
+        clearance_m: f64,
+    ) -> Result<Self, ConfigError> {
+        Self::with_support(bench, foot, mode, clearance_m, RigSupport::Plate)
+    }
+
+    /// A rig with the sole `clearance_m` above `support`.
+    ///
+    /// Validates `bench`, `foot`, the rig's own values (`rig.clearance_m` in
+    /// [0, 0.5] m, `rig.force.damping_n_s_per_m` in (0, 1e6] N s/m,
+    /// `rig.support.half_length_m` in (0, 0.1] m) and returns an error naming
+    /// the offending key.
+    pub fn with_support(
+        bench: &BenchConfig,
+        foot: &FootConfig,
+        mode: RigMode,
+        clearance_m: f64,
+        support: RigSupport,
+    ) -> Result<Self, ConfigError> {
+        bench.validate()?;
+        foot.validate()?;
+        check("rig.clearance_m", clearance_m, 0.0, 0.5)?;
+        if let RigMode::Force { damping_n_s_per_m } = mode {
+            check_pos("rig.force.damping_n_s_per_m", damping_n_s_per_m, 1e6)?;
+        }
+        let g = &bench.ground;
+        // Ground collider: half extents and centre (x) of its top surface.
+        let (half_x_m, centre_x_m) = match support {
+            RigSupport::Plate => (g.half_length_m, 0.0),
+            RigSupport::UnderHeel { half_length_m } => {
+                check_pos("rig.support.half_length_m", half_length_m, 0.1)?;
+                (half_length_m, -foot.heel_length_m)
+            }
+            RigSupport::UnderToe { half_length_m } => {
+                check_pos("rig.support.half_length_m", half_length_m, 0.1)?;
+                (half_length_m, foot.forefoot_length_m)
+            }
+        };
         let mut world = PhysicsWorld::new();
         crate::bench::configure_world(&mut world, bench);
-        let g = &bench.ground;
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         world.insert_collider(
-            ColliderBuilder::cuboid(g.half_length_m, g.half_width_m, 0.01)
-                .translation(DVec3::new(0.0, 0.0, -0.01))
+            ColliderBuilder::cuboid(half_x_m, g.half_width_m, 0.01)
+                .translation(DVec3::new(centre_x_m, 0.0, -0.01))
                 .friction(g.friction)
                 .collision_groups(InteractionGroups::new(
                     GROUND_GROUP,
@@ -96,7 +155,7 @@ impl FootRig {
             }
         };
         let foot_h = build_foot(&mut world, mount, Pose::IDENTITY, pose, foot, &bench.sensor);
-        Self {
+        Ok(Self {
             world,
             mount,
             foot: foot_h,
@@ -106,7 +165,25 @@ impl FootRig {
             sensor: SensorModel::new(&bench.sensor),
             reading: Wrench::default(),
             tick: 0,
+        })
+    }
+
+    /// Clamps a point-like test weight of `mass_kg` to the keel at
+    /// `position_m` in the foot frame F (x forward, y left, z up, origin at the
+    /// sensor origin). Returns the new load mass (everything below the sensor),
+    /// kg. Errors name `payload.mass_kg` (in (0, 500] kg) or
+    /// `payload.position_m[i]` (within +-0.5 m).
+    pub fn add_payload(&mut self, mass_kg: f64, position_m: [f64; 3]) -> Result<f64, ConfigError> {
+        check_pos("payload.mass_kg", mass_kg, 500.0)?;
+        for (i, &p) in position_m.iter().enumerate() {
+            check(&format!("payload.position_m[{i}]"), p, -0.5, 0.5)?;
         }
+        Ok(attach_payload(
+            &mut self.world,
+            &mut self.foot,
+            mass_kg,
+            position_m,
+        ))
     }
 
     /// Prescribes the mount height for the next tick (displacement mode), m.
