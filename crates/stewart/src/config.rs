@@ -144,7 +144,8 @@ pub struct LimiterConfig {
     /// Margin kept inside every leg-length bound of the QP, m (absorbs solver
     /// tolerance so the exact post-check passes).
     pub margin_m: f64,
-    /// Clarabel `max_iter`; a solve that needs more counts as failed (hold).
+    /// Clarabel `max_iter`; a solve that needs more counts as failed (hold:
+    /// brake to a stop along the last motion, then hold).
     pub max_iterations: u32,
     /// Clarabel `time_limit`, s; `0` disables it (deterministic). A solve that
     /// runs longer counts as failed (hold).

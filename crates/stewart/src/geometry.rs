@@ -70,7 +70,8 @@ pub enum GeometryError {
     /// Two anchors of the same plate coincide (closer than 1 mm).
     #[error("`{key}`: anchors {first} and {second} coincide (distance {distance_m} m < 1e-3 m)")]
     CoincidentAnchors {
-        /// Config key.
+        /// Config key(s) that were set: `geometry.*_anchors_m`, or
+        /// `geometry.*_radius_m / geometry.*_half_angle_deg` for parametric input.
         key: String,
         /// Index of the first anchor.
         first: usize,
@@ -213,50 +214,48 @@ fn parametric_top(radius_m: f64, half_rad: f64) -> [Vector3<f64>; LEGS] {
 }
 
 fn anchors(
-    plate: &'static str,
     radius: Option<f64>,
     half_deg: Option<f64>,
     explicit: &Option<[[f64; 3]; LEGS]>,
     top: bool,
 ) -> Result<[Vector3<f64>; LEGS], GeometryError> {
-    let (key_r, key_a, key_e, both, neither) = if top {
+    let (key_r, key_a, key_e, key_parametric) = if top {
         (
             "geometry.top_radius_m",
             "geometry.top_half_angle_deg",
             "geometry.top_anchors_m",
-            "geometry.top_anchors_m",
-            "geometry.top_radius_m",
+            "geometry.top_radius_m / geometry.top_half_angle_deg",
         )
     } else {
         (
             "geometry.base_radius_m",
             "geometry.base_half_angle_deg",
             "geometry.base_anchors_m",
-            "geometry.base_anchors_m",
-            "geometry.base_radius_m",
+            "geometry.base_radius_m / geometry.base_half_angle_deg",
         )
     };
-    let _ = plate;
-    let points = match (radius, half_deg, explicit) {
-        (None, None, Some(p)) => explicit_points(key_e, p)?,
+    // the key(s) the user set, named if the anchors coincide
+    let (points, key_given) = match (radius, half_deg, explicit) {
+        (None, None, Some(p)) => (explicit_points(key_e, p)?, key_e),
         (Some(r), Some(a), None) => {
             let r = positive(key_r, r)?;
             let a = half_angle_rad(key_a, a)?;
-            if top {
+            let points = if top {
                 parametric_top(r, a)
             } else {
                 parametric_base(r, a)
-            }
+            };
+            (points, key_parametric)
         }
         (_, _, Some(_)) => {
             return Err(GeometryError::AnchorSpecification {
-                key: both,
+                key: key_e,
                 problem: "give either explicit anchors or radius + half angle, not both",
             })
         }
         _ => {
             return Err(GeometryError::AnchorSpecification {
-                key: neither,
+                key: key_r,
                 problem: "give radius and half angle together (or explicit anchors)",
             })
         }
@@ -266,7 +265,7 @@ fn anchors(
             let d = (points[i] - points[j]).norm();
             if d < 1e-3 {
                 return Err(GeometryError::CoincidentAnchors {
-                    key: key_e.trim_end_matches("_m").to_string() + "_m",
+                    key: key_given.to_string(),
                     first: i,
                     second: j,
                     distance_m: d,
@@ -279,19 +278,12 @@ fn anchors(
 
 fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryError> {
     let base = anchors(
-        "base",
         g.base_radius_m,
         g.base_half_angle_deg,
         &g.base_anchors_m,
         false,
     )?;
-    let top = anchors(
-        "top",
-        g.top_radius_m,
-        g.top_half_angle_deg,
-        &g.top_anchors_m,
-        true,
-    )?;
+    let top = anchors(g.top_radius_m, g.top_half_angle_deg, &g.top_anchors_m, true)?;
     let neutral_height_m = positive("geometry.neutral_height_m", g.neutral_height_m)?;
     let min_m = positive("legs.stroke_min_length_m", l.stroke_min_length_m)?;
     let max_m = positive("legs.stroke_max_length_m", l.stroke_max_length_m)?;

@@ -12,8 +12,9 @@
 //! * [`LegController`]: per-leg P position / PI velocity cascade with velocity and
 //!   acceleration feedforward, force saturation and anti-windup.
 //! * [`WorkspaceLimiter`]: clarabel QP that projects a desired pose onto the
-//!   stroke / speed / acceleration limits of the next `dT`; holds the last
-//!   command when the solve fails.
+//!   stroke / speed / acceleration limits of the next `dT`; when the solve
+//!   fails it holds: brakes to a stop at the acceleration limit along the last
+//!   motion, then holds.
 //! * [`PlatformController`]: the full 1 kHz tick.
 //!
 //! Pure: no I/O, no threads, no wall clock in results, f64 and SI units

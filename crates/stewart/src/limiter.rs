@@ -25,9 +25,33 @@
 //!
 //! If the solver does not report `Solved` (including `max_iter` / `time_limit`
 //! reached; `AlmostSolved` counts only if its polished solution verifiably meets
-//! the KKT conditions), the bounds are inconsistent, or the exact check fails, the last
-//! feasible command is held and the output says why ([`HoldReason`]). An
-//! infeasible command is never passed on.
+//! the KKT conditions), the bounds are inconsistent, or the exact check fails, the
+//! limiter **holds**, and the output says why ([`LimiterStatus::Held`] with a
+//! [`HoldReason`]). "Hold" means: brake to a stop at the acceleration limit along
+//! the last motion, then hold. Stopping a moving leg within one tick would need
+//! an acceleration of `v / dT` (100 m/s^2 at 0.1 m/s for dT = 1 ms), far beyond
+//! `max_accel_mps2`, so the held command continues from the last command with the
+//! last leg increments scaled by
+//!
+//! ```text
+//! s = max(0, 1 - a_max dT / max_i |v_i|)      v_i = (l_last,i - l_prev,i) / dT
+//! ```
+//!
+//! The fastest leg decelerates at exactly `a_max`, every other leg
+//! proportionally less, so all legs stop together after `max_i |v_i| / (a_max
+//! dT)` ticks, moving along the last motion (a straight line in leg space). Each
+//! braked increment is clamped into that tick's exact bounds (less `margin_m`;
+//! the stroke bound includes the braking distance at `a_max`, so a leg that has
+//! to brake harder than its share near its end stop is clamped to it, which the
+//! acceleration bound always leaves room for), the braked pose is found by
+//! forward kinematics from those leg lengths (started at the last pose moved on by
+//! `s` times its last increment) and checked with the exact inverse kinematics.
+//! Once every leg is at rest (`s = 0`) the last pose is repeated bit for bit.
+//! Should the braked pose fail the exact check (forward kinematics not converged,
+//! or a residual above the margin), the candidate with the smallest bound violation
+//! (braked, pose-space `s`-scaled, or the exact last pose) is passed on and its
+//! violation is reported in [`LimiterOutput::limit_violation_m`] (0 for every
+//! feasible command, which is every command in practice).
 //!
 //! Solver structure reuse: the clarabel solver is built once in
 //! [`WorkspaceLimiter::new`] with presolve and zero dropping disabled; each solve
@@ -36,7 +60,7 @@
 
 use crate::config::LimiterConfig;
 use crate::geometry::{Geometry, LEGS};
-use crate::kinematics::Pose;
+use crate::kinematics::{FkSettings, Pose};
 use crate::qp::BoxQp;
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
@@ -77,7 +101,8 @@ pub enum QpFailure {
     Other,
 }
 
-/// Why the limiter held the last command.
+/// Why the limiter holds (brakes to a stop along the last motion, then holds;
+/// see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HoldReason {
     /// The desired pose is not finite.
@@ -109,7 +134,9 @@ pub enum LimiterStatus {
         /// Total clarabel iterations.
         iterations: u32,
     },
-    /// The last feasible command is held.
+    /// The limiter holds: the command brakes to a stop at the acceleration limit
+    /// along the last motion, then stays there (module docs). The command is
+    /// feasible unless [`LimiterOutput::limit_violation_m`] says otherwise.
     Held(HoldReason),
 }
 
@@ -128,12 +155,22 @@ pub struct LimiterOutput {
     pub active: [ActiveLimit; LEGS],
     /// What happened.
     pub status: LimiterStatus,
+    /// Largest amount by which a leg increment of this command exceeds its exact
+    /// bound for this tick, m. 0 for every feasible command; positive only for a
+    /// hold whose braked pose failed the exact check (module docs).
+    pub limit_violation_m: f64,
 }
 
 impl LimiterOutput {
-    /// True if the command is the held previous one.
+    /// True if the limiter holds (brakes to a stop along the last motion, then
+    /// holds); see [`LimiterStatus::Held`].
     pub fn is_held(&self) -> bool {
         matches!(self.status, LimiterStatus::Held(_))
+    }
+
+    /// True if the command meets every bound exactly (`limit_violation_m == 0`).
+    pub fn is_feasible(&self) -> bool {
+        self.limit_violation_m == 0.0
     }
 }
 
@@ -168,8 +205,12 @@ pub struct WorkspaceLimiter {
     scale_m: f64,
     last: LimiterOutput,
     last_jacobian: Matrix6<f64>,
+    /// Command before `last` (pose and leg lengths).
+    prev_pose: Pose,
     prev_lengths_m: [f64; LEGS],
     qp: BoxQp,
+    /// clarabel solves since construction.
+    solves: u64,
 }
 
 impl std::fmt::Debug for WorkspaceLimiter {
@@ -279,10 +320,13 @@ impl WorkspaceLimiter {
                 leg_accels_mps2: [0.0; LEGS],
                 active: [ActiveLimit::None; LEGS],
                 status: LimiterStatus::Unchanged,
+                limit_violation_m: 0.0,
             },
             last_jacobian: Matrix6::zeros(),
+            prev_pose: *initial_pose,
             prev_lengths_m: [0.0; LEGS],
             qp,
+            solves: 0,
         };
         limiter.reset(initial_pose)?;
         Ok(limiter)
@@ -314,10 +358,19 @@ impl WorkspaceLimiter {
             leg_accels_mps2: [0.0; LEGS],
             active: [ActiveLimit::None; LEGS],
             status: LimiterStatus::Unchanged,
+            limit_violation_m: 0.0,
         };
         self.last_jacobian = ik.jacobian;
+        self.prev_pose = *pose;
         self.prev_lengths_m = ik.lengths_m;
         Ok(())
+    }
+
+    /// Number of clarabel solves run since construction (1 per QP-limited tick
+    /// plus 1 per re-linearisation, failed solves included; none for an
+    /// unchanged tick). For tests and monitoring.
+    pub fn solve_count(&self) -> u64 {
+        self.solves
     }
 
     /// The last command passed on.
@@ -391,22 +444,42 @@ impl WorkspaceLimiter {
         })
     }
 
-    fn accept(&mut self, pose: Pose, bounds: &Bounds, status: LimiterStatus) -> LimiterOutput {
-        let Ok(ik) = self.geometry.inverse_kinematics(&pose) else {
-            return self.hold(HoldReason::NonFiniteDesired);
-        };
+    /// Largest amount by which the exact increment of `lengths_m` from the last
+    /// command exceeds its bound, m (0 if feasible; infinite if not finite).
+    fn violation_m(&self, lengths_m: &[f64; LEGS], bounds: &Bounds) -> f64 {
+        (0..LEGS).fold(0.0f64, |m, i| {
+            let d = lengths_m[i] - self.last.leg_lengths_m[i];
+            if !d.is_finite() {
+                return f64::INFINITY;
+            }
+            m.max(bounds[i].0 - d).max(d - bounds[i].2)
+        })
+    }
+
+    /// Makes `pose` (exact leg lengths `lengths_m`, Jacobian `jacobian`) the new
+    /// last command: speeds and accelerations as first and second differences,
+    /// active limits from `bounds`.
+    fn commit(
+        &mut self,
+        pose: Pose,
+        lengths_m: [f64; LEGS],
+        jacobian: Matrix6<f64>,
+        bounds: &Bounds,
+        status: LimiterStatus,
+    ) -> LimiterOutput {
         let dt = self.sample_time_s;
         let tol = 10.0 * self.margin_m + 1e-6 * self.scale_m;
         let mut out = LimiterOutput {
             pose,
-            leg_lengths_m: ik.lengths_m,
+            leg_lengths_m: lengths_m,
             leg_speeds_mps: [0.0; LEGS],
             leg_accels_mps2: [0.0; LEGS],
             active: [ActiveLimit::None; LEGS],
             status,
+            limit_violation_m: self.violation_m(&lengths_m, bounds),
         };
         for i in 0..LEGS {
-            let l = ik.lengths_m[i];
+            let l = lengths_m[i];
             let last = self.last.leg_lengths_m[i];
             let d = l - last;
             out.leg_speeds_mps[i] = d / dt;
@@ -417,30 +490,99 @@ impl WorkspaceLimiter {
                 out.active[i] = bounds[i].1;
             }
         }
+        self.prev_pose = self.last.pose;
         self.prev_lengths_m = self.last.leg_lengths_m;
         self.last = out;
-        self.last_jacobian = ik.jacobian;
+        self.last_jacobian = jacobian;
         out
     }
 
+    fn accept(&mut self, pose: Pose, bounds: &Bounds, status: LimiterStatus) -> LimiterOutput {
+        let Ok(ik) = self.geometry.inverse_kinematics(&pose) else {
+            return self.hold(HoldReason::NonFiniteDesired);
+        };
+        self.commit(pose, ik.lengths_m, ik.jacobian, bounds, status)
+    }
+
+    /// The hold: brake to a stop at `a_max` along the last motion (module docs).
     fn hold(&mut self, reason: HoldReason) -> LimiterOutput {
+        let status = LimiterStatus::Held(reason);
+        let bounds = self.increment_bounds_m();
         let dt = self.sample_time_s;
-        let mut out = self.last;
-        for i in 0..LEGS {
-            out.leg_speeds_mps[i] = 0.0;
-            out.leg_accels_mps2[i] =
-                (self.prev_lengths_m[i] - self.last.leg_lengths_m[i]) / (dt * dt);
+        let adt2 = self.geometry.limits.max_accel_mps2 * dt * dt;
+        let l_last = self.last.leg_lengths_m;
+        let step: [f64; LEGS] = std::array::from_fn(|i| l_last[i] - self.prev_lengths_m[i]);
+        let max_step = step.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        // s = max(0, 1 - a_max dT / max|v|) with max|v| = max_step / dT
+        let s = if max_step > adt2 {
+            1.0 - adt2 / max_step
+        } else {
+            0.0
+        };
+        let last_pose = self.last.pose;
+        let last_jacobian = self.last_jacobian;
+        // At rest after this tick: repeat the last pose bit for bit (zero speed;
+        // the deceleration |step| / dT^2 <= a_max).
+        let rest_violation = self.violation_m(&l_last, &bounds);
+        if s == 0.0 && rest_violation == 0.0 {
+            return self.commit(last_pose, l_last, last_jacobian, &bounds, status);
         }
-        out.active = [ActiveLimit::None; LEGS];
-        out.status = LimiterStatus::Held(reason);
-        self.prev_lengths_m = self.last.leg_lengths_m;
-        self.last = out;
-        out
+        // Braked leg lengths, clamped into the exact bounds less the margin.
+        let mut target = [0.0; LEGS];
+        for i in 0..LEGS {
+            let (lo, hi) = (bounds[i].0 + self.margin_m, bounds[i].2 - self.margin_m);
+            let d = if lo <= hi {
+                (s * step[i]).clamp(lo, hi)
+            } else {
+                // no room inside the margin (or inconsistent bounds): the
+                // midpoint has the smallest violation
+                0.5 * (bounds[i].0 + bounds[i].2)
+            };
+            target[i] = l_last[i] + d;
+        }
+        // Start FK at the last pose moved on by s times its last increment.
+        let x_last = self.prev_pose.increment_to(&last_pose);
+        let scaled_pose = last_pose.retract(&(x_last * s));
+        let fk_settings = FkSettings {
+            max_iterations: 10,
+            tolerance_m: 1e-12,
+            ..FkSettings::default()
+        };
+        let candidate = |pose: &Pose| {
+            self.geometry
+                .inverse_kinematics(pose)
+                .ok()
+                .map(|ik| (self.violation_m(&ik.lengths_m, &bounds), *pose, ik))
+        };
+        let braked = self
+            .geometry
+            .forward_kinematics(&target, &scaled_pose, &fk_settings)
+            .ok()
+            .and_then(|fk| candidate(&fk.pose));
+        let (pose, lengths_m, jacobian) = match braked {
+            // no violation at all: the braked pose
+            Some((0.0, pose, ik)) => (pose, ik.lengths_m, ik.jacobian),
+            _ => {
+                // fallback: the candidate with the smallest violation (reported
+                // in `limit_violation_m`)
+                let mut best = (rest_violation, last_pose, l_last, last_jacobian);
+                for (v, pose, ik) in [braked, candidate(&scaled_pose)].into_iter().flatten() {
+                    if v < best.0 {
+                        best = (v, pose, ik.lengths_m, ik.jacobian);
+                    }
+                }
+                (best.1, best.2, best.3)
+            }
+        };
+        self.commit(pose, lengths_m, jacobian, &bounds, status)
     }
 
     /// One tick: the nearest feasible pose to `desired` for the next `dT`.
     ///
-    /// Never panics and never returns an infeasible command; see the module docs.
+    /// Never panics. Every command meets the exact bounds, except a hold whose
+    /// braked pose fails the exact check (not seen in practice): that one is the
+    /// least violating candidate and says so in
+    /// [`LimiterOutput::limit_violation_m`]. See the module docs.
     pub fn limit(&mut self, desired: &Pose) -> LimiterOutput {
         if !desired.is_finite() {
             return self.hold(HoldReason::NonFiniteDesired);
@@ -471,6 +613,7 @@ impl WorkspaceLimiter {
             hi[i] = b;
         }
         let g0 = self.last_jacobian;
+        self.solves += 1;
         let sol = match self.qp.solve(&q, &g0, &(lo / c), &(hi / c)) {
             Ok(s) => s,
             Err(f) => return self.hold(HoldReason::SolverFailed(f)),
@@ -518,6 +661,7 @@ impl WorkspaceLimiter {
                 lo_k[i] = (lo[i] - off) / c;
                 hi_k[i] = (hi[i] - off) / c;
             }
+            self.solves += 1;
             let sol_k = match self.qp.solve(&q, &gk, &lo_k, &hi_k) {
                 Ok(s) => s,
                 Err(f) => return self.hold(HoldReason::SolverFailed(f)),

@@ -68,14 +68,23 @@ impl PlatformController {
 
     /// One tick: limit `desired`, then run each leg's cascaded controller against
     /// the measured leg states (length, m; speed, m/s). Returns the force commands.
+    ///
+    /// The setpoints are the limiter's leg lengths with its first and second
+    /// differences as velocity and acceleration feedforward. These are within
+    /// `max_speed_mps` / `max_accel_mps2` for every feasible command, including a
+    /// hold, which brakes at the acceleration limit; they are clamped to those
+    /// limits anyway, so not even a reported infeasible fallback
+    /// ([`LimiterOutput::limit_violation_m`] > 0) feeds forward more.
     pub fn tick(&mut self, desired: &Pose, measured: &[LegMeasurement; LEGS]) -> PlatformTick {
         let limited = self.limiter.limit(desired);
+        let v_max = self.geometry.limits.max_speed_mps;
+        let a_max = self.geometry.limits.max_accel_mps2;
         let mut leg_commands = [LegCommand::default(); LEGS];
         for i in 0..LEGS {
             let sp = LegSetpoint {
                 position_m: limited.leg_lengths_m[i],
-                velocity_mps: limited.leg_speeds_mps[i],
-                acceleration_mps2: limited.leg_accels_mps2[i],
+                velocity_mps: limited.leg_speeds_mps[i].clamp(-v_max, v_max),
+                acceleration_mps2: limited.leg_accels_mps2[i].clamp(-a_max, a_max),
             };
             leg_commands[i] = self.legs[i].update(&sp, &measured[i]);
         }
@@ -88,6 +97,11 @@ impl PlatformController {
     /// The validated geometry.
     pub fn geometry(&self) -> &Geometry {
         &self.geometry
+    }
+
+    /// The limiter (e.g. to inspect its last output or solve count).
+    pub fn limiter(&self) -> &WorkspaceLimiter {
+        &self.limiter
     }
 
     /// The limiter (e.g. to inspect or force a failing solve).

@@ -11,7 +11,8 @@
 //!
 //! Allocation: everything here is preallocated; clarabel 0.11's `solve()` itself
 //! makes about one small heap allocation per call (its HashMap-based timers),
-//! which cannot be switched off from outside. `tests/no_alloc.rs` bounds it.
+//! which cannot be switched off from outside. `tests/no_alloc.rs` asserts at
+//! most one allocation per solve ([`crate::WorkspaceLimiter::solve_count`]).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{

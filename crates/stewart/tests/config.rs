@@ -102,6 +102,88 @@ fn coincident_anchors_are_refused() {
 }
 
 #[test]
+fn coincident_parametric_anchors_name_the_keys_that_were_set() {
+    // a half angle of 0.05 deg puts the two joints of a pair 0.87 mm apart
+    let e = check(
+        |c| c.geometry.base_half_angle_deg = Some(0.05),
+        "geometry.base_half_angle_deg",
+    );
+    assert!(
+        matches!(
+            e,
+            GeometryError::CoincidentAnchors {
+                first: 0,
+                second: 1,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(msg.contains("geometry.base_radius_m"), "{msg}");
+    assert!(
+        !msg.contains("anchors_m"),
+        "names a key that was not set: {msg}"
+    );
+    // the same on the top plate, by a tiny radius
+    let e = check(
+        |c| c.geometry.top_radius_m = Some(1e-4),
+        "geometry.top_radius_m",
+    );
+    assert!(
+        matches!(e, GeometryError::CoincidentAnchors { .. }),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(msg.contains("geometry.top_half_angle_deg"), "{msg}");
+    assert!(
+        !msg.contains("anchors_m"),
+        "names a key that was not set: {msg}"
+    );
+}
+
+#[test]
+fn nan_inside_explicit_anchors_is_refused_by_key() {
+    let e = check(
+        |c| {
+            let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+            let mut pts = g.top_anchors_m.map(|v| [v.x, v.y, v.z]);
+            pts[3][1] = f64::NAN;
+            c.geometry.top_radius_m = None;
+            c.geometry.top_half_angle_deg = None;
+            c.geometry.top_anchors_m = Some(pts);
+        },
+        "geometry.top_anchors_m[3][1]",
+    );
+    assert!(matches!(e, GeometryError::NonFinite { .. }), "{e:?}");
+    let e = check(
+        |c| {
+            let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+            let mut pts = g.base_anchors_m.map(|v| [v.x, v.y, v.z]);
+            pts[0][2] = f64::INFINITY;
+            c.geometry.base_radius_m = None;
+            c.geometry.base_half_angle_deg = None;
+            c.geometry.base_anchors_m = Some(pts);
+        },
+        "geometry.base_anchors_m[0][2]",
+    );
+    assert!(matches!(e, GeometryError::NonFinite { .. }), "{e:?}");
+}
+
+#[test]
+fn nan_leg_moving_mass_is_refused_by_key() {
+    let e = check(
+        |c| c.legs.leg_moving_mass_kg = f64::NAN,
+        "legs.leg_moving_mass_kg",
+    );
+    assert!(matches!(e, GeometryError::NonFinite { .. }), "{e:?}");
+    check(
+        |c| c.legs.leg_moving_mass_kg = -0.1,
+        "legs.leg_moving_mass_kg",
+    );
+}
+
+#[test]
 fn explicit_anchors_equal_to_parametric_are_accepted() {
     let mut c = StewartConfig::default();
     let g = Geometry::new(&c.geometry, &c.legs).unwrap();

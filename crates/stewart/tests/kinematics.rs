@@ -70,19 +70,45 @@ proptest! {
     }
 
     #[test]
-    fn virtual_work_holds(pose in reachable_pose(), t in twist(), w in twist()) {
+    fn virtual_work_holds(pose in reachable_pose(), t in twist(), forces in prop::array::uniform6(-1.0..1.0f64)) {
         let g = geometry();
         let ik = g.inverse_kinematics(&pose).unwrap();
-        // scale the wrench to N / N m
-        let wrench = w * 1000.0;
-        let f = ik.leg_forces_n(&wrench).unwrap();
-        let rates = ik.leg_rates_mps(&t);
+        let f = forces.map(|x| x * 1000.0); // leg forces, N
+        // Wrench of the leg forces from the geometry alone (not from J): leg i
+        // pushes along u_i (base joint -> top joint) at its top anchor r_i (base
+        // frame); moment about the top-plate origin p.
+        let p = pose.translation_m;
+        let mut force_n = Vector3::zeros();
+        let mut moment_n_m = Vector3::zeros();
+        let mut f_abs = 0.0;
+        for i in 0..6 {
+            let r = p + pose.rotation * g.top_anchors_m[i];
+            let leg = r - g.base_anchors_m[i];
+            let u = leg / leg.norm();
+            force_n += u * f[i];
+            moment_n_m += (r - p).cross(&(u * f[i]));
+            f_abs += f[i].abs();
+        }
+        let wrench = Vector6::new(force_n.x, force_n.y, force_n.z, moment_n_m.x, moment_n_m.y, moment_n_m.z);
+        let from_j = ik.wrench_from_leg_forces(&f);
+        prop_assert!((from_j - wrench).norm() <= 1e-12 * f_abs,
+            "J^T f = {from_j:?}, geometry: {wrench:?}");
+        // statics inverse: the leg forces for that wrench are f again
+        let back = ik.leg_forces_n(&wrench).unwrap();
+        for i in 0..6 {
+            prop_assert!((back[i] - f[i]).abs() <= 1e-9 * f_abs, "leg {i}: {} vs {}", back[i], f[i]);
+        }
+        // virtual work: wrench . twist = f . l_dot, the leg rates by central
+        // finite differences of the IK along the twist (not from J)
+        let h = 1e-6;
+        let lp = g.leg_lengths_m(&pose.retract(&(t * h)));
+        let lm = g.leg_lengths_m(&pose.retract(&(-t * h)));
+        let p_legs: f64 = (0..6).map(|i| f[i] * (lp[i] - lm[i]) / (2.0 * h)).sum();
         let p_platform = wrench.dot(&t);
-        let p_legs: f64 = f.iter().zip(rates.iter()).map(|(f, r)| f * r).sum();
-        prop_assert!((p_platform - p_legs).abs() < 1e-9 * (1.0 + p_platform.abs()));
-        // and the forces reproduce the wrench
-        let back = ik.wrench_from_leg_forces(&f);
-        prop_assert!((back - wrench).norm() < 1e-9 * wrench.norm().max(1.0));
+        // rate error of the differences: truncation ~h^2, rounding ~1e-16 m / h
+        // (the Jacobian test bounds both by 1e-7 m/s per leg)
+        prop_assert!((p_platform - p_legs).abs() <= 1e-7 * f_abs,
+            "wrench . twist = {p_platform} W, f . l_dot = {p_legs} W");
     }
 
     #[test]

@@ -173,26 +173,37 @@ proptest! {
     }
 
     #[test]
-    fn result_never_violates_a_limit(start in inner_pose(), targets in prop::collection::vec((any_pose(), 1usize..80), 1..8)) {
+    fn result_never_violates_a_limit(
+        start in inner_pose(),
+        targets in prop::collection::vec((any_pose(), 1usize..80, prop::bool::weighted(0.3)), 1..8),
+    ) {
         let (g, mut lim, _) = setup(&start);
         let lim_l = g.limits;
         let mut prev = g.leg_lengths_m(&start);
         let mut prev_inc = [0.0; 6];
-        for (target, ticks) in targets {
+        for (target, ticks, solver_fails) in targets {
+            // segments with a failing solver: the limiter holds (brakes)
+            lim.set_max_iterations(if solver_fails { 1 } else { 50 });
             for _ in 0..ticks {
+                let bounds = lim.increment_bounds_m();
                 let out = lim.limit(&target);
-                prop_assert!(!out.is_held(), "held: {:?}", out.status);
+                // held outputs (braking) are checked like every other one
                 let l = g.leg_lengths_m(&out.pose);
                 prop_assert_eq!(l, out.leg_lengths_m);
                 for i in 0..6 {
                     let inc = l[i] - prev[i];
                     prop_assert!(l[i] >= lim_l.stroke_min_length_m && l[i] <= lim_l.stroke_max_length_m,
-                        "leg {i} length {} outside stroke", l[i]);
-                    prop_assert!(inc.abs() <= lim_l.max_speed_mps * DT + 1e-15, "leg {i} speed {}", inc / DT);
-                    prop_assert!((inc - prev_inc[i]).abs() <= lim_l.max_accel_mps2 * DT * DT + 1e-15,
-                        "leg {i} accel {}", (inc - prev_inc[i]) / (DT * DT));
+                        "{:?}: leg {i} length {} outside stroke", out.status, l[i]);
+                    prop_assert!(inc.abs() <= lim_l.max_speed_mps * DT + ROUNDING_M,
+                        "{:?}: leg {i} speed {}", out.status, inc / DT);
+                    prop_assert!((inc - prev_inc[i]).abs() <= lim_l.max_accel_mps2 * DT * DT + ROUNDING_M,
+                        "{:?}: leg {i} accel {}", out.status, (inc - prev_inc[i]) / (DT * DT));
+                    // and the tick's stroke bound with braking distance
+                    prop_assert!(inc >= bounds[i].0 - ROUNDING_M && inc <= bounds[i].2 + ROUNDING_M,
+                        "{:?}: leg {i} increment {inc} outside [{}, {}]", out.status, bounds[i].0, bounds[i].2);
                     prev_inc[i] = inc;
                 }
+                prop_assert!(out.is_feasible(), "{:?} violates a bound by {:e} m", out.status, out.limit_violation_m);
                 prev = l;
             }
         }
@@ -240,27 +251,177 @@ fn running_into_the_end_stop_brakes_in_time() {
     );
 }
 
-#[test]
-fn forced_solver_failure_holds_the_last_command() {
-    let g = geometry();
-    let (_, mut lim, _) = setup(&g.neutral_pose());
-    let target = Pose::from_translation_m(Vector3::new(0.05, 0.0, 0.75));
-    for _ in 0..10 {
-        assert!(matches!(
-            lim.limit(&target).status,
-            LimiterStatus::Limited { .. }
-        ));
+/// Float rounding of the test's own differences of ~0.8 m leg lengths (a few
+/// ulp); far below the limiter's `margin_m` (1e-9 m), which is what it keeps
+/// inside every bound.
+const ROUNDING_M: f64 = 1e-15;
+
+/// Checks every output of a braking hold against the exact limits, from the
+/// reported leg lengths: stroke, speed, acceleration, speeds monotonically
+/// decreasing to exactly zero, the fastest leg at `a_max`. `prev`/`prev_inc` are
+/// the leg lengths and increments of the last output before the hold; `status`
+/// the expected status of every tick. Also checks each increment against the
+/// limiter's exact per-tick bounds (stroke with braking distance, speed,
+/// acceleration), queried before the tick. Returns the number of ticks until
+/// rest and the outputs.
+fn check_braking(
+    g: &Geometry,
+    margin_m: f64,
+    lim_q: &mut WorkspaceLimiter,
+    target: &Pose,
+    mut prev: [f64; LEGS],
+    mut prev_inc: [f64; LEGS],
+    status: LimiterStatus,
+) -> (usize, Vec<stewart::LimiterOutput>) {
+    let mut outputs = Vec::new();
+    let lim = g.limits;
+    let v0 = prev_inc.iter().fold(0.0f64, |m, d| m.max(d.abs())) / DT;
+    // ticks to stop at a_max, plus the one that stops
+    let stop_ticks = (v0 / (lim.max_accel_mps2 * DT)).ceil() as usize + 1;
+    let mut at_rest = None;
+    for k in 0..stop_ticks + 20 {
+        let bounds = lim_q.increment_bounds_m();
+        let out = lim_q.limit(target);
+        outputs.push(out);
+        assert_eq!(out.status, status, "tick {k}");
+        let l = g.leg_lengths_m(&out.pose);
+        assert_eq!(
+            l, out.leg_lengths_m,
+            "tick {k}: reported lengths are the exact IK"
+        );
+        let inc: [f64; LEGS] = std::array::from_fn(|i| l[i] - prev[i]);
+        let max_prev = prev_inc.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        let max_inc = inc.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        for i in 0..LEGS {
+            assert!(
+                l[i] >= lim.stroke_min_length_m && l[i] <= lim.stroke_max_length_m,
+                "tick {k} leg {i}: length {} outside the stroke",
+                l[i]
+            );
+            assert!(
+                inc[i].abs() <= lim.max_speed_mps * DT + ROUNDING_M,
+                "tick {k} leg {i}: speed {} m/s",
+                inc[i] / DT
+            );
+            let acc = inc[i] - prev_inc[i];
+            assert!(
+                acc.abs() <= lim.max_accel_mps2 * DT * DT + ROUNDING_M,
+                "tick {k} leg {i}: acceleration {} m/s^2",
+                acc / (DT * DT)
+            );
+            assert!(
+                out.leg_accels_mps2[i].abs() <= lim.max_accel_mps2 * (1.0 + 1e-9),
+                "tick {k} leg {i}: reported acceleration {} m/s^2",
+                out.leg_accels_mps2[i]
+            );
+            assert!(
+                inc[i] >= bounds[i].0 - ROUNDING_M && inc[i] <= bounds[i].2 + ROUNDING_M,
+                "tick {k} leg {i}: increment {} m outside [{}, {}] m ({:?} / {:?})",
+                inc[i],
+                bounds[i].0,
+                bounds[i].2,
+                bounds[i].1,
+                bounds[i].3
+            );
+            // monotonic: no leg speeds up (to the margin over dT) nor reverses
+            assert!(
+                inc[i].abs() <= prev_inc[i].abs() + margin_m,
+                "tick {k} leg {i}: speed {} after {} m/s",
+                inc[i] / DT,
+                prev_inc[i] / DT
+            );
+            assert!(inc[i] * prev_inc[i] >= 0.0, "tick {k} leg {i}: reverses");
+        }
+        assert!(
+            out.is_feasible(),
+            "tick {k}: reported violation {:e} m",
+            out.limit_violation_m
+        );
+        // the fastest leg brakes at a_max, not more slowly: the limiter aims
+        // `margin_m` inside the acceleration bound, and its forward kinematics
+        // lands within 1e-12 m (< margin_m) of that
+        assert!(
+            max_inc <= (max_prev - lim.max_accel_mps2 * DT * DT).max(0.0) + 2.0 * margin_m,
+            "tick {k}: fastest leg {} m/s after {} m/s",
+            max_inc / DT,
+            max_prev / DT
+        );
+        if max_inc == 0.0 {
+            assert!(out.leg_speeds_mps.iter().all(|v| *v == 0.0));
+            at_rest.get_or_insert(k);
+        } else {
+            assert!(at_rest.is_none(), "tick {k}: moves again after rest");
+        }
+        prev = l;
+        prev_inc = inc;
     }
-    let before = *lim.last_output();
-    lim.set_max_iterations(1);
-    let out = lim.limit(&target);
-    assert_eq!(
-        out.status,
-        LimiterStatus::Held(HoldReason::SolverFailed(QpFailure::MaxIterations))
+    let at_rest = at_rest.expect("comes to rest");
+    assert!(
+        at_rest < stop_ticks,
+        "at rest after {at_rest} ticks, expected < {stop_ticks}"
     );
-    assert_eq!(out.pose, before.pose);
-    assert_eq!(out.leg_lengths_m, before.leg_lengths_m);
-    assert!(out.leg_speeds_mps.iter().all(|v| *v == 0.0));
+    (at_rest, outputs)
+}
+
+/// Runs the limiter along `desired(k)` for `ticks` ticks (none may be held);
+/// returns the last leg lengths and increments.
+fn run_along(
+    lim: &mut WorkspaceLimiter,
+    desired: impl Fn(usize) -> Pose,
+    ticks: usize,
+) -> ([f64; LEGS], [f64; LEGS]) {
+    let mut prev = lim.last_output().leg_lengths_m;
+    let mut inc = [0.0; LEGS];
+    for k in 1..=ticks {
+        let out = lim.limit(&desired(k));
+        assert!(!out.is_held(), "{:?}", out.status);
+        inc = std::array::from_fn(|i| out.leg_lengths_m[i] - prev[i]);
+        prev = out.leg_lengths_m;
+    }
+    (prev, inc)
+}
+
+#[test]
+fn forced_solver_failure_while_moving_brakes_within_the_limits() {
+    let g = geometry();
+    let home = g.neutral_pose();
+    let (_, mut lim, c) = setup(&home);
+    // accelerate sideways, up and yawing (legs at different speeds), then
+    // ask for a pose out of reach so that the QP has to run
+    let dir = Vector6::new(0.8, -0.3, 0.3, 0.0, 0.0, 1.0);
+    let ramp = |k: usize| {
+        let t = k as f64 * DT;
+        home.retract(&(dir * (0.5 * 4.0 * t * t)))
+    };
+    let target = home.retract(&(dir * 0.2));
+    run_along(&mut lim, ramp, 140);
+    let (prev, prev_inc) = run_along(&mut lim, |_| target, 3);
+    assert!(matches!(
+        lim.last_output().status,
+        LimiterStatus::Limited { .. }
+    ));
+    let v0 = prev_inc.iter().fold(0.0f64, |m, d| m.max(d.abs())) / DT;
+    assert!(v0 > 0.3, "fastest leg at {v0} m/s before the failure");
+    let v_min = prev_inc.iter().fold(f64::INFINITY, |m, d| m.min(d.abs())) / DT;
+    assert!(
+        v_min < 0.8 * v0,
+        "legs at different speeds ({v_min}..{v0} m/s)"
+    );
+
+    lim.set_max_iterations(1);
+    let solves = lim.solve_count();
+    let (rest, _) = check_braking(
+        &g,
+        c.limiter.margin_m,
+        &mut lim,
+        &target,
+        prev,
+        prev_inc,
+        LimiterStatus::Held(HoldReason::SolverFailed(QpFailure::MaxIterations)),
+    );
+    assert!(rest >= 30, "braking from {v0} m/s took only {rest} ticks");
+    assert!(lim.solve_count() > solves, "the solves were attempted");
+
     // recovers once the solver may iterate again
     lim.set_max_iterations(50);
     let out = lim.limit(&target);
@@ -269,6 +430,93 @@ fn forced_solver_failure_holds_the_last_command() {
         "{:?}",
         out.status
     );
+}
+
+#[test]
+fn qp_time_limit_brakes_and_reports_max_time() {
+    // 1e-9 s always expires (clarabel checks it after every iteration, and the
+    // first check already sees the timer past it), so every solve returns MaxTime.
+    let mut c = StewartConfig::default();
+    c.limiter.time_limit_s = 1e-9;
+    let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+    let home = g.neutral_pose();
+    let mut lim = WorkspaceLimiter::new(&g, &c.limiter, DT, &home).unwrap();
+    // get moving with feasible poses only (no solve): straight up, the plate
+    // accelerating at 4 m/s^2 (legs below that) for 60 ticks
+    let mut prev = lim.last_output().leg_lengths_m;
+    let mut prev_inc = [0.0; LEGS];
+    for k in 1..=60 {
+        let t = k as f64 * DT;
+        let up = Pose::from_translation_m(home.translation_m + Vector3::new(0.0, 0.0, 2.0 * t * t));
+        let out = lim.limit(&up);
+        assert_eq!(out.status, LimiterStatus::Unchanged);
+        prev_inc = std::array::from_fn(|i| out.leg_lengths_m[i] - prev[i]);
+        prev = out.leg_lengths_m;
+    }
+    assert_eq!(lim.solve_count(), 0);
+    let v0 = prev_inc.iter().fold(0.0f64, |m, d| m.max(d.abs())) / DT;
+    assert!(v0 > 0.2, "legs at {v0} m/s");
+    // now a target out of reach: the QP runs and times out
+    let target = Pose::from_translation_m(home.translation_m + Vector3::new(0.1, 0.0, 0.1));
+    check_braking(
+        &g,
+        c.limiter.margin_m,
+        &mut lim,
+        &target,
+        prev,
+        prev_inc,
+        LimiterStatus::Held(HoldReason::SolverFailed(QpFailure::MaxTime)),
+    );
+    assert!(lim.solve_count() > 0);
+}
+
+#[test]
+fn platform_feedforward_stays_within_limits_through_a_hold() {
+    // The PlatformController feeds the limiter's leg speeds and accelerations
+    // forward; through a braking hold they stay within the leg limits.
+    let c = StewartConfig::default();
+    let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+    let home = g.neutral_pose();
+    let mut ctl = stewart::PlatformController::new(&c, &home).unwrap();
+    let mut reference: [stewart::LegController; LEGS] = ctl.leg_controllers().clone();
+    let target = Pose::from_translation_m(home.translation_m + Vector3::new(0.0, 0.2, 0.1));
+    let mut held = 0;
+    for k in 0..200 {
+        if k == 80 {
+            ctl.limiter_mut().set_max_iterations(1);
+        }
+        let last = ctl.limiter().last_output().leg_lengths_m;
+        let measured = last.map(|l| stewart::LegMeasurement {
+            position_m: l,
+            velocity_mps: 0.0,
+        });
+        let tick = ctl.tick(&target, &measured);
+        held += tick.limited.is_held() as usize;
+        for i in 0..LEGS {
+            let v = tick.limited.leg_speeds_mps[i];
+            let a = tick.limited.leg_accels_mps2[i];
+            assert!(
+                v.abs() <= g.limits.max_speed_mps * (1.0 + 1e-9),
+                "tick {k} leg {i}: {v} m/s"
+            );
+            assert!(
+                a.abs() <= g.limits.max_accel_mps2 * (1.0 + 1e-9),
+                "tick {k} leg {i}: {a} m/s^2"
+            );
+            // exactly these were fed forward
+            let sp = stewart::LegSetpoint {
+                position_m: tick.limited.leg_lengths_m[i],
+                velocity_mps: v,
+                acceleration_mps2: a,
+            };
+            assert_eq!(
+                tick.leg_commands[i],
+                reference[i].update(&sp, &measured[i]),
+                "tick {k} leg {i}"
+            );
+        }
+    }
+    assert_eq!(held, 120);
 }
 
 #[test]
@@ -311,4 +559,54 @@ fn bad_limiter_config_names_the_key() {
     assert!(e.to_string().contains("limiter.max_iterations"), "{e}");
     let far = Pose::from_translation_m(Vector3::new(0.0, 0.0, 1.5));
     assert!(WorkspaceLimiter::new(&g, &c.limiter, DT, &far).is_err());
+}
+
+#[test]
+fn hold_while_a_slow_leg_brakes_for_its_end_stop_stays_in_stroke() {
+    // Towards a pose far up and sideways: some legs reach their braking curve
+    // (StrokeMax/StrokeMin active, decelerating at a_max) while others are still
+    // fast. A hold then must not brake the end-stop leg only proportionally
+    // (it would overrun its braking distance): it is clamped to its stroke bound.
+    let g = geometry();
+    let home = g.neutral_pose();
+    let target = Pose::new(
+        Vector3::new(0.25, 0.1, 1.0),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
+    );
+    let stroke = |a: &ActiveLimit| matches!(a, ActiveLimit::StrokeMax | ActiveLimit::StrokeMin);
+    // first pass: the first tick where a stroke-limited leg is slower than 80 %
+    // of the fastest leg
+    let (_, mut lim, c) = setup(&home);
+    let mut found = None;
+    for k in 1..=2000 {
+        let out = lim.limit(&target);
+        assert!(!out.is_held());
+        let v = out.leg_speeds_mps.map(f64::abs);
+        let v_max = v.iter().fold(0.0f64, |m, x| m.max(*x));
+        if (0..LEGS).any(|i| stroke(&out.active[i]) && v[i] < 0.8 * v_max && v[i] > 0.05) {
+            found = Some(k);
+            break;
+        }
+    }
+    let k_fail = found.expect("a slow leg on its braking curve while others move");
+    // second pass (deterministic): the same motion, the solver failing from then on
+    let (_, mut lim, _) = setup(&home);
+    let (prev, prev_inc) = run_along(&mut lim, |_| target, k_fail);
+    assert!(lim.last_output().active.iter().any(stroke));
+    lim.set_max_iterations(1);
+    let (_, outputs) = check_braking(
+        &g,
+        c.limiter.margin_m,
+        &mut lim,
+        &target,
+        prev,
+        prev_inc,
+        LimiterStatus::Held(HoldReason::SolverFailed(QpFailure::MaxIterations)),
+    );
+    // the end-stop leg was clamped to its stroke bound (reported as active)
+    assert!(
+        outputs[0].active.iter().any(stroke),
+        "{:?}",
+        outputs[0].active
+    );
 }

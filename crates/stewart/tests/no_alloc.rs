@@ -73,6 +73,7 @@ fn control_path_does_not_allocate() {
 
     let far = Pose::from_translation_m(home.translation_m + Vector3::new(0.0, 0.0, 0.1));
     ctl.tick(&far, &measured); // warm-up
+    let solves_before = ctl.limiter().solve_count();
     let (out, n) = count(|| {
         let mut last = None;
         for _ in 0..100 {
@@ -80,14 +81,42 @@ fn control_path_does_not_allocate() {
         }
         last.unwrap()
     });
+    let solves = ctl.limiter().solve_count() - solves_before;
     assert!(matches!(out.limited.status, LimiterStatus::Limited { .. }));
-    // Our code allocates nothing; clarabel 0.11's `solve()` makes about one
-    // small heap allocation per call (its HashMap-based timers, reset at every
-    // solve). A QP-limited tick runs 1..=4 solves (usually 2). This bounds it so
-    // that any allocation of our own shows up.
+    assert!(solves >= 100, "every tick is QP-limited: {solves} solves");
+    // Our code allocates nothing; clarabel 0.11's `solve()` makes one small heap
+    // allocation per call (its HashMap-based timers, reset at every solve). A
+    // QP-limited tick runs 1 + (re-linearisations) solves; any allocation of our
+    // own would push the count above the number of solves.
     assert!(
-        n <= 100 * 4,
-        "QP-limited tick allocates more than clarabel's timers: {n} in 100 ticks"
+        n as u64 <= solves,
+        "QP-limited ticks allocate more than clarabel's timers: {n} allocations for {solves} solves"
     );
-    eprintln!("QP-limited ticks: {n} allocations in 100 ticks (clarabel timers)");
+    eprintln!(
+        "QP-limited ticks: {n} allocations for {solves} solves in 100 ticks (clarabel timers)"
+    );
+
+    // A braking hold (solver failing while moving) runs the forward kinematics:
+    // also no allocation beyond the failed solves.
+    ctl.limiter_mut().set_max_iterations(1);
+    let solves_before = ctl.limiter().solve_count();
+    let ((out, braked), n) = count(|| {
+        let mut last = None;
+        let mut braked = 0;
+        for _ in 0..100 {
+            let t = ctl.tick(&far, &measured);
+            braked += t.limited.leg_speeds_mps.iter().any(|v| *v != 0.0) as usize;
+            last = Some(t);
+        }
+        (last.unwrap(), braked)
+    });
+    let solves = ctl.limiter().solve_count() - solves_before;
+    assert!(out.limited.is_held());
+    assert!(braked >= 10, "braked over {braked} ticks");
+    assert_eq!(solves, 100, "one failed solve per held tick");
+    assert!(
+        n as u64 <= solves,
+        "held ticks allocate more than clarabel's timers: {n} allocations for {solves} solves"
+    );
+    eprintln!("held ticks: {n} allocations for {solves} solves in 100 ticks");
 }
