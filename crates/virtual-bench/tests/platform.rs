@@ -490,3 +490,329 @@ fn two_runs_are_bitwise_identical() {
     assert_eq!(a.len(), b.len());
     assert!(a == b, "traces differ");
 }
+
+/// One control period of the roll-over-like run
+/// (`unloading_faster_than_the_drives_keeps_the_foot_loaded_and_the_force_above_the_command`).
+struct UnloadPeriod {
+    /// Time at the start of the period, s.
+    t_s: f64,
+    /// Commanded foot compression (desired plate z_B past first contact), m.
+    commanded_compression_m: f64,
+    /// Desired leg lengths through IK, m.
+    desired_m: [f64; LEGS],
+    /// The limiter passed the desired pose on unchanged.
+    unlimited: bool,
+    /// Leg force commands of the controller, N.
+    commanded_n: [f64; LEGS],
+    /// Sensor frame read at `t_s`.
+    frame: SensorFrame,
+    /// Vertical ground reaction on the foot (world z, up), N, after the tick at `t_s`.
+    ground_fz_n: f64,
+    /// True sensor Fz (foot on the platform, S z = world up at neutral), N.
+    sensor_fz_n: f64,
+    /// Ground truth: top-plate z_B offset from the neutral pose, m.
+    plate_dz_m: f64,
+}
+
+/// Linear-interpolated time at which `y(t)` first crosses `level` downward
+/// (from above to at-or-below) at or after `t0`, s.
+fn first_down_crossing_s(samples: &[(f64, f64)], level: f64, t0: f64) -> Option<f64> {
+    samples
+        .windows(2)
+        .filter(|w| w[0].0 >= t0 - 1e-9)
+        .find(|w| w[0].1 > level && w[1].1 <= level)
+        .map(|w| w[0].0 + (w[1].0 - w[0].0) * (w[0].1 - level) / (w[0].1 - w[1].1))
+}
+
+#[test]
+fn unloading_faster_than_the_drives_keeps_the_foot_loaded_and_the_force_above_the_command() {
+    // The paper's finding (Insam et al. 2021, Sec. 4.1): in forefoot roll-over the
+    // commanded motion needs the drives beyond their maximum motor voltage, the
+    // platform cannot follow, and the measured vertical GRF exceeds what the
+    // commanded motion implies. Here: the C-Walk-like foot on the ground plate,
+    // pre-loaded, compressed further and then quickly unloaded (plate moved up,
+    // away from the ground), (a) with the default drives (no-load speed 1 m/s),
+    // (b) with drives whose no-load speed (maximum motor voltage) is
+    // `WEAK_NO_LOAD_SPEED_MPS`, below the commanded unloading speed.
+    //
+    // Commanded profile (z_B offset from neutral, down = toward the ground; x =
+    // compression past first contact at z_B = clearance): raised-cosine approach to
+    // x = 5 mm (~0.4 kN) over 0.8 s, hold; at 1.2 s a raised-cosine compression to
+    // x = 10 mm (~0.8 kN) over 0.15 s, then at once a raised-cosine unload to 20 mm
+    // above contact over 0.15 s (peak 0.31 m/s, 6.6 m/s^2; leg limits 0.5 m/s and
+    // 10 m/s^2, so the limiter passes it unchanged), then hold.
+    //
+    // Why the no-load speed and not the stall force: the compressed foot pushes
+    // the plate up, so unloading is the direction the load helps; the drives
+    // brake it (full force, not voltage limited). What the motors must deliver
+    // is the lift of the plate + pistons (~0.4 kN weight) at the commanded speed
+    // once the spring force falls below that weight (x < ~5 mm): at 0.1 m/s
+    // they cannot, the foot stays compressed behind the command. A lower stall
+    // force alone does little here (tried: 150 N per leg, default no-load speed:
+    // +68 N at the commanded lift-off, 1.3 ms shift, impulse ratio 1.02). The
+    // GRF falls throughout, but above what the command implies;
+    // an absolute rise (as in the paper's closed HIL loop, with roll-over
+    // rotation) is not what this open-loop vertical test shows.
+    const PRELOAD_M: f64 = 0.005;
+    const PEAK_M: f64 = 0.010;
+    const LIFT_OFF_M: f64 = -0.020;
+    const APPROACH_S: f64 = 0.8;
+    const COMPRESS_START_S: f64 = 1.2;
+    const COMPRESS_S: f64 = 0.15;
+    const UNLOAD_S: f64 = 0.15;
+    const UNLOAD_START_S: f64 = COMPRESS_START_S + COMPRESS_S;
+    const UNLOAD_END_S: f64 = UNLOAD_START_S + UNLOAD_S;
+    const WEAK_NO_LOAD_SPEED_MPS: f64 = 0.1;
+    let stewart = StewartConfig::default();
+    let foot = FootConfig::c_walk();
+    let k_n_per_m = foot.flat_stiffness_n_per_m();
+    // Raised-cosine blend from a to b over [t0, t0 + d].
+    let blend = |t: f64, t0: f64, d: f64, a: f64, b: f64| {
+        let s = ((t - t0) / d).clamp(0.0, 1.0);
+        a + (b - a) * 0.5 * (1.0 - (PI * s).cos())
+    };
+    // Commanded compression past first contact, m; during the approach it starts
+    // at -clearance (the neutral pose).
+    let compression_m = move |t: f64, clearance_m: f64| -> f64 {
+        if t < COMPRESS_START_S {
+            blend(t, 0.0, APPROACH_S, -clearance_m, PRELOAD_M)
+        } else if t < UNLOAD_START_S {
+            blend(t, COMPRESS_START_S, COMPRESS_S, PRELOAD_M, PEAK_M)
+        } else {
+            blend(t, UNLOAD_START_S, UNLOAD_S, PEAK_M, LIFT_OFF_M)
+        }
+    };
+    let run_case = |weak: bool| -> (BenchConfig, Vec<UnloadPeriod>) {
+        let mut cfg = ideal();
+        if weak {
+            cfg.drives.no_load_speed_mps = Some(WEAK_NO_LOAD_SPEED_MPS);
+        }
+        let clearance_m = cfg.mount.home_sole_clearance_m;
+        let mut bench = VirtualBench::new(&stewart, &cfg, &foot).unwrap();
+        let home = bench.neutral_pose();
+        let mut ctl = PlatformController::new(&stewart, &home).unwrap();
+        let mut log = Vec::new();
+        for k in 0..10_000u64 {
+            let control = k % TICKS_PER_CONTROL_PERIOD == 0;
+            let t = k as f64 * BASE_TICK_S;
+            let mut entry = None;
+            if control {
+                let f = bench.read_frame();
+                let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
+                    position_m: f.leg_length_m[i],
+                    velocity_mps: f.leg_speed_mps[i],
+                });
+                let x = compression_m(t, clearance_m);
+                let pose = Pose::from_translation_m(
+                    home.translation_m + Vector3::new(0.0, 0.0, clearance_m + x),
+                );
+                let tick = ctl.tick(&pose, &meas);
+                let commanded_n = tick.leg_commands.map(|c| c.force_n);
+                bench
+                    .apply_leg_commands(&LegCommands {
+                        force_n: commanded_n,
+                    })
+                    .unwrap();
+                entry = Some(UnloadPeriod {
+                    t_s: t,
+                    commanded_compression_m: x,
+                    desired_m: bench.geometry().leg_lengths_m(&pose),
+                    unlimited: tick.limited.status == LimiterStatus::Unchanged,
+                    commanded_n,
+                    frame: f,
+                    ground_fz_n: 0.0,
+                    sensor_fz_n: 0.0,
+                    plate_dz_m: bench.plate_pose().translation_m.z - home.translation_m.z,
+                });
+            }
+            bench.step().unwrap();
+            if let Some(mut e) = entry {
+                e.ground_fz_n = bench.ground_contact().0.z;
+                e.sensor_fz_n = bench.true_wrench().force_n[2];
+                log.push(e);
+            }
+        }
+        (cfg, log)
+    };
+    let implied_n = |p: &UnloadPeriod| k_n_per_m * p.commanded_compression_m.max(0.0);
+    let peak_implied_n = k_n_per_m * PEAK_M;
+
+    struct Figures {
+        /// Max |GRF - implied| from 0.2 s after the approach to the end of the unload, N.
+        max_abs_err_n: f64,
+        /// Max (GRF - implied) over the unload, N.
+        max_excess_n: f64,
+        /// GRF when the command reaches first contact (implied force 0), N.
+        grf_at_commanded_lift_off_n: f64,
+        /// Impulse of the GRF / impulse of the implied force over the unload.
+        impulse_ratio: f64,
+        /// Min over legs of the time shift of the measured leg length behind the
+        /// desired one at the commanded lift-off level, s.
+        min_shift_s: f64,
+        /// Periods in the unload with all six drives short of the controller's
+        /// command and at their available force F_max (1 - |v| / v_0).
+        saturated: usize,
+        /// All periods of the unload passed unchanged by the limiter.
+        all_unlimited: bool,
+    }
+    let figures = |cfg: &BenchConfig, log: &[UnloadPeriod], label: &str| -> Figures {
+        let unload: Vec<&UnloadPeriod> = log
+            .iter()
+            .filter(|p| p.t_s >= UNLOAD_START_S - 1e-9 && p.t_s < UNLOAD_END_S - 1e-9)
+            .collect();
+        let max_abs_err_n = log
+            .iter()
+            .filter(|p| p.t_s >= APPROACH_S + 0.2 && p.t_s < UNLOAD_END_S)
+            .map(|p| (p.ground_fz_n - implied_n(p)).abs())
+            .fold(0.0, f64::max);
+        let max_excess_n = unload
+            .iter()
+            .map(|p| p.ground_fz_n - implied_n(p))
+            .fold(f64::MIN, f64::max);
+        let dt = TICKS_PER_CONTROL_PERIOD as f64 * BASE_TICK_S;
+        let meas_impulse: f64 = unload.iter().map(|p| p.ground_fz_n * dt).sum();
+        let implied_impulse: f64 = unload.iter().map(|p| implied_n(p) * dt).sum();
+        // Commanded lift-off: the first period with compression <= 0 in the unload.
+        let lift_off = unload
+            .iter()
+            .find(|p| p.commanded_compression_m <= 0.0)
+            .unwrap();
+        // Leg-length level of the commanded lift-off pose per leg, and the
+        // time shift of the measured length behind the desired one there.
+        let mut min_shift_s = f64::MAX;
+        for leg in 0..LEGS {
+            let level = lift_off.desired_m[leg];
+            // Legs retract when the plate rises (z_B down); crossing downward.
+            let des: Vec<(f64, f64)> = log.iter().map(|p| (p.t_s, p.desired_m[leg])).collect();
+            let mea: Vec<(f64, f64)> = log
+                .iter()
+                .map(|p| (p.t_s, p.frame.leg_length_m[leg]))
+                .collect();
+            let tc = first_down_crossing_s(&des, level + 1e-12, UNLOAD_START_S).unwrap();
+            let tm = first_down_crossing_s(&mea, level, UNLOAD_START_S).unwrap();
+            min_shift_s = min_shift_s.min(tm - tc);
+        }
+        let max_force_n = cfg.drives.max_force_n.unwrap_or(stewart.legs.max_force_n);
+        let v0_mps = cfg.drives.no_load_speed_mps.unwrap();
+        let saturated = unload
+            .iter()
+            .filter(|p| {
+                (0..LEGS).all(|i| {
+                    let v = p.frame.leg_speed_mps[i];
+                    let avail = max_force_n * (1.0 - v.abs() / v0_mps).max(0.0);
+                    let cmd = p.commanded_n[i];
+                    let got = p.frame.drive_force_n[i];
+                    // commanded in the direction of motion, beyond what is available
+                    cmd * v > 0.0
+                        && cmd.abs() > avail + 1.0
+                        && (got.abs() - avail).abs() <= 0.01 * max_force_n
+                })
+            })
+            .count();
+        let all_unlimited = unload.iter().all(|p| p.unlimited);
+        let f = Figures {
+            max_abs_err_n,
+            max_excess_n,
+            grf_at_commanded_lift_off_n: lift_off.ground_fz_n,
+            impulse_ratio: meas_impulse / implied_impulse,
+            min_shift_s,
+            saturated,
+            all_unlimited,
+        };
+        eprintln!(
+            "{label}: max |GRF - implied| {:.1} N (loaded phases), unload: max GRF - implied \
+             {:+.1} N, GRF at commanded lift-off (t = {:.3} s, plate dz {:.2} mm vs {:.2} mm \
+             commanded) {:.1} N, impulse ratio {:.3}, min leg time shift {:.2} ms, {} of {} \
+             periods all six drives saturated, limiter unchanged throughout: {}",
+            f.max_abs_err_n,
+            f.max_excess_n,
+            lift_off.t_s,
+            lift_off.plate_dz_m * 1e3,
+            (cfg.mount.home_sole_clearance_m + lift_off.commanded_compression_m) * 1e3,
+            f.grf_at_commanded_lift_off_n,
+            f.impulse_ratio,
+            f.min_shift_s * 1e3,
+            f.saturated,
+            unload.len(),
+            f.all_unlimited
+        );
+        for p in log
+            .iter()
+            .filter(|p| p.t_s >= COMPRESS_START_S - 0.05 && p.t_s < UNLOAD_END_S + 0.02)
+            .step_by(10)
+        {
+            eprintln!(
+                "{label}: t {:.3} s, implied {:7.1} N, GRF {:7.1} N, sensor Fz {:7.1} N, \
+                 plate dz {:6.2} mm, leg0 speed {:+.3} m/s",
+                p.t_s,
+                implied_n(p),
+                p.ground_fz_n,
+                p.sensor_fz_n,
+                p.plate_dz_m * 1e3,
+                p.frame.leg_speed_mps[0]
+            );
+        }
+        f
+    };
+    let (cfg_a, log_a) = run_case(false);
+    let a = figures(&cfg_a, &log_a, "default drives");
+    let (cfg_b, log_b) = run_case(true);
+    let b = figures(&cfg_b, &log_b, "weak drives");
+
+    // (a) Default drives follow. Stated tolerance on |GRF - k x_cmd| from 1.0 s
+    // (preload held) through the compression and the unload: 5 % of the peak
+    // implied force (40 N). Budget: the small-deflection stiffness error (1.6 %,
+    // 13 N at the peak), the weight the ground carries below the sensor (foot +
+    // sensor lower half, ~9 N), the tracking error under load (~0.1 mm, 8 N).
+    const TRACK_TOL_FRACTION: f64 = 0.05;
+    // Time shift at the commanded lift-off level: below 3 ms (control period
+    // 1 ms, ZOH, the position loop's tracking under load).
+    const MAX_SHIFT_FREE_S: f64 = 3e-3;
+    assert!(
+        a.all_unlimited && b.all_unlimited,
+        "the limiter changed the unload"
+    );
+    assert!(
+        a.max_abs_err_n < TRACK_TOL_FRACTION * peak_implied_n,
+        "default drives: |GRF - implied| {} N",
+        a.max_abs_err_n
+    );
+    assert!(
+        a.min_shift_s.abs() < MAX_SHIFT_FREE_S,
+        "default drives: shift {} s",
+        a.min_shift_s
+    );
+    assert_eq!(a.saturated, 0, "default drives saturated");
+    // (b) Drives at their maximum motor voltage. 1. They saturate: all six short
+    // of the controller's command in the direction of motion, delivering their
+    // available force, in at least a third of the unload's 150 periods.
+    assert!(
+        b.saturated >= 50,
+        "weak drives saturated in only {} periods",
+        b.saturated
+    );
+    // 2. The platform lags: every leg reaches the commanded lift-off length at
+    // least 10 ms after the command (the plate rises at ~v_0 = 0.1 m/s, the
+    // command at up to 0.31 m/s).
+    const MIN_SHIFT_WEAK_S: f64 = 10e-3;
+    assert!(
+        b.min_shift_s >= MIN_SHIFT_WEAK_S,
+        "weak drives: shift {} s",
+        b.min_shift_s
+    );
+    // 3. The paper's effect: during the unload the measured GRF exceeds the
+    // force the commanded motion implies by at least 20 % of the peak implied
+    // force (160 N), and its impulse over the unload by at least 10 %.
+    const MIN_EXCESS_FRACTION: f64 = 0.2;
+    const MIN_IMPULSE_RATIO: f64 = 1.1;
+    assert!(
+        b.max_excess_n >= MIN_EXCESS_FRACTION * peak_implied_n,
+        "weak drives: GRF exceeds the implied force by only {} N",
+        b.max_excess_n
+    );
+    assert!(
+        b.impulse_ratio >= MIN_IMPULSE_RATIO,
+        "weak drives: impulse ratio {}",
+        b.impulse_ratio
+    );
+}
