@@ -326,8 +326,11 @@ fn touch_down_at_the_walking_models_speed_does_not_explode() {
         let mut b = VirtualBench::new(&stewart, &bench_cfg, &foot).unwrap();
         let home = b.neutral_pose();
         // Desired interface path. (a) 0..0.3 s: straight up by 40 mm (cosine
-        // blend, no horizontal motion: the platform's horizontal sway mode is
-        // lightly damped and a horizontal step excites it); (b) settle until
+        // blend, no horizontal motion: the platform's horizontal sway mode, x
+        // with tilt about y (and y with x), is unstable under stewart's
+        // decentralised leg loops, which are tuned for 6.7 kg per leg where
+        // that mode puts 88 kg on each leg: a horizontal step sets it off,
+        // see examples/sway_modes.rs); (b) settle until
         // 0.5 s; (c) an s-curve velocity ramp (raised-cosine acceleration, peak
         // 8 m/s^2 down, under the legs' 10 m/s^2) to the nominal velocity over
         // 0.1 s, then (d) constant nominal velocity for ~0.12 s through first
