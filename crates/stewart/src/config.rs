@@ -29,9 +29,18 @@
 //!   the steep GRF rise during forefoot roll-over (where the paper's platform ran
 //!   at its limits).
 //! * **Moving mass**: 25 kg platform (top plate, Kistler 9129AA force plate and
-//!   foot adapter) and 2.5 kg per leg (piston, nut, rod end).
+//!   foot adapter) and 2.5 kg per leg (piston, nut, rod end). Platform inertia
+//!   about the top-plate origin: a uniform 25 kg disk of radius 0.35 m
+//!   ([`DEFAULT_PLATFORM_INERTIA_KG_M2`], consistent with the virtual bench's
+//!   `mount.top_plate_radius_m`). Not modelled: the ~1 kg foot and sensor lower
+//!   half hanging below, and the legs' rotation about their base joints (on the
+//!   virtual bench, 3 kg cylinders and the pistons make up about 30 % of the
+//!   sway-mode mass); the velocity loop tolerates that (stewart's
+//!   `tests/platform_steps.rs` run an ideal plant that carries both). No payload
+//!   by default (`legs.payload_mass_kg` = 0).
 //! * **Controller**: velocity loop 40 Hz, position loop 8 Hz bandwidth at dT =
-//!   1 ms (see [`LegControllerConfig`]).
+//!   1 ms, acceleration demands mixed through the leg-space mass matrix (see
+//!   [`LegControllerConfig`] for why this deviates from the paper).
 
 use serde::{Deserialize, Serialize};
 
@@ -106,14 +115,57 @@ pub struct LegLimitsConfig {
     pub platform_mass_kg: f64,
     /// Moving mass of one leg (piston/nut/rod end), kg.
     pub leg_moving_mass_kg: f64,
+    /// Moments of inertia `[Ixx, Iyy, Izz]` of the moving platform
+    /// (`platform_mass_kg`) about the top-plate frame **origin**, along the
+    /// top-plate axes (assumed principal there), kg m^2. Each > 0, and they must
+    /// meet the triangle inequality (`Ixx + Iyy >= Izz` etc.). Used by the
+    /// leg-space mass matrix of the velocity loop (see [`LegControllerConfig`]).
+    pub platform_inertia_kg_m2: [f64; 3],
+    /// Centre of mass of `platform_mass_kg` in the top-plate frame, m (within
+    /// 1 m of the origin). Absent: the origin.
+    #[serde(default)]
+    pub platform_com_m: [f64; 3],
+    /// Optional point-mass payload rigidly fixed to the top plate (e.g. a test
+    /// weight), kg, >= 0, not part of `platform_mass_kg`. Absent: 0.
+    #[serde(default)]
+    pub payload_mass_kg: f64,
+    /// Position of the payload in the top-plate frame, m (within 1 m of the
+    /// origin). Absent: the origin.
+    #[serde(default)]
+    pub payload_com_m: [f64; 3],
 }
 
 /// Cascaded leg controller: P position loop -> PI velocity loop, with velocity
 /// and (optional) acceleration feedforward, force saturation and back-calculation
 /// anti-windup.
 ///
-/// Gains are derived from bandwidths and the effective leg mass
-/// `m = leg_moving_mass_kg + platform_mass_kg / 6` (see [`crate::LegController`]).
+/// Gains are derived from bandwidths and a mass. A lone [`crate::LegController`]
+/// uses the scalar effective leg mass `m = leg_moving_mass_kg + platform_mass_kg
+/// / 6`. The [`crate::PlatformController`] instead maps the six legs'
+/// acceleration demands through the leg-space mass matrix
+///
+/// ```text
+/// M_q = J^-T M_x J^-1 + leg_moving_mass_kg I
+/// ```
+///
+/// (`M_x` the platform's 6x6 rigid-body mass matrix about the top-plate origin
+/// in base coordinates, from `legs.platform_mass_kg`, `legs.platform_inertia_kg_m2`,
+/// `legs.platform_com_m` and the payload, evaluated at the commanded pose every
+/// tick), so that every Cartesian mode gets the design bandwidths.
+///
+/// **Deviation from the paper.** The paper's leg control is purely
+/// decentralised (one SISO loop per leg). That works on a real hexapod because
+/// its ball-screw drives reflect a large rotor inertia (`J_rotor (2 pi /
+/// pitch)^2`, typically tens to hundreds of kg per leg) that dominates the
+/// plate's share, so every leg sees nearly the same mass in every mode. The
+/// simulated direct drives have no reflected rotor inertia: in the sway modes
+/// (x translation + tilt about y, y + tilt about x) each leg must move about
+/// 88 kg, 13x the 6.67 kg of vertical motion, so a loop tuned for one scalar
+/// mass crosses over at ~19 rad/s, below the position loop and the PI corner
+/// (both 50 rad/s): negative phase margin and a growing 6.8 Hz sway. Hence the
+/// mass-matrix mixing; the integrators stay per leg, in force units (they carry
+/// the static load), each leg force is clamped to `legs.max_force_n` after the
+/// mixing and a saturated leg freezes its own integrator.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LegControllerConfig {
@@ -152,6 +204,12 @@ pub struct LimiterConfig {
     pub time_limit_s: f64,
 }
 
+/// Default platform inertia about the top-plate origin, kg m^2: a uniform disk of
+/// 25 kg (`platform_mass_kg`) and radius 0.35 m, `[m r^2 / 4, m r^2 / 4, m r^2 /
+/// 2]`. This is exactly the top plate the virtual bench builds in rapier (its
+/// `mount.top_plate_radius_m` = 0.35 m, mass `legs.platform_mass_kg`).
+pub const DEFAULT_PLATFORM_INERTIA_KG_M2: [f64; 3] = [0.765625, 0.765625, 1.53125];
+
 impl Default for StewartConfig {
     fn default() -> Self {
         Self {
@@ -172,6 +230,10 @@ impl Default for StewartConfig {
                 max_force_n: 4000.0,
                 platform_mass_kg: 25.0,
                 leg_moving_mass_kg: 2.5,
+                platform_inertia_kg_m2: DEFAULT_PLATFORM_INERTIA_KG_M2,
+                platform_com_m: [0.0; 3],
+                payload_mass_kg: 0.0,
+                payload_com_m: [0.0; 3],
             },
             controller: LegControllerConfig::default(),
             limiter: LimiterConfig::default(),

@@ -22,6 +22,23 @@
 //!
 //! with `K_p = 2 pi f_pos` (1/s), `K_v = m 2 pi f_vel` (N s/m) and `m` the
 //! effective leg mass ([`crate::Geometry::effective_leg_mass_kg`]).
+//!
+//! The law splits in two halves so that a caller can couple the legs through a
+//! mass matrix (the [`crate::PlatformController`] does, see
+//! [`crate::LegControllerConfig`]): [`LegController::demand`] runs the position
+//! loop and returns the velocity error `e_v` and the acceleration demand
+//! `alpha = k_ff_a a_sp + 2 pi f_vel e_v` (m/s^2); [`LegController::apply`] takes
+//! the mixed force `u_mix` (`m alpha` for one leg alone, `(M_q alpha)_i` coupled)
+//! and the mixed velocity error `p` (`m e_v`, resp. `(M_q e_v)_i`, kg m/s) and
+//! finishes the law with the leg's own integrator:
+//!
+//! ```text
+//! u = u_mix + I,   F = clamp(u, -F_max, F_max)
+//! I += dT (c 2 pi f_vel / T_i p + (F - u) / T_t),  |I| <= F_max
+//! ```
+//!
+//! (`c = 0` while saturated with `p` pushing further). With `u_mix = m alpha`,
+//! `p = m e_v` this is exactly the law above ([`LegController::update`]).
 
 use crate::config::LegControllerConfig;
 use crate::geometry::LegLimits;
@@ -55,6 +72,15 @@ pub struct LegCommand {
     pub saturated: bool,
 }
 
+/// The outer half of one leg's law ([`LegController::demand`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LegDemand {
+    /// Velocity error `v_ref - v`, m/s.
+    pub velocity_error_mps: f64,
+    /// Acceleration demand `k_ff_a a_sp + 2 pi f_vel e_v`, m/s^2.
+    pub acceleration_mps2: f64,
+}
+
 /// A controller configuration value out of range. Names the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerError {
@@ -81,8 +107,9 @@ pub enum ControllerError {
 pub struct LegController {
     sample_time_s: f64,
     position_gain_per_s: f64,
+    velocity_bandwidth_rad_per_s: f64,
+    integral_rate_per_s2: f64,
     velocity_gain_n_per_mps: f64,
-    integral_gain_n_per_m: f64,
     anti_windup_gain_per_s: f64,
     velocity_ff_gain: f64,
     acceleration_ff_gain: f64,
@@ -164,8 +191,9 @@ impl LegController {
         Ok(Self {
             sample_time_s: dt,
             position_gain_per_s: two_pi * fp,
+            velocity_bandwidth_rad_per_s: two_pi * fv,
+            integral_rate_per_s2: two_pi * fv / ti,
             velocity_gain_n_per_mps: kv,
-            integral_gain_n_per_m: kv / ti,
             anti_windup_gain_per_s: 1.0 / tt,
             velocity_ff_gain: kff_v,
             acceleration_ff_gain: kff_a,
@@ -179,6 +207,22 @@ impl LegController {
     /// One control tick: returns the force command for the next `dT`.
     /// Non-finite inputs yield a zero force (and reset nothing else).
     pub fn update(&mut self, setpoint: &LegSetpoint, measured: &LegMeasurement) -> LegCommand {
+        match self.demand(setpoint, measured) {
+            Some(d) => self.apply(
+                self.mass_kg * d.acceleration_mps2,
+                self.mass_kg * d.velocity_error_mps,
+            ),
+            None => LegCommand {
+                force_n: 0.0,
+                saturated: true,
+            },
+        }
+    }
+
+    /// The outer half of the law (module docs): position loop with velocity
+    /// feedforward, speed clamp, velocity error and acceleration demand. `None`
+    /// if an input is not finite (command zero force then).
+    pub fn demand(&self, setpoint: &LegSetpoint, measured: &LegMeasurement) -> Option<LegDemand> {
         let inputs = [
             setpoint.position_m,
             setpoint.velocity_mps,
@@ -187,28 +231,42 @@ impl LegController {
             measured.velocity_mps,
         ];
         if !inputs.iter().all(|v| v.is_finite()) {
-            return LegCommand {
-                force_n: 0.0,
-                saturated: true,
-            };
+            return None;
         }
         let v_ref = (self.velocity_ff_gain * setpoint.velocity_mps
             + self.position_gain_per_s * (setpoint.position_m - measured.position_m))
             .clamp(-self.max_speed_mps, self.max_speed_mps);
         let e_v = v_ref - measured.velocity_mps;
-        let u = self.acceleration_ff_gain * self.mass_kg * setpoint.acceleration_mps2
-            + self.velocity_gain_n_per_mps * e_v
-            + self.integral_n;
+        Some(LegDemand {
+            velocity_error_mps: e_v,
+            acceleration_mps2: self.acceleration_ff_gain * setpoint.acceleration_mps2
+                + self.velocity_bandwidth_rad_per_s * e_v,
+        })
+    }
+
+    /// The inner half of the law (module docs): `mixed_force_n` (N) plus this
+    /// leg's integrator, clamped to the force limit; the integrator integrates
+    /// `mixed_velocity_error_kg_mps` (kg m/s) with anti-windup. A non-finite
+    /// input commands zero force and leaves the integrator alone.
+    pub fn apply(&mut self, mixed_force_n: f64, mixed_velocity_error_kg_mps: f64) -> LegCommand {
+        if !(mixed_force_n.is_finite() && mixed_velocity_error_kg_mps.is_finite()) {
+            return LegCommand {
+                force_n: 0.0,
+                saturated: true,
+            };
+        }
+        let p = mixed_velocity_error_kg_mps;
+        let u = mixed_force_n + self.integral_n;
         let force_n = u.clamp(-self.max_force_n, self.max_force_n);
         // Conditional integration: no integral action while the output is
         // saturated and the error pushes further into saturation; plus slow
         // back-calculation towards the saturated output.
         let pushing_further =
-            (u > self.max_force_n && e_v > 0.0) || (u < -self.max_force_n && e_v < 0.0);
+            (u > self.max_force_n && p > 0.0) || (u < -self.max_force_n && p < 0.0);
         let integral_term = if pushing_further {
             0.0
         } else {
-            self.integral_gain_n_per_m * e_v
+            self.integral_rate_per_s2 * p
         };
         self.integral_n +=
             self.sample_time_s * (integral_term + self.anti_windup_gain_per_s * (force_n - u));
@@ -242,6 +300,11 @@ impl LegController {
     /// Velocity loop proportional gain, N s/m.
     pub fn velocity_gain_n_per_mps(&self) -> f64 {
         self.velocity_gain_n_per_mps
+    }
+
+    /// Effective (scalar) mass the lone-leg law uses, kg.
+    pub fn mass_kg(&self) -> f64 {
+        self.mass_kg
     }
 
     /// Force limit, N.

@@ -1,6 +1,6 @@
 //! Validated hexapod geometry and leg limits.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use crate::config::{GeometryConfig, LegLimitsConfig};
 use crate::kinematics::Pose;
@@ -43,6 +43,15 @@ pub struct Geometry {
     pub platform_mass_kg: f64,
     /// Moving mass of one leg, kg.
     pub leg_moving_mass_kg: f64,
+    /// Platform inertia about the top-plate origin, top-plate axes, kg m^2
+    /// (`legs.platform_inertia_kg_m2`).
+    pub platform_inertia_kg_m2: Vector3<f64>,
+    /// Centre of mass of the platform in the top-plate frame, m.
+    pub platform_com_m: Vector3<f64>,
+    /// Point-mass payload on the plate, kg.
+    pub payload_mass_kg: f64,
+    /// Payload position in the top-plate frame, m.
+    pub payload_com_m: Vector3<f64>,
 }
 
 /// A geometry or leg-limit configuration that does not describe a valid hexapod.
@@ -127,6 +136,61 @@ impl Geometry {
     /// neutral pose for vertical motion, an approximation elsewhere).
     pub fn effective_leg_mass_kg(&self) -> f64 {
         self.leg_moving_mass_kg + self.platform_mass_kg / LEGS as f64
+    }
+
+    /// The moving platform's 6x6 rigid-body mass matrix `M_x` (platform plus
+    /// payload, without the legs) about the top-plate origin in base
+    /// coordinates at `pose`, for the twist `[v; w]` of [`crate::Twist`]: kinetic
+    /// energy `1/2 twist^T M_x twist`,
+    ///
+    /// ```text
+    /// M_x = [ m I       -m [c]x ]     c = R c_P (CoM offset, base axes)
+    ///       [ m [c]x     R I_O R^T ]  I_O inertia about the origin (plate axes)
+    /// ```
+    ///
+    /// (the payload adds its point-mass terms). Allocation-free.
+    pub fn platform_mass_matrix(&self, pose: &Pose) -> Matrix6<f64> {
+        let r = pose.rotation.to_rotation_matrix();
+        let r = r.matrix();
+        let mut m = Matrix6::zeros();
+        let i_o = r * Matrix3::from_diagonal(&self.platform_inertia_kg_m2) * r.transpose();
+        add_body(
+            &mut m,
+            self.platform_mass_kg,
+            &(r * self.platform_com_m),
+            &i_o,
+        );
+        if self.payload_mass_kg > 0.0 {
+            let c = r * self.payload_com_m;
+            let s = c.cross_matrix();
+            add_body(
+                &mut m,
+                self.payload_mass_kg,
+                &c,
+                &(-self.payload_mass_kg * s * s),
+            );
+        }
+        m
+    }
+
+    /// Leg-space mass matrix `M_q = J^-T M_x J^-1 + leg_moving_mass_kg I`, kg:
+    /// leg forces `f = M_q l_ddot` accelerate the platform (at `pose`, with
+    /// Jacobian `jacobian` there) and the legs' moving masses by `l_ddot`
+    /// (velocity-dependent terms and gravity left out). `None` if `jacobian` is
+    /// singular. Allocation-free.
+    pub fn leg_space_mass_matrix(
+        &self,
+        pose: &Pose,
+        jacobian: &Matrix6<f64>,
+    ) -> Option<Matrix6<f64>> {
+        let j_inv = jacobian.try_inverse()?;
+        let mut m_q = j_inv.transpose() * self.platform_mass_matrix(pose) * j_inv;
+        for i in 0..LEGS {
+            m_q[(i, i)] += self.leg_moving_mass_kg;
+        }
+        // exact symmetry (rounding)
+        let m_q = 0.5 * (m_q + m_q.transpose());
+        m_q.iter().all(|v| v.is_finite()).then_some(m_q)
     }
 
     /// True if every length is within `[stroke_min_length_m, stroke_max_length_m]`.
@@ -276,6 +340,35 @@ fn anchors(
     Ok(points)
 }
 
+/// Adds a body of mass `m`, CoM `c` and inertia `i_o` about the origin (all in
+/// base axes) to the mass matrix `out`.
+fn add_body(out: &mut Matrix6<f64>, m: f64, c: &Vector3<f64>, i_o: &Matrix3<f64>) {
+    let s = c.cross_matrix();
+    let mut a = out.fixed_view_mut::<3, 3>(0, 0);
+    a += Matrix3::identity() * m;
+    let mut b = out.fixed_view_mut::<3, 3>(0, 3);
+    b -= s * m;
+    let mut cc = out.fixed_view_mut::<3, 3>(3, 0);
+    cc += s * m;
+    let mut d = out.fixed_view_mut::<3, 3>(3, 3);
+    d += i_o;
+}
+
+fn vector3(key: &str, v: [f64; 3], max_norm: f64) -> Result<Vector3<f64>, GeometryError> {
+    for (i, x) in v.iter().enumerate() {
+        finite(&format!("{key}[{i}]"), *x)?;
+    }
+    let out = Vector3::from(v);
+    if !(out.norm() <= max_norm) {
+        return Err(GeometryError::OutOfRange {
+            key: key.into(),
+            value: out.norm(),
+            valid: "within 1 m of the top-plate origin",
+        });
+    }
+    Ok(out)
+}
+
 fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryError> {
     let base = anchors(
         g.base_radius_m,
@@ -306,6 +399,31 @@ fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryEr
             valid: ">= 0",
         });
     }
+    let key_i = "legs.platform_inertia_kg_m2";
+    let mut inertia = [0.0; 3];
+    for (k, v) in l.platform_inertia_kg_m2.iter().enumerate() {
+        inertia[k] = positive(&format!("{key_i}[{k}]"), *v)?;
+    }
+    for k in 0..3 {
+        let (a, b) = (inertia[(k + 1) % 3], inertia[(k + 2) % 3]);
+        if !(a + b >= inertia[k] * (1.0 - 1e-12)) {
+            return Err(GeometryError::OutOfRange {
+                key: format!("{key_i}[{k}]"),
+                value: inertia[k],
+                valid: "<= the sum of the other two moments (triangle inequality)",
+            });
+        }
+    }
+    let platform_com_m = vector3("legs.platform_com_m", l.platform_com_m, 1.0)?;
+    let payload_mass_kg = finite("legs.payload_mass_kg", l.payload_mass_kg)?;
+    if payload_mass_kg < 0.0 {
+        return Err(GeometryError::OutOfRange {
+            key: "legs.payload_mass_kg".into(),
+            value: payload_mass_kg,
+            valid: ">= 0",
+        });
+    }
+    let payload_com_m = vector3("legs.payload_com_m", l.payload_com_m, 1.0)?;
     let geometry = Geometry {
         base_anchors_m: base,
         top_anchors_m: top,
@@ -313,7 +431,25 @@ fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryEr
         limits,
         platform_mass_kg,
         leg_moving_mass_kg,
+        platform_inertia_kg_m2: Vector3::from(inertia),
+        platform_com_m,
+        payload_mass_kg,
+        payload_com_m,
     };
+    // The CoM offset must leave the rigid-body mass matrix positive definite
+    // (an inertia about the origin smaller than the offset's parallel-axis share
+    // is not a physical body).
+    if geometry
+        .platform_mass_matrix(&geometry.neutral_pose())
+        .cholesky()
+        .is_none()
+    {
+        return Err(GeometryError::OutOfRange {
+            key: key_i.into(),
+            value: inertia[0].min(inertia[1]).min(inertia[2]),
+            valid: "large enough for `legs.platform_com_m` (the inertia about the origin includes the CoM's parallel-axis share)",
+        });
+    }
     let neutral = geometry.neutral_pose();
     let ik = geometry
         .inverse_kinematics(&neutral)

@@ -10,7 +10,10 @@
 //! * [`Geometry::inverse_kinematics`], [`LegKinematics`] (Jacobian, statics
 //!   `f = J^-T w`), [`Geometry::forward_kinematics`] (Newton).
 //! * [`LegController`]: per-leg P position / PI velocity cascade with velocity and
-//!   acceleration feedforward, force saturation and anti-windup.
+//!   acceleration feedforward, force saturation and anti-windup; in the
+//!   [`PlatformController`] the legs' acceleration demands are mixed through the
+//!   leg-space mass matrix (a documented deviation from the paper, see
+//!   [`LegControllerConfig`]).
 //! * [`WorkspaceLimiter`]: clarabel QP that projects a desired pose onto the
 //!   stroke / speed / acceleration limits of the next `dT`; when the solve
 //!   fails it holds: brakes to a stop at the acceleration limit along the last
@@ -66,7 +69,9 @@ mod qp;
 pub use config::{
     ConfigError, GeometryConfig, LegControllerConfig, LegLimitsConfig, LimiterConfig, StewartConfig,
 };
-pub use controller::{ControllerError, LegCommand, LegController, LegMeasurement, LegSetpoint};
+pub use controller::{
+    ControllerError, LegCommand, LegController, LegDemand, LegMeasurement, LegSetpoint,
+};
 pub use geometry::{Geometry, GeometryError, LegLimits, LEGS};
 pub use kinematics::{
     FkSettings, FkSolution, ForwardKinematicsError, InverseKinematicsError, LegKinematics, Pose,

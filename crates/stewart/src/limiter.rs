@@ -378,6 +378,11 @@ impl WorkspaceLimiter {
         &self.last
     }
 
+    /// Jacobian at the last command's pose ([`LimiterOutput::pose`]).
+    pub fn last_jacobian(&self) -> &Matrix6<f64> {
+        &self.last_jacobian
+    }
+
     /// Per-leg bounds `(lower, source, upper, source)` on `l_new - l_last` (m) for
     /// the next tick: the tightest of stroke (with braking distance at `max_accel`),
     /// speed and acceleration. Exposed for tests and monitoring.

@@ -1,10 +1,29 @@
-//! The full 1 kHz control tick: QP workspace limiter -> six leg controllers.
+//! The full 1 kHz control tick: QP workspace limiter -> six leg controllers,
+//! their acceleration demands coupled through the leg-space mass matrix.
+//!
+//! Per tick: the limiter's command gives each leg its setpoint (length, speed
+//! and acceleration feedforward); each [`LegController::demand`] runs its
+//! position loop and returns its velocity error `e_v` and acceleration demand
+//! `alpha`; the mixed forces are
+//!
+//! ```text
+//! u_mix = M_q alpha,   p = M_q e_v,   M_q = J^-T M_x J^-1 + m_leg I
+//! ```
+//!
+//! at the commanded pose ([`Geometry::leg_space_mass_matrix`]); each
+//! [`LegController::apply`] adds its own integrator (force units, it carries
+//! the static load), clamps to the leg's force limit and freezes its integrator
+//! while saturated (anti-windup per leg). Why this deviates from the paper's
+//! purely decentralised loops: [`crate::LegControllerConfig`]. Should `M_q` not
+//! be available (singular Jacobian, not seen inside the workspace), the tick
+//! falls back to the decentralised law with the scalar effective leg mass.
 
 use crate::config::StewartConfig;
 use crate::controller::{ControllerError, LegCommand, LegController, LegMeasurement, LegSetpoint};
 use crate::geometry::{Geometry, GeometryError, LEGS};
 use crate::kinematics::Pose;
 use crate::limiter::{LimiterError, LimiterOutput, WorkspaceLimiter};
+use nalgebra::Vector6;
 
 /// Error building a [`PlatformController`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -27,9 +46,16 @@ pub struct PlatformTick {
     pub limited: LimiterOutput,
     /// Force command of each leg, N.
     pub leg_commands: [LegCommand; LEGS],
+    /// The setpoints fed to the leg controllers (the limiter's leg lengths,
+    /// speeds and accelerations, the latter two clamped to the leg limits).
+    pub leg_setpoints: [LegSetpoint; LEGS],
+    /// The velocity loop's mass matrix was not available this tick and the legs
+    /// ran decentralised with the scalar effective mass.
+    pub decentralised_fallback: bool,
 }
 
-/// Limiter plus six decentralised leg controllers (paper Sec. 3.2).
+/// Limiter plus six leg controllers (paper Sec. 3.2), coupled through the
+/// leg-space mass matrix (module docs).
 #[derive(Debug)]
 pub struct PlatformController {
     geometry: Geometry,
@@ -79,18 +105,48 @@ impl PlatformController {
         let limited = self.limiter.limit(desired);
         let v_max = self.geometry.limits.max_speed_mps;
         let a_max = self.geometry.limits.max_accel_mps2;
+        let leg_setpoints: [LegSetpoint; LEGS] = std::array::from_fn(|i| LegSetpoint {
+            position_m: limited.leg_lengths_m[i],
+            velocity_mps: limited.leg_speeds_mps[i].clamp(-v_max, v_max),
+            acceleration_mps2: limited.leg_accels_mps2[i].clamp(-a_max, a_max),
+        });
         let mut leg_commands = [LegCommand::default(); LEGS];
+        let m_q = self
+            .geometry
+            .leg_space_mass_matrix(&limited.pose, self.limiter.last_jacobian());
+        let mut alpha = Vector6::zeros();
+        let mut e_v = Vector6::zeros();
+        let mut valid = [false; LEGS];
         for i in 0..LEGS {
-            let sp = LegSetpoint {
-                position_m: limited.leg_lengths_m[i],
-                velocity_mps: limited.leg_speeds_mps[i].clamp(-v_max, v_max),
-                acceleration_mps2: limited.leg_accels_mps2[i].clamp(-a_max, a_max),
+            if let Some(d) = self.legs[i].demand(&leg_setpoints[i], &measured[i]) {
+                alpha[i] = d.acceleration_mps2;
+                e_v[i] = d.velocity_error_mps;
+                valid[i] = true;
+            }
+        }
+        let all_valid = valid.iter().all(|v| *v);
+        let (u_mix, p) = match m_q {
+            Some(m_q) if all_valid => (m_q * alpha, m_q * e_v),
+            _ => {
+                let m: Vector6<f64> = Vector6::from_fn(|i, _| self.legs[i].mass_kg());
+                (m.component_mul(&alpha), m.component_mul(&e_v))
+            }
+        };
+        for i in 0..LEGS {
+            leg_commands[i] = if valid[i] {
+                self.legs[i].apply(u_mix[i], p[i])
+            } else {
+                LegCommand {
+                    force_n: 0.0,
+                    saturated: true,
+                }
             };
-            leg_commands[i] = self.legs[i].update(&sp, &measured[i]);
         }
         PlatformTick {
             limited,
             leg_commands,
+            leg_setpoints,
+            decentralised_fallback: m_q.is_none() || !all_valid,
         }
     }
 

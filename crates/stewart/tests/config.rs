@@ -217,3 +217,59 @@ fn negative_limits_are_refused() {
     check(|c| c.legs.max_accel_mps2 = 0.0, "legs.max_accel_mps2");
     check(|c| c.legs.platform_mass_kg = -1.0, "legs.platform_mass_kg");
 }
+
+#[test]
+fn bad_platform_inertia_and_payload_are_refused_by_key() {
+    check(
+        |c| c.legs.platform_inertia_kg_m2[1] = f64::NAN,
+        "legs.platform_inertia_kg_m2[1]",
+    );
+    check(
+        |c| c.legs.platform_inertia_kg_m2[0] = 0.0,
+        "legs.platform_inertia_kg_m2[0]",
+    );
+    // violates the triangle inequality (not a physical body)
+    check(
+        |c| c.legs.platform_inertia_kg_m2 = [0.1, 0.1, 1.0],
+        "legs.platform_inertia_kg_m2[2]",
+    );
+    check(
+        |c| c.legs.platform_com_m = [0.0, f64::INFINITY, 0.0],
+        "legs.platform_com_m[1]",
+    );
+    check(
+        |c| c.legs.platform_com_m = [0.0, 0.0, 1.5],
+        "legs.platform_com_m",
+    );
+    // a CoM offset whose parallel-axis share exceeds the inertia about the origin
+    check(
+        |c| c.legs.platform_com_m = [0.0, 0.0, 0.5],
+        "legs.platform_inertia_kg_m2",
+    );
+    check(|c| c.legs.payload_mass_kg = -1.0, "legs.payload_mass_kg");
+    check(
+        |c| c.legs.payload_com_m = [f64::NAN, 0.0, 0.0],
+        "legs.payload_com_m[0]",
+    );
+}
+
+#[test]
+fn default_mass_matrix_is_the_25kg_disk_and_vertical_leg_mass_matches() {
+    let c = StewartConfig::default();
+    let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+    let home = g.neutral_pose();
+    let m_x = g.platform_mass_matrix(&home);
+    let (m, r) = (25.0, 0.35);
+    assert!((m_x[(0, 0)] - m).abs() < 1e-12);
+    assert!((m_x[(3, 3)] - 0.25 * m * r * r).abs() < 1e-12);
+    assert!((m_x[(5, 5)] - 0.5 * m * r * r).abs() < 1e-12);
+    // pure vertical acceleration of the plate: every leg force is the same
+    // share of the moving mass as the decentralised design assumes
+    let ik = g.inverse_kinematics(&home).unwrap();
+    let m_q = g.leg_space_mass_matrix(&home, &ik.jacobian).unwrap();
+    let l_ddot = ik.jacobian * nalgebra::Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+    let f = m_q * l_ddot;
+    let w = ik.jacobian.transpose() * (f - l_ddot * g.leg_moving_mass_kg);
+    assert!((w[2] - m).abs() < 1e-9, "{w:?}");
+    assert!(w.iter().enumerate().all(|(k, v)| k == 2 || v.abs() < 1e-9));
+}

@@ -509,9 +509,25 @@ fn platform_feedforward_stays_within_limits_through_a_hold() {
                 velocity_mps: v,
                 acceleration_mps2: a,
             };
+            assert_eq!(tick.leg_setpoints[i], sp, "tick {k} leg {i}");
+        }
+        // and the commands are exactly the mass-matrix-mixed law on these
+        // setpoints (stewart::platform docs)
+        let m_q = g
+            .leg_space_mass_matrix(&tick.limited.pose, ctl.limiter().last_jacobian())
+            .unwrap();
+        let d: [stewart::LegDemand; LEGS] = std::array::from_fn(|i| {
+            reference[i]
+                .demand(&tick.leg_setpoints[i], &measured[i])
+                .unwrap()
+        });
+        let u_mix = m_q * nalgebra::Vector6::from_fn(|i, _| d[i].acceleration_mps2);
+        let p = m_q * nalgebra::Vector6::from_fn(|i, _| d[i].velocity_error_mps);
+        assert!(!tick.decentralised_fallback);
+        for i in 0..LEGS {
             assert_eq!(
                 tick.leg_commands[i],
-                reference[i].update(&sp, &measured[i]),
+                reference[i].apply(u_mix[i], p[i]),
                 "tick {k} leg {i}"
             );
         }

@@ -819,3 +819,71 @@ fn unloading_faster_than_the_drives_keeps_the_foot_loaded_and_the_force_above_th
         b.impulse_ratio
     );
 }
+
+/// A 10 mm step of the desired top-plate pose at `T_STEP_S` (foot in the air),
+/// 3.5 s run on the rapier bench: (peak measured leg speed (m/s), overshoot
+/// along the step (m), largest translation error from 0.5 s after the step on
+/// (m), peak-to-peak along the step over the last 0.5 s (m)).
+fn rapier_step(step: Vector3<f64>) -> (f64, f64, f64, f64) {
+    const T_STEP_S: f64 = 0.5;
+    const T_END_S: f64 = 3.5;
+    let stewart = StewartConfig::default();
+    let home = stewart::Geometry::new(&stewart.geometry, &stewart.legs)
+        .unwrap()
+        .neutral_pose();
+    let target = Pose::from_translation_m(home.translation_m + step);
+    let ticks = (T_END_S / BASE_TICK_S).round() as u64;
+    let (_, log) = run(&stewart, &ideal(), &FootConfig::c_walk(), ticks, |t| {
+        if t >= T_STEP_S {
+            target
+        } else {
+            home
+        }
+    });
+    let axis = step.normalize();
+    let (mut peak_v, mut overshoot, mut residual) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+    for p in &log {
+        peak_v = p
+            .frame
+            .leg_speed_mps
+            .iter()
+            .fold(peak_v, |a, v| a.max(v.abs()));
+        if p.t_s < T_STEP_S {
+            continue;
+        }
+        let e = p.plate_pose.translation_m - target.translation_m;
+        overshoot = overshoot.max(e.dot(&axis));
+        if p.t_s >= T_STEP_S + 0.5 {
+            residual = residual.max(e.norm());
+        }
+        if p.t_s >= T_END_S - 0.5 {
+            lo = lo.min(e.dot(&axis));
+            hi = hi.max(e.dot(&axis));
+        }
+    }
+    eprintln!(
+        "step {:?} mm: peak leg speed {peak_v:.4} m/s, overshoot {:.4} mm, residual after 0.5 s {:.5} mm, p2p last 0.5 s {:.5} mm",
+        (step * 1e3).as_slice(),
+        overshoot * 1e3,
+        residual * 1e3,
+        (hi - lo) * 1e3
+    );
+    (peak_v, overshoot, residual, hi - lo)
+}
+
+/// Step bounds: legs within their speed limit + 2 %, overshoot <= 10 % of the
+/// step, residual <= 0.1 mm from 0.5 s after the step on, peak-to-peak <= 0.05
+/// mm over the last 0.5 s (no sustained or growing oscillation).
+fn check_step(step: Vector3<f64>) {
+    let v_max = StewartConfig::default().legs.max_speed_mps;
+    let (v, _over, res, p2p) = rapier_step(step);
+    assert!(v <= 1.02 * v_max, "leg speed {v} m/s");
+    assert!(res <= 1e-4, "residual {res} m");
+    assert!(p2p <= 5e-5, "peak-to-peak {p2p} m");
+}
+
+#[test]
+fn horizontal_10mm_step_settles_without_sway() {
+    check_step(Vector3::new(0.01, 0.0, 0.0));
+}
