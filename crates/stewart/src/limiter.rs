@@ -23,6 +23,25 @@
 //! kinematics. If the desired pose already satisfies every bound it is passed on
 //! unchanged (bit for bit) without a solve.
 //!
+//! **Braking toward the target.** Choosing the nearest feasible pose one tick
+//! at a time never brakes ahead of a target: a step would overshoot (18-19 mm
+//! for a 10 mm step) and swing about it. So each leg's increment toward its
+//! desired length `l_des` is also bounded such that the leg can still stop
+//! there decelerating at `a_max` ([`ActiveLimit::TargetMax`] /
+//! [`ActiveLimit::TargetMin`]; about `v <= sqrt(2 a_max d)`, exact for the
+//! discrete ticks, planned with 1 % less than `a_max` to keep the bounds apart).
+//! The gap is taken relative to the target's own motion (its change since the
+//! last tick, used only while it moves like a leg can, i.e. within the speed
+//! and acceleration limits; a jump such as a step counts as a standing target),
+//! so a feasible trajectory is still passed on unchanged. A standing target
+//! inside the stroke is approached along the straight line in leg space: every
+//! leg covers the fraction of its gap that the most constrained leg allows
+//! (at least 90 % of it, so the QP cannot trade one leg's progress for pose
+//! error elsewhere, e.g. cheap tilt for x, which overshoots in pose space).
+//! These bounds never cut into the hard ones: a leg that can no longer stop in
+//! time brakes at (nearly) the limit. Legs never overshoot a step in leg space.
+//! [`WorkspaceLimiter::increment_bounds_toward_m`] returns the bounds in use.
+//!
 //! If the solver does not report `Solved` (including `max_iter` / `time_limit`
 //! reached; `AlmostSolved` counts only if its polished solution verifiably meets
 //! the KKT conditions), the bounds are inconsistent, or the exact check fails, the
@@ -82,6 +101,14 @@ pub enum ActiveLimit {
     AccelMin,
     /// Maximum extending acceleration.
     AccelMax,
+    /// Lower bound from approaching the desired leg length (module docs,
+    /// "Braking toward the target"): braking toward a target below (the leg must
+    /// still be able to stop there at `max_accel`), or keeping up with the
+    /// straight-line approach of a standing target above.
+    TargetMin,
+    /// Upper bound from approaching the desired leg length: braking toward a
+    /// target above, or keeping up with the approach of a target below.
+    TargetMax,
 }
 
 /// Clarabel's status when it did not solve the QP.
@@ -208,6 +235,10 @@ pub struct WorkspaceLimiter {
     /// Command before `last` (pose and leg lengths).
     prev_pose: Pose,
     prev_lengths_m: [f64; LEGS],
+    /// Leg lengths of the last finite desired pose, m.
+    prev_desired_lengths_m: [f64; LEGS],
+    /// Their change in the tick before, m.
+    prev_desired_step_m: [f64; LEGS],
     qp: BoxQp,
     /// clarabel solves since construction.
     solves: u64,
@@ -223,6 +254,12 @@ impl std::fmt::Debug for WorkspaceLimiter {
             .finish_non_exhaustive()
     }
 }
+
+/// Approaching a standing target, a leg may fall behind its share of the
+/// straight line in leg space by this fraction of its step per tick...
+const SYNC_SLACK: f64 = 0.1;
+/// ...or by this much, m, whichever is larger (keeps the two bounds apart).
+const SYNC_SLACK_MIN_M: f64 = 1e-7;
 
 /// Most re-linearisations per tick (normally one suffices).
 const MAX_RELINEARISATIONS: usize = 3;
@@ -244,6 +281,29 @@ fn so3_left_jacobian(theta: &Vector3<f64>) -> Matrix3<f64> {
     } else {
         Matrix3::identity() + k * ((1.0 - t.cos()) / (t * t)) + k2 * ((t - t.sin()) / (t * t * t))
     }
+}
+
+/// Largest step `r` (m) toward a target `gap_m` > 0 away (relative to the
+/// target's motion) after which a leg can still stop exactly at the target
+/// decelerating by at most `adt2 = a_max dT^2` per tick: `r + b(r) <= gap` with
+/// the discrete braking distance `b(r) = sum_{k >= 1} max(0, r - k adt2)`. With
+/// `n` the number of full braking ticks (`adt2 n (n + 1) / 2 <= gap`),
+/// `r = (gap + adt2 n (n + 1) / 2) / (n + 1)`; `r = gap` for `gap <= adt2`.
+/// About `sqrt(2 a_max gap) dT` for large gaps (the continuous rule `v <= sqrt(2
+/// a_max d)`).
+fn stop_step_m(gap_m: f64, adt2: f64) -> f64 {
+    let tri = |n: f64| 0.5 * adt2 * n * (n + 1.0);
+    let mut n = (0.5 * ((1.0 + 8.0 * gap_m / adt2).sqrt() - 1.0))
+        .floor()
+        .max(0.0);
+    // guard the rounding of the closed form
+    while n > 0.0 && tri(n) > gap_m {
+        n -= 1.0;
+    }
+    while tri(n + 1.0) <= gap_m {
+        n += 1.0;
+    }
+    (gap_m + tri(n)) / (n + 1.0)
 }
 
 impl WorkspaceLimiter {
@@ -325,6 +385,8 @@ impl WorkspaceLimiter {
             last_jacobian: Matrix6::zeros(),
             prev_pose: *initial_pose,
             prev_lengths_m: [0.0; LEGS],
+            prev_desired_lengths_m: [0.0; LEGS],
+            prev_desired_step_m: [0.0; LEGS],
             qp,
             solves: 0,
         };
@@ -363,6 +425,8 @@ impl WorkspaceLimiter {
         self.last_jacobian = ik.jacobian;
         self.prev_pose = *pose;
         self.prev_lengths_m = ik.lengths_m;
+        self.prev_desired_lengths_m = ik.lengths_m;
+        self.prev_desired_step_m = [0.0; LEGS];
         Ok(())
     }
 
@@ -429,6 +493,118 @@ impl WorkspaceLimiter {
             *o = (lo.0, lo.1, hi.0, hi.1);
         }
         out
+    }
+
+    /// The bounds of [`Self::increment_bounds_m`] tightened so that every leg can
+    /// still stop at its desired length `l_des` (the leg lengths of `desired`)
+    /// at `max_accel` (module docs, "Braking toward the target"). Exposed for
+    /// tests and monitoring; [`Self::limit`] uses exactly these.
+    pub fn increment_bounds_toward_m(
+        &self,
+        desired: &Pose,
+    ) -> [(f64, ActiveLimit, f64, ActiveLimit); LEGS] {
+        let l_des = self.geometry.leg_lengths_m(desired);
+        let mut bounds = self.increment_bounds_m();
+        self.tighten_toward(&mut bounds, &l_des);
+        bounds
+    }
+
+    /// Tightens `bounds` toward the desired leg lengths `l_des` (module docs).
+    fn tighten_toward(&self, bounds: &mut Bounds, l_des: &[f64; LEGS]) {
+        let dt = self.sample_time_s;
+        let adt2 = self.geometry.limits.max_accel_mps2 * dt * dt;
+        let vdt = self.geometry.limits.max_speed_mps * dt;
+        // Braking is planned with a 1 % smaller deceleration, so that a leg
+        // braking on plan always keeps `reserve` (>= 40 margins) above its hard
+        // acceleration bound: room for the QP's margin and the exact check.
+        let reserve = (1e-2 * adt2).max(40.0 * self.margin_m).min(0.5 * adt2);
+        let a_plan = adt2 - reserve;
+        // A cap never comes closer than `room` to the opposite hard bound: a leg
+        // that can no longer stop in time brakes at 99.5 % of the limit (the
+        // bounds stay clearly apart, so the QP and its active set are well posed).
+        let room = 0.5 * reserve;
+        // Per leg: the target's step (its velocity) and the gap the leg still
+        // has to close relative to it.
+        let mut tau = [0.0; LEGS];
+        let mut gap = [0.0; LEGS];
+        for i in 0..LEGS {
+            let t = l_des[i] - self.prev_desired_lengths_m[i];
+            // Kept as the target's velocity only if it moves like a leg can
+            // (speed and acceleration within the limits); else (a jump, e.g. a
+            // step command) the target counts as standing.
+            let smooth = t.abs() <= vdt * (1.0 + 1e-9)
+                && (t - self.prev_desired_step_m[i]).abs() <= adt2 * (1.0 + 1e-9);
+            tau[i] = if smooth { t } else { 0.0 };
+            gap[i] = l_des[i] - self.last.leg_lengths_m[i] - tau[i];
+        }
+        // A standing target inside the stroke is approached along the straight
+        // line in leg space: every leg covers the same fraction `s` of its gap,
+        // the fraction the most constrained leg allows.
+        let standing = tau.iter().all(|t| *t == 0.0);
+        let lim = &self.geometry.limits;
+        let reachable = l_des
+            .iter()
+            .all(|l| *l >= lim.stroke_min_length_m && *l <= lim.stroke_max_length_m);
+        let mut fraction = f64::INFINITY;
+        if standing && reachable {
+            for i in 0..LEGS {
+                let (lo, _, hi, _) = bounds[i];
+                let g = gap[i].abs();
+                if !(g > room) {
+                    continue;
+                }
+                let hard = if gap[i] > 0.0 { hi } else { -lo };
+                let allowed = stop_step_m(g, a_plan).min(hard);
+                if allowed > 0.0 {
+                    fraction = fraction.min(allowed / g);
+                }
+            }
+        }
+        for i in 0..LEGS {
+            let (lo, _, hi, _) = bounds[i];
+            if !(lo <= hi) || !l_des[i].is_finite() {
+                continue;
+            }
+            let g = gap[i].abs();
+            let step = if fraction.is_finite() {
+                (fraction * g).min(stop_step_m(g, a_plan))
+            } else {
+                stop_step_m(g, a_plan)
+            };
+            // Never tighter than the hard bounds allow (less `room`).
+            if gap[i] > 0.0 {
+                let cap = (tau[i] + step).max(lo + room);
+                if cap < hi {
+                    bounds[i].2 = cap;
+                    bounds[i].3 = ActiveLimit::TargetMax;
+                }
+                // approaching a standing target: every leg at least 90 % of its
+                // share of the straight line (the QP may not trade a leg's
+                // progress for pose error elsewhere, e.g. cheap tilt for x)
+                if fraction.is_finite() && g > room {
+                    let back = (tau[i] + step - (SYNC_SLACK * step).max(SYNC_SLACK_MIN_M))
+                        .min(bounds[i].2 - room);
+                    if back > lo {
+                        bounds[i].0 = back;
+                        bounds[i].1 = ActiveLimit::TargetMin;
+                    }
+                }
+            } else if gap[i] < 0.0 {
+                let cap = (tau[i] - step).min(hi - room);
+                if cap > lo {
+                    bounds[i].0 = cap;
+                    bounds[i].1 = ActiveLimit::TargetMin;
+                }
+                if fraction.is_finite() && g > room {
+                    let back = (tau[i] - step + (SYNC_SLACK * step).max(SYNC_SLACK_MIN_M))
+                        .max(bounds[i].0 + room);
+                    if back < hi {
+                        bounds[i].2 = back;
+                        bounds[i].3 = ActiveLimit::TargetMax;
+                    }
+                }
+            }
+        }
     }
 
     /// Sets clarabel's `max_iter` (e.g. 1 to force a failing solve in a test).
@@ -592,12 +768,19 @@ impl WorkspaceLimiter {
         if !desired.is_finite() {
             return self.hold(HoldReason::NonFiniteDesired);
         }
-        let bounds = self.increment_bounds_m();
+        let mut bounds = self.increment_bounds_m();
         if let Some(leg) = (0..LEGS).find(|&i| !(bounds[i].0 <= bounds[i].2)) {
             return self.hold(HoldReason::InconsistentBounds { leg });
         }
-        // 1. Feasible as it is: pass on unchanged.
+        // Brake toward the target: every leg must be able to stop at its desired
+        // length (never tighter than the hard bounds allow).
         let l_des = self.geometry.leg_lengths_m(desired);
+        self.tighten_toward(&mut bounds, &l_des);
+        for i in 0..LEGS {
+            self.prev_desired_step_m[i] = l_des[i] - self.prev_desired_lengths_m[i];
+        }
+        self.prev_desired_lengths_m = l_des;
+        // 1. Feasible as it is: pass on unchanged.
         if self.violation(&l_des, &bounds).is_none() {
             return self.accept(*desired, &bounds, LimiterStatus::Unchanged);
         }

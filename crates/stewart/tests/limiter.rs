@@ -95,7 +95,8 @@ proptest! {
             prop_assert!(!o.is_held());
         }
         let last = lim.last_output().pose;
-        let bounds = lim.increment_bounds_m();
+        // the bounds the limiter uses: the hard ones tightened toward the target
+        let bounds = lim.increment_bounds_toward_m(&target);
         let d = last.increment_to(&target);
         let l_target = g.leg_lengths_m(&target);
         let l_last = lim.last_output().leg_lengths_m;

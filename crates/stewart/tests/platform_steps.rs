@@ -193,6 +193,11 @@ fn check(name: &str, r: &StepResult) {
         "{name}: leg speed {} m/s",
         r.peak_leg_speed_mps
     );
+    assert!(
+        r.overshoot_m <= 0.1 * STEP_M,
+        "{name}: overshoot {} m",
+        r.overshoot_m
+    );
     assert!(r.residual_m <= 1e-4, "{name}: residual {} m", r.residual_m);
     assert!(
         r.tail_p2p_m <= 5e-5,
@@ -202,6 +207,29 @@ fn check(name: &str, r: &StepResult) {
 }
 
 #[test]
-fn ideal_plant_damps_the_sway_of_a_10mm_horizontal_step() {
+fn ideal_plant_settles_a_10mm_horizontal_step() {
     check("x step", &ideal_step(Vector3::new(STEP_M, 0.0, 0.0)));
+}
+
+#[test]
+fn ideal_plant_settles_a_10mm_vertical_step() {
+    check("z step", &ideal_step(Vector3::new(0.0, 0.0, STEP_M)));
+}
+
+#[test]
+fn limiter_output_does_not_overshoot_a_step_in_leg_space() {
+    let margin = StewartConfig::default().limiter.margin_m;
+    for step in [
+        Vector3::new(STEP_M, 0.0, 0.0),
+        Vector3::new(0.0, STEP_M, 0.0),
+        Vector3::new(0.0, 0.0, STEP_M),
+        Vector3::new(0.0, 0.0, -STEP_M),
+    ] {
+        let r = ideal_step(step);
+        assert!(
+            r.limiter_leg_overshoot_m <= margin,
+            "step {step:?}: limiter leg overshoot {} m",
+            r.limiter_leg_overshoot_m
+        );
+    }
 }

@@ -7,6 +7,12 @@
 //! joints, constant mass matrix) driven by the same `PlatformController`: no
 //! rapier, so no joint compliance or solver effects.
 //!
+//! Since then stewart's `PlatformController` mixes its legs' acceleration
+//! demands through the leg-space mass matrix itself (built from
+//! `legs.platform_inertia_kg_m2`, without the legs' rotation and the foot),
+//! and its limiter brakes ahead of the target; the `Decoupled` emulation below
+//! (with this example's fuller mass matrix) is kept for comparison.
+//!
 //! `cargo run --release -p virtual-bench --example sway_modes`
 
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, UnitQuaternion, Vector3, Vector6};

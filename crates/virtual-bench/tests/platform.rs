@@ -877,8 +877,9 @@ fn rapier_step(step: Vector3<f64>) -> (f64, f64, f64, f64) {
 /// mm over the last 0.5 s (no sustained or growing oscillation).
 fn check_step(step: Vector3<f64>) {
     let v_max = StewartConfig::default().legs.max_speed_mps;
-    let (v, _over, res, p2p) = rapier_step(step);
+    let (v, over, res, p2p) = rapier_step(step);
     assert!(v <= 1.02 * v_max, "leg speed {v} m/s");
+    assert!(over <= 0.1 * step.norm(), "overshoot {over} m");
     assert!(res <= 1e-4, "residual {res} m");
     assert!(p2p <= 5e-5, "peak-to-peak {p2p} m");
 }
@@ -886,4 +887,10 @@ fn check_step(step: Vector3<f64>) {
 #[test]
 fn horizontal_10mm_step_settles_without_sway() {
     check_step(Vector3::new(0.01, 0.0, 0.0));
+}
+
+#[test]
+fn vertical_10mm_step_settles() {
+    // -z_B: up in the world, away from the ground
+    check_step(Vector3::new(0.0, 0.0, -0.01));
 }
