@@ -21,10 +21,9 @@ const REL_TOL: f64 = 1e-9;
 
 fn fresh(kind: ModelKind) -> Trace {
     let config = HilConfig::load(None).unwrap();
-    let report = simulate(&config, kind, StopRule::Strides(1));
-    assert!(report.outcome.completed, "the stride did not complete");
     let mut csv = Vec::new();
-    report.write_csv(&mut csv).unwrap();
+    let report = simulate(&config, kind, StopRule::Strides(1), Some(&mut csv)).unwrap();
+    assert!(report.outcome.completed, "the stride did not complete");
     parse(std::str::from_utf8(&csv).unwrap()).unwrap()
 }
 

@@ -6,8 +6,9 @@
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use hil_cli::config::HilConfig;
-use hil_cli::output::{write_atomic, AtomicFile};
-use hil_cli::sim::simulate;
+use hil_cli::output::AtomicFile;
+use hil_cli::sim::{simulate, SimError};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vpp_model::sim::StopRule;
@@ -84,27 +85,71 @@ fn main() -> ExitCode {
                 (Some(n), None) => StopRule::Strides(n),
                 (None, None) => StopRule::Strides(1),
             };
-            let report = simulate(&config, kind, stop);
+            // Both outputs are written to temporary files and renamed only when the run and
+            // both files are complete: an error leaves neither.
+            let mut csv_file = match csv.as_deref().map(AtomicFile::create).transpose() {
+                Ok(f) => f,
+                Err(e) => {
+                    eprintln!(
+                        "error: cannot create CSV file {}: {e}",
+                        csv.as_ref().unwrap().display()
+                    );
+                    return ExitCode::from(1);
+                }
+            };
+            let report = match simulate(
+                &config,
+                kind,
+                stop,
+                csv_file
+                    .as_mut()
+                    .map(|f| f.writer() as &mut dyn std::io::Write),
+            ) {
+                Ok(r) => r,
+                Err(e @ SimError::Config(_)) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
             let written = (|| -> anyhow::Result<()> {
-                if let Some(path) = &csv {
-                    let mut f = AtomicFile::create(path)
-                        .with_context(|| format!("cannot create CSV file {}", path.display()))?;
-                    report
-                        .write_csv(f.writer())
-                        .with_context(|| format!("cannot write CSV file {}", path.display()))?;
+                let json = summary_json
+                    .as_ref()
+                    .map(|path| -> anyhow::Result<(AtomicFile, &PathBuf)> {
+                        let mut f = AtomicFile::create(path).with_context(|| {
+                            format!("cannot create summary file {}", path.display())
+                        })?;
+                        serde_json::to_writer_pretty(f.writer(), &report.summary_json())
+                            .with_context(|| {
+                                format!("cannot write summary file {}", path.display())
+                            })?;
+                        writeln!(f.writer())?;
+                        Ok((f, path))
+                    })
+                    .transpose()?;
+                if let (Some(f), Some(path)) = (csv_file.take(), csv.as_ref()) {
                     f.commit()
                         .with_context(|| format!("cannot write CSV file {}", path.display()))?;
                 }
-                if let Some(path) = &summary_json {
-                    let text = serde_json::to_string_pretty(&report.summary_json())? + "\n";
-                    write_atomic(path, text.as_bytes())
+                if let Some((f, path)) = json {
+                    f.commit()
                         .with_context(|| format!("cannot write summary file {}", path.display()))?;
                 }
                 Ok(())
             })();
-            print!("{}", report.human_summary());
             if let Err(e) = written {
                 eprintln!("error: {e:#}");
+                return ExitCode::from(1);
+            }
+            let mut out = std::io::stdout().lock();
+            if let Err(e) = out
+                .write_all(report.human_summary().as_bytes())
+                .and_then(|_| out.flush())
+            {
+                eprintln!("error: cannot write to standard output: {e}");
                 return ExitCode::from(1);
             }
             if report.outcome.diverged.is_some() {

@@ -2,15 +2,17 @@
 //! and renamed into place only when complete.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-/// A file being written; [`AtomicFile::commit`] moves it into place, dropping it removes it.
+/// A file being written; [`AtomicFile::commit`] moves it into place. Dropping it uncommitted,
+/// or a failed commit, removes the temporary file.
 #[derive(Debug)]
 pub struct AtomicFile {
     target: PathBuf,
     temp: PathBuf,
     writer: Option<BufWriter<File>>,
+    committed: bool,
 }
 
 impl AtomicFile {
@@ -29,6 +31,7 @@ impl AtomicFile {
             target: target.to_path_buf(),
             temp,
             writer: Some(BufWriter::new(file)),
+            committed: false,
         })
     }
 
@@ -42,22 +45,18 @@ impl AtomicFile {
         let writer = self.writer.take().expect("writer present until commit");
         let file = writer.into_inner().map_err(|e| e.into_error())?;
         file.sync_all()?;
-        std::fs::rename(&self.temp, &self.target)
+        drop(file);
+        std::fs::rename(&self.temp, &self.target)?;
+        self.committed = true;
+        Ok(())
     }
 }
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.writer.is_some() {
+        if !self.committed {
             self.writer = None;
             let _ = std::fs::remove_file(&self.temp);
         }
     }
-}
-
-/// Writes `bytes` to `target` atomically.
-pub fn write_atomic(target: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let mut f = AtomicFile::create(target)?;
-    f.writer().write_all(bytes)?;
-    f.commit()
 }

@@ -5,64 +5,86 @@ use crate::trace;
 use serde_json::json;
 use std::io::Write;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
-use vpp_model::sim::{run, RunOutcome, StopRule};
-use vpp_model::{EventKind, GaitEvent, Leg, ModelKind, Sample};
+use vpp_model::sim::{run, MidstanceDetector, RunOutcome, StopRule};
+use vpp_model::{EventKind, Leg, ModelKind, ParamError, Sample};
 
 /// Upper bound on a simulation's length, s of model time (a safety net, not a stop rule).
 pub const MAX_MODEL_TIME_S: f64 = 600.0;
 
-/// Everything a simulation produced.
+/// Everything a simulation produced (the trace itself goes to the caller's CSV writer).
 #[derive(Debug, Clone)]
 pub struct SimReport {
     /// Which model ran.
     pub kind: ModelKind,
     /// Events, fall, gait cycles.
     pub outcome: RunOutcome,
-    /// Every sample with the events at its tick.
-    pub samples: Vec<(Sample, [Option<GaitEvent>; 4])>,
-    /// Metrics of the first complete gait cycle, if there is one.
-    pub metrics: Option<GaitMetrics>,
-    /// Amputee only: explicit-Euler margin of the interface mode with the analytic foot.
-    pub interface_euler_margin: Option<f64>,
+    /// Metrics of the first complete gait cycle, or why there are none.
+    pub metrics: Result<GaitMetrics, String>,
 }
 
-/// Runs the model of `config` until `stop`.
-pub fn simulate(config: &HilConfig, kind: ModelKind, stop: StopRule) -> SimReport {
+/// Why a simulation could not run or its trace could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The config cannot be simulated (e.g. explicit Euler unstable with the analytic foot).
+    #[error("config: {0}")]
+    Config(#[from] ParamError),
+    /// Writing the CSV trace failed.
+    #[error("cannot write the CSV trace: {0}")]
+    Csv(#[from] std::io::Error),
+}
+
+/// Runs the model of `config` until `stop`. Every sample is written to `csv` as it is
+/// produced (nothing but the first gait cycle is kept in memory, for its metrics).
+pub fn simulate(
+    config: &HilConfig,
+    kind: ModelKind,
+    stop: StopRule,
+    mut csv: Option<&mut dyn Write>,
+) -> Result<SimReport, SimError> {
     let m = &config.model;
     let max_ticks = (MAX_MODEL_TIME_S / m.integration.time_step_s).ceil() as u64;
-    let mut samples = Vec::new();
-    let outcome = run(m, kind, stop, max_ticks, |s, e| samples.push((*s, *e)))
-        .expect("config validated at load");
+    if let Some(w) = csv.as_mut() {
+        trace::write_header(w)?;
+    }
+    let mut first_cycle: Vec<Sample> = Vec::new();
+    let mut midstance = MidstanceDetector::default();
+    let mut midstances = 0;
+    let mut write_error: Option<std::io::Error> = None;
+    let outcome = run(m, kind, stop, max_ticks, |s, e| {
+        if midstances < 2 {
+            first_cycle.push(*s);
+            if midstance.update(s) {
+                midstances += 1;
+            }
+        }
+        if let (Some(w), None) = (csv.as_mut(), write_error.as_ref()) {
+            if let Err(err) = trace::write_row(w, s, e) {
+                write_error = Some(err);
+            }
+        }
+    })?;
+    if let Some(err) = write_error {
+        return Err(SimError::Csv(err));
+    }
     let bw = m.body.mass_kg * m.body.gravity_mps2;
-    let metrics = outcome.gait_cycles.first().and_then(|gc| {
-        let only: Vec<Sample> = samples
-            .iter()
-            .skip(gc.start_tick as usize)
-            .take((gc.end_tick - gc.start_tick + 1) as usize)
-            .map(|(s, _)| *s)
-            .collect();
-        gait_metrics(&only, gc.start_tick, gc.end_tick, bw).ok()
-    });
-    SimReport {
+    let metrics = match outcome.gait_cycles.first() {
+        None => Err(if outcome.events.iter().any(|e| e.leg == Leg::Right) {
+            "no complete gait cycle (the run ended before the next left midstance)".to_string()
+        } else {
+            "no complete gait cycle: the right leg never touched down".to_string()
+        }),
+        Some(gc) => {
+            gait_metrics(&first_cycle, gc.start_tick, gc.end_tick, bw).map_err(|e| e.to_string())
+        }
+    };
+    Ok(SimReport {
         kind,
         outcome,
-        samples,
         metrics,
-        interface_euler_margin: (kind == ModelKind::Amputee)
-            .then(|| m.interface_mode_euler_margin()),
-    }
+    })
 }
 
 impl SimReport {
-    /// The trace as CSV.
-    pub fn write_csv(&self, w: &mut impl Write) -> std::io::Result<()> {
-        trace::write_header(w)?;
-        for (s, e) in &self.samples {
-            trace::write_row(w, s, e)?;
-        }
-        Ok(())
-    }
-
     /// The summary as JSON.
     pub fn summary_json(&self) -> serde_json::Value {
         let dt = self.outcome.time_step_s;
@@ -96,8 +118,8 @@ impl SimReport {
             "duration_s": self.outcome.ticks as f64 * dt,
             "events": events,
             "gait_cycles": cycles,
-            "metrics": self.metrics,
-            "interface_euler_margin": self.interface_euler_margin,
+            "metrics": self.metrics.as_ref().ok(),
+            "metrics_missing": self.metrics.as_ref().err(),
         })
     }
 
@@ -124,14 +146,9 @@ impl SimReport {
                 "stopped at the time limit".to_string()
             }
         );
-        if let Some(m) = self.interface_euler_margin.filter(|m| *m < 1.0) {
-            s.push_str(&format!(
-                "warning: interface-mode explicit-Euler margin {m:.2} < 1: the interface point is numerically unstable with this foot\n"
-            ));
-        }
         match &self.metrics {
-            None => s.push_str("no complete gait cycle: no gait metrics\n"),
-            Some(m) => {
+            Err(why) => s.push_str(&format!("no gait metrics: {why}\n")),
+            Ok(m) => {
                 s.push_str(&format!(
                     "first gait cycle: {:.3} s; stance R {:.1} % L {:.1} %; single support R {:.1} %; double support {:.1} %\n",
                     m.gait_cycle_s, m.stance_right_pct, m.stance_left_pct, m.single_support_right_pct, m.double_support_pct
@@ -143,7 +160,7 @@ impl SimReport {
                 let peaks: Vec<String> = m
                     .grf_right_y_peaks_bw
                     .iter()
-                    .map(|p| format!("{:.0} %", 100.0 * p))
+                    .map(|p| format!("{p:.0} %"))
                     .collect();
                 s.push_str(&format!(
                     "right GRF_y peaks [{}] BW, m-shape {}; GRF_x {:.1} .. {:.1} N, sign change {}\n",

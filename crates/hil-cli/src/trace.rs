@@ -1,7 +1,8 @@
 //! The trace at every model step as CSV: one column per quantity, the unit in each header.
 //!
-//! Numbers are written in Rust's shortest round-trip form, so a trace read back gives the same
-//! `f64` bits; golden traces in `tests/golden/` are such files.
+//! Numbers are written in Rust's shortest round-trip form (`{:?}`: exponent notation for very
+//! large or small magnitudes), so a trace read back gives the same `f64` bits; golden traces in
+//! `tests/golden/` are such files.
 
 use std::io::Write;
 use vpp_model::{EventKind, GaitEvent, Leg, LegSample, Sample};
@@ -144,7 +145,7 @@ pub fn write_row(
     events: &[Option<GaitEvent>; 4],
 ) -> std::io::Result<()> {
     for x in numeric_row(s) {
-        write!(w, "{x},")?;
+        write!(w, "{x:?},")?;
     }
     writeln!(w, "{}", events_text(events))
 }

@@ -6,48 +6,67 @@ use proptest::prelude::*;
 use std::path::Path;
 use std::process::Command;
 
+/// A valid range `lo .. hi`, each end open or closed.
 #[derive(Debug, Clone, Copy)]
-enum Class {
-    Positive,
-    NonNegative,
-    Finite,
-    /// Open interval (lo, hi).
-    Between(f64, f64),
+struct Range {
+    lo: f64,
+    lo_open: bool,
+    hi: f64,
+    hi_open: bool,
 }
 
-/// Every numeric key of `[model.*]` and what is valid for it.
-const KEYS: &[(&str, &str, Class)] = &[
-    ("body", "mass_kg", Class::Positive),
-    ("body", "inertia_kg_m2", Class::Positive),
-    ("body", "vpp_distance_m", Class::NonNegative),
-    ("body", "hip_distance_m", Class::NonNegative),
-    ("body", "gravity_mps2", Class::Between(0.0, 100.0)),
-    ("leg", "rest_length_m", Class::Positive),
-    ("leg", "stiffness_n_per_m", Class::Positive),
-    ("leg", "touchdown_angle_deg", Class::Between(0.0, 90.0)),
-    ("amputated_leg", "upper_rest_length_m", Class::Positive),
-    ("amputated_leg", "upper_stiffness_n_per_m", Class::Positive),
-    (
-        "amputated_leg",
-        "upper_damping_n_s_per_m",
-        Class::NonNegative,
-    ),
-    ("amputated_leg", "interface_mass_kg", Class::Positive),
-    ("amputated_leg", "foot_height_m", Class::Positive),
-    ("cop_shift", "heel_length_m", Class::NonNegative),
-    ("cop_shift", "forefoot_length_m", Class::NonNegative),
-    (
-        "cop_shift",
-        "takeoff_angle_deg",
-        Class::Between(90.0, 180.0),
-    ),
-    ("analytic_foot", "stiffness_n_per_m", Class::Positive),
-    ("analytic_foot", "damping_n_s_per_m", Class::NonNegative),
-    ("initial", "x_m", Class::Finite),
-    ("initial", "vx_mps", Class::Finite),
-    ("initial", "vy_mps", Class::Finite),
-    ("initial", "pitch_rate_radps", Class::Finite),
-    ("integration", "time_step_s", Class::Between(0.0, 0.01)),
+const fn pos(hi: f64) -> Range {
+    Range {
+        lo: 0.0,
+        lo_open: true,
+        hi,
+        hi_open: false,
+    }
+}
+const fn closed(lo: f64, hi: f64) -> Range {
+    Range {
+        lo,
+        lo_open: false,
+        hi,
+        hi_open: false,
+    }
+}
+const fn open(lo: f64, hi: f64) -> Range {
+    Range {
+        lo,
+        lo_open: true,
+        hi,
+        hi_open: true,
+    }
+}
+
+/// Every numeric key of `[model.*]` with a fixed range, as documented in `ModelConfig::validate`.
+const KEYS: &[(&str, &str, Range)] = &[
+    ("body", "mass_kg", pos(500.0)),
+    ("body", "inertia_kg_m2", pos(100.0)),
+    ("body", "vpp_distance_m", closed(0.0, 2.0)),
+    ("body", "hip_distance_m", closed(0.0, 1.0)),
+    ("body", "gravity_mps2", closed(1.0, 30.0)),
+    ("leg", "rest_length_m", pos(3.0)),
+    ("leg", "stiffness_n_per_m", pos(1e7)),
+    ("leg", "touchdown_angle_deg", open(0.0, 90.0)),
+    ("amputated_leg", "upper_rest_length_m", pos(3.0)),
+    ("amputated_leg", "upper_stiffness_n_per_m", pos(1e7)),
+    ("amputated_leg", "upper_damping_n_s_per_m", closed(0.0, 1e5)),
+    ("amputated_leg", "interface_mass_kg", pos(10.0)),
+    ("amputated_leg", "foot_height_m", pos(0.5)),
+    ("cop_shift", "heel_length_m", closed(0.0, 0.15)),
+    ("cop_shift", "forefoot_length_m", closed(0.0, 0.3)),
+    ("cop_shift", "takeoff_angle_deg", open(90.0, 180.0)),
+    ("analytic_foot", "stiffness_n_per_m", pos(1e7)),
+    ("analytic_foot", "damping_n_s_per_m", closed(0.0, 1e5)),
+    ("initial", "x_m", closed(-1e3, 1e3)),
+    ("initial", "y_m", pos(3.0)),
+    ("initial", "vx_mps", pos(5.0)),
+    ("initial", "vy_mps", closed(-5.0, 5.0)),
+    ("initial", "pitch_rad", closed(-1.0, 1.0)),
+    ("initial", "pitch_rate_radps", closed(-10.0, 10.0)),
+    ("integration", "time_step_s", closed(1e-6, 1e-3)),
 ];
 
 fn with_value(section: &str, key: &str, value: toml::Value) -> String {
@@ -62,22 +81,24 @@ fn with_value(section: &str, key: &str, value: toml::Value) -> String {
     toml::to_string(&t).unwrap()
 }
 
-/// A bad value for a class: index picks among non-finite, and out-of-range choices.
-fn bad_values(class: Class) -> Vec<f64> {
+/// Values outside a range: non-finite, just beyond each end, far beyond each end.
+fn bad_values(r: Range) -> Vec<f64> {
+    let step = |x: f64| (x.abs() * 1e-9).max(1e-12);
     let mut v = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
-    match class {
-        Class::Positive => v.extend([0.0, -1.0, -1e-9, -1e6]),
-        Class::NonNegative => v.extend([-1e-9, -1.0, -1e6]),
-        Class::Finite => {}
-        Class::Between(lo, hi) => v.extend([lo, hi, lo - 1.0, hi + 1.0, -1e6, 1e6]),
-    }
+    v.push(if r.lo_open { r.lo } else { r.lo - step(r.lo) });
+    v.push(if r.hi_open { r.hi } else { r.hi + step(r.hi) });
+    v.extend([r.lo - 1.0, r.hi + 1.0, -1e12, 1e12]);
     v
 }
 
-fn assert_refused(text: &str, key: &str) {
+fn assert_refused(text: &str, key: &str, value: f64) {
     let err = HilConfig::from_toml_str(text, "test").expect_err("bad value accepted");
     let msg = err.to_string();
     assert!(msg.contains(key), "error does not name `{key}`: {msg}");
+    assert!(
+        msg.contains(&format!("{value}")),
+        "error does not give the value {value}: {msg}"
+    );
     assert!(
         msg.contains("valid"),
         "error does not say what is valid: {msg}"
@@ -89,11 +110,11 @@ proptest! {
 
     #[test]
     fn any_bad_value_is_refused_naming_its_key(k in 0..KEYS.len(), pick in 0usize..16) {
-        let (section, key, class) = KEYS[k];
-        let bad = bad_values(class);
+        let (section, key, range) = KEYS[k];
+        let bad = bad_values(range);
         let value = bad[pick % bad.len()];
         let text = with_value(section, key, toml::Value::Float(value));
-        assert_refused(&text, &format!("model.{section}.{key}"));
+        assert_refused(&text, &format!("model.{section}.{key}"), value);
     }
 
     #[test]
@@ -124,8 +145,8 @@ proptest! {
     /// The same through the binary: exit status 2, the key on stderr, no file written.
     #[test]
     fn cli_refuses_any_bad_value_with_status_2(k in 0..KEYS.len(), pick in 0usize..16) {
-        let (section, key, class) = KEYS[k];
-        let bad = bad_values(class);
+        let (section, key, range) = KEYS[k];
+        let bad = bad_values(range);
         let dir = tempfile::tempdir().unwrap();
         let cfg = dir.path().join("bad.toml");
         std::fs::write(&cfg, with_value(section, key, toml::Value::Float(bad[pick % bad.len()]))).unwrap();
@@ -154,6 +175,149 @@ fn shipped_configs_equal_the_documented_ones() {
     let default = HilConfig::load(Some(&dir.join("default.toml"))).unwrap();
     assert_eq!(default.model, vpp_model::default_config());
     assert_eq!(HilConfig::load(None).unwrap(), default);
+}
+
+/// Ranges that depend on other values: the fall criteria, and the consistency checks.
+#[test]
+fn dependent_ranges_and_inconsistent_values_are_refused() {
+    // Initial hip height 1.0709 - 0.1 = 0.9709 m; initial pitch 0 rad.
+    for (section, key, value, named) in [
+        (
+            "fall",
+            "min_hip_height_m",
+            -0.1,
+            "model.fall.min_hip_height_m",
+        ),
+        (
+            "fall",
+            "min_hip_height_m",
+            0.9709,
+            "model.fall.min_hip_height_m",
+        ),
+        (
+            "fall",
+            "max_trunk_pitch_rad",
+            0.0,
+            "model.fall.max_trunk_pitch_rad",
+        ),
+        (
+            "fall",
+            "max_trunk_pitch_rad",
+            3.2,
+            "model.fall.max_trunk_pitch_rad",
+        ),
+        (
+            "amputated_leg",
+            "foot_height_m",
+            0.2,
+            "model.amputated_leg.foot_height_m",
+        ),
+        ("body", "hip_distance_m", 1.0, "model.body.hip_distance_m"),
+        (
+            "amputated_leg",
+            "interface_mass_kg",
+            3.0,
+            "model.amputated_leg.interface_mass_kg",
+        ),
+        ("initial", "y_m", 1.2, "model.initial.y_m"),
+        // Explicit Euler unstable for the interface mass on the residual leg in swing.
+        (
+            "amputated_leg",
+            "upper_damping_n_s_per_m",
+            100.0,
+            "model.amputated_leg.upper_damping_n_s_per_m",
+        ),
+        (
+            "amputated_leg",
+            "upper_damping_n_s_per_m",
+            0.0,
+            "model.amputated_leg.upper_damping_n_s_per_m",
+        ),
+    ] {
+        let text = with_value(section, key, toml::Value::Float(value));
+        let msg = HilConfig::from_toml_str(&text, "test")
+            .expect_err(&format!("{key} = {value} accepted"))
+            .to_string();
+        assert!(msg.contains(named), "{key} = {value}: {msg}");
+    }
+}
+
+/// Table 1's residual leg with the analytic foot is numerically unstable under explicit Euler:
+/// the amputee simulation refuses it (exit 2, naming the keys); the VPP model walks with it.
+#[test]
+fn cli_refuses_the_table1_amputee_twin_and_walks_its_vpp_model() {
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/insam2021-table1.toml");
+    let out = hil_cli()
+        .args(["sim", "--model", "amputee", "--config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("explicit Euler is unstable")
+            && err.contains("model.analytic_foot.stiffness_n_per_m"),
+        "{err}"
+    );
+    let out = hil_cli()
+        .args(["sim", "--model", "vpp", "--steps", "50", "--config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("50 steps"));
+}
+
+/// A CSV path that cannot be written: exit 1, no summary and no temporary file left behind.
+#[test]
+fn cli_failed_output_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let not_a_file = dir.path().join("sub");
+    std::fs::create_dir(&not_a_file).unwrap();
+    let json = dir.path().join("summary.json");
+    let out = hil_cli()
+        .args(["sim", "--model", "vpp", "--csv"])
+        .arg(&not_a_file)
+        .arg("--summary-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        left,
+        vec![std::ffi::OsString::from("sub")],
+        "files left behind: {left:?}"
+    );
+    assert!(std::fs::read_dir(&not_a_file).unwrap().next().is_none());
+}
+
+/// Standard output that cannot be written is an error with exit 1, not a panic.
+#[test]
+fn cli_full_stdout_is_an_error_not_a_panic() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        return; // no /dev/full on this system
+    };
+    let out = hil_cli()
+        .args(["sim", "--model", "vpp"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("standard output"));
 }
 
 #[test]

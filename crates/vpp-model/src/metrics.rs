@@ -6,9 +6,9 @@
 use crate::model::Sample;
 use serde::Serialize;
 
-/// Minimum prominence of a vertical-GRF peak, as a fraction of body weight. Peaks smaller than
-/// this (noise, Euler ripple) are not counted.
-pub const PEAK_PROMINENCE_BW: f64 = 0.05;
+/// Minimum prominence of a vertical-GRF peak, % of body weight. Peaks smaller than this (noise,
+/// Euler ripple) are not counted.
+pub const PEAK_PROMINENCE_PCT_BW: f64 = 5.0;
 
 /// The gait metrics of one gait cycle. Percentages are of the gait-cycle duration.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -33,7 +33,7 @@ pub struct GaitMetrics {
     pub speed_end_mps: f64,
     /// Mean forward speed (distance / duration), m/s.
     pub speed_mean_mps: f64,
-    /// Prominent maxima of the right vertical GRF during right stance, in body weights.
+    /// Prominent maxima of the right vertical GRF during right stance, % of body weight.
     pub grf_right_y_peaks_bw: Vec<f64>,
     /// Two maxima with a minimum between them (the m-shape).
     pub grf_right_y_m_shape: bool,
@@ -47,7 +47,8 @@ pub struct GaitMetrics {
     pub hip_torque_right_first_half_sign: i8,
     /// Sign of the mean right hip torque in the second half of right stance.
     pub hip_torque_right_second_half_sign: i8,
-    /// Energy dissipated in d_u over the GC, % of the mechanical energy at the GC start.
+    /// Energy dissipated in d_u over the GC, % of the model's mechanical energy at the GC start
+    /// (kinetic + potential above the ground + leg springs; the paper's "system energy").
     pub damper_energy_pct: f64,
     /// Trunk pitch at the GC end minus at its start, rad (negative: rotated backwards).
     pub trunk_pitch_change_rad: f64,
@@ -135,7 +136,8 @@ pub fn gait_metrics(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
             (lo.min(s.com_m[1]), hi.max(s.com_m[1]))
         });
-    // The right stance phase inside the GC (the first one).
+    // The right stance phase inside the GC: with the GC from left midstance to left midstance,
+    // right touch-down and take-off both fall inside it (the first right stance is taken).
     let rs = body
         .iter()
         .position(|s| s.right.stance)
@@ -147,9 +149,9 @@ pub fn gait_metrics(
     let stance = &body[rs..re];
     let grf_y: Vec<f64> = stance
         .iter()
-        .map(|s| s.right.grf_n[1] / body_weight_n)
+        .map(|s| 100.0 * s.right.grf_n[1] / body_weight_n)
         .collect();
-    let peaks: Vec<f64> = prominent_peaks(&grf_y, PEAK_PROMINENCE_BW)
+    let peaks: Vec<f64> = prominent_peaks(&grf_y, PEAK_PROMINENCE_PCT_BW)
         .into_iter()
         .map(|i| grf_y[i])
         .collect();

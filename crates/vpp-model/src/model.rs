@@ -930,7 +930,13 @@ impl Model {
             self.command = self.compute_command();
         }
         let hip = self.kin.hip;
-        if hip[1] < self.p.min_hip || self.s.phi.abs() > self.p.max_pitch || self.s.vx <= 0.0 {
+        // Fallen: hip too low, trunk pitched too far, not walking forward, or thrown into the air
+        // (hip above twice the leg length).
+        if hip[1] < self.p.min_hip
+            || hip[1] > 2.0 * self.p.l0
+            || self.s.phi.abs() > self.p.max_pitch
+            || self.s.vx <= 0.0
+        {
             self.fallen = true;
         }
         Ok((e.sample, events))

@@ -17,7 +17,7 @@ pub enum ParamError {
         /// The value found.
         value: f64,
         /// The valid range, in words.
-        valid: &'static str,
+        valid: String,
     },
     /// A finite value outside its range.
     #[error("`{key}` = {value} is out of range; valid: {valid}")]
@@ -27,7 +27,7 @@ pub enum ParamError {
         /// The value found.
         value: f64,
         /// The valid range, in words.
-        valid: &'static str,
+        valid: String,
     },
     /// Values that are each valid but not together.
     #[error("`{keys}` are inconsistent: {reason}")]
@@ -169,149 +169,344 @@ pub struct ModelConfig {
     pub fall: FallConfig,
 }
 
-/// Checks one value: finite and inside `(lo, hi)` (open or closed ends as given).
-fn check(key: &'static str, value: f64, ok: bool, valid: &'static str) -> Result<(), ParamError> {
-    if !value.is_finite() {
-        return Err(ParamError::NotFinite { key, value, valid });
+/// A closed or half-open range `[lo, hi]` / `(lo, hi]` / `(lo, hi)` with its unit.
+#[derive(Clone, Copy)]
+struct Range {
+    lo: f64,
+    lo_open: bool,
+    hi: f64,
+    hi_open: bool,
+    unit: &'static str,
+}
+
+impl Range {
+    const fn closed(lo: f64, hi: f64, unit: &'static str) -> Range {
+        Range {
+            lo,
+            lo_open: false,
+            hi,
+            hi_open: false,
+            unit,
+        }
     }
-    if !ok {
-        return Err(ParamError::OutOfRange { key, value, valid });
+    const fn positive(hi: f64, unit: &'static str) -> Range {
+        Range {
+            lo: 0.0,
+            lo_open: true,
+            hi,
+            hi_open: false,
+            unit,
+        }
+    }
+    const fn open(lo: f64, hi: f64, unit: &'static str) -> Range {
+        Range {
+            lo,
+            lo_open: true,
+            hi,
+            hi_open: true,
+            unit,
+        }
+    }
+    fn contains(&self, v: f64) -> bool {
+        let above = if self.lo_open {
+            v > self.lo
+        } else {
+            v >= self.lo
+        };
+        let below = if self.hi_open {
+            v < self.hi
+        } else {
+            v <= self.hi
+        };
+        above && below
+    }
+    fn describe(&self) -> String {
+        format!(
+            "a number in {}{}, {}{} {}",
+            if self.lo_open { "(" } else { "[" },
+            self.lo,
+            self.hi,
+            if self.hi_open { ")" } else { "]" },
+            self.unit
+        )
+    }
+}
+
+/// Checks one value: finite and inside its range.
+fn check(key: &'static str, value: f64, range: Range) -> Result<(), ParamError> {
+    if !value.is_finite() {
+        return Err(ParamError::NotFinite {
+            key,
+            value,
+            valid: range.describe(),
+        });
+    }
+    if !range.contains(value) {
+        return Err(ParamError::OutOfRange {
+            key,
+            value,
+            valid: range.describe(),
+        });
     }
     Ok(())
 }
 
-fn positive(key: &'static str, v: f64) -> Result<(), ParamError> {
-    check(key, v, v > 0.0, "a finite number > 0")
-}
-
-fn non_negative(key: &'static str, v: f64) -> Result<(), ParamError> {
-    check(key, v, v >= 0.0, "a finite number >= 0")
-}
-
-fn finite(key: &'static str, v: f64) -> Result<(), ParamError> {
-    check(key, v, true, "a finite number")
+/// Whether explicit Euler is stable on `m x'' + d x' + k x = 0` with step `dt`: the update
+/// matrix `[[1, dt], [-k dt / m, 1 - d dt / m]]` has both eigenvalues inside the unit circle
+/// (Jury's test on `z^2 - (2 - c) z + (1 - c + w)`, `c = d dt / m`, `w = k dt^2 / m`):
+/// `0 < c - w < 2` and `4 - 2 c + w > 0`. An undamped oscillator (`d = 0`) is never stable.
+pub fn explicit_euler_stable(
+    mass_kg: f64,
+    stiffness_n_per_m: f64,
+    damping_n_s_per_m: f64,
+    dt_s: f64,
+) -> bool {
+    let c = damping_n_s_per_m * dt_s / mass_kg;
+    let w = stiffness_n_per_m * dt_s * dt_s / mass_kg;
+    c - w > 0.0 && c - w < 2.0 && 4.0 - 2.0 * c + w > 0.0
 }
 
 impl ModelConfig {
-    /// Checks every value; the first problem found is returned.
+    /// Checks every value against its physical range and the values against each other; the
+    /// first problem found is returned.
     pub fn validate(&self) -> Result<(), ParamError> {
+        use Range as R;
         let b = &self.body;
-        positive("model.body.mass_kg", b.mass_kg)?;
-        positive("model.body.inertia_kg_m2", b.inertia_kg_m2)?;
-        non_negative("model.body.vpp_distance_m", b.vpp_distance_m)?;
-        non_negative("model.body.hip_distance_m", b.hip_distance_m)?;
-        check(
-            "model.body.gravity_mps2",
-            b.gravity_mps2,
-            b.gravity_mps2 > 0.0 && b.gravity_mps2 < 100.0,
-            "a finite number in (0, 100) m/s^2",
-        )?;
         let l = &self.leg;
-        positive("model.leg.rest_length_m", l.rest_length_m)?;
-        positive("model.leg.stiffness_n_per_m", l.stiffness_n_per_m)?;
-        check(
-            "model.leg.touchdown_angle_deg",
-            l.touchdown_angle_deg,
-            l.touchdown_angle_deg > 0.0 && l.touchdown_angle_deg < 90.0,
-            "an angle in (0, 90) degrees, exclusive",
-        )?;
         let a = &self.amputated_leg;
-        positive(
-            "model.amputated_leg.upper_rest_length_m",
-            a.upper_rest_length_m,
-        )?;
-        positive(
-            "model.amputated_leg.upper_stiffness_n_per_m",
-            a.upper_stiffness_n_per_m,
-        )?;
-        non_negative(
-            "model.amputated_leg.upper_damping_n_s_per_m",
-            a.upper_damping_n_s_per_m,
-        )?;
-        positive("model.amputated_leg.interface_mass_kg", a.interface_mass_kg)?;
-        positive("model.amputated_leg.foot_height_m", a.foot_height_m)?;
+        let c = &self.cop_shift;
+        let f = &self.analytic_foot;
+        let i = &self.initial;
+        let checks: [(&'static str, f64, Range); 25] = [
+            ("model.body.mass_kg", b.mass_kg, R::positive(500.0, "kg")),
+            (
+                "model.body.inertia_kg_m2",
+                b.inertia_kg_m2,
+                R::positive(100.0, "kg m^2"),
+            ),
+            (
+                "model.body.vpp_distance_m",
+                b.vpp_distance_m,
+                R::closed(0.0, 2.0, "m"),
+            ),
+            (
+                "model.body.hip_distance_m",
+                b.hip_distance_m,
+                R::closed(0.0, 1.0, "m"),
+            ),
+            (
+                "model.body.gravity_mps2",
+                b.gravity_mps2,
+                R::closed(1.0, 30.0, "m/s^2"),
+            ),
+            (
+                "model.leg.rest_length_m",
+                l.rest_length_m,
+                R::positive(3.0, "m"),
+            ),
+            (
+                "model.leg.stiffness_n_per_m",
+                l.stiffness_n_per_m,
+                R::positive(1e7, "N/m"),
+            ),
+            (
+                "model.leg.touchdown_angle_deg",
+                l.touchdown_angle_deg,
+                R::open(0.0, 90.0, "deg"),
+            ),
+            (
+                "model.amputated_leg.upper_rest_length_m",
+                a.upper_rest_length_m,
+                R::positive(3.0, "m"),
+            ),
+            (
+                "model.amputated_leg.upper_stiffness_n_per_m",
+                a.upper_stiffness_n_per_m,
+                R::positive(1e7, "N/m"),
+            ),
+            (
+                "model.amputated_leg.upper_damping_n_s_per_m",
+                a.upper_damping_n_s_per_m,
+                R::closed(0.0, 1e5, "N s/m"),
+            ),
+            (
+                "model.amputated_leg.interface_mass_kg",
+                a.interface_mass_kg,
+                R::positive(10.0, "kg"),
+            ),
+            (
+                "model.amputated_leg.foot_height_m",
+                a.foot_height_m,
+                R::positive(0.5, "m"),
+            ),
+            (
+                "model.cop_shift.heel_length_m",
+                c.heel_length_m,
+                R::closed(0.0, 0.15, "m"),
+            ),
+            (
+                "model.cop_shift.forefoot_length_m",
+                c.forefoot_length_m,
+                R::closed(0.0, 0.3, "m"),
+            ),
+            (
+                "model.cop_shift.takeoff_angle_deg",
+                c.takeoff_angle_deg,
+                R::open(90.0, 180.0, "deg"),
+            ),
+            (
+                "model.analytic_foot.stiffness_n_per_m",
+                f.stiffness_n_per_m,
+                R::positive(1e7, "N/m"),
+            ),
+            (
+                "model.analytic_foot.damping_n_s_per_m",
+                f.damping_n_s_per_m,
+                R::closed(0.0, 1e5, "N s/m"),
+            ),
+            ("model.initial.x_m", i.x_m, R::closed(-1e3, 1e3, "m")),
+            ("model.initial.y_m", i.y_m, R::positive(3.0, "m")),
+            (
+                "model.initial.vx_mps",
+                i.vx_mps,
+                R::positive(5.0, "m/s (forward)"),
+            ),
+            (
+                "model.initial.vy_mps",
+                i.vy_mps,
+                R::closed(-5.0, 5.0, "m/s"),
+            ),
+            (
+                "model.initial.pitch_rad",
+                i.pitch_rad,
+                R::closed(-1.0, 1.0, "rad"),
+            ),
+            (
+                "model.initial.pitch_rate_radps",
+                i.pitch_rate_radps,
+                R::closed(-10.0, 10.0, "rad/s"),
+            ),
+            (
+                "model.integration.time_step_s",
+                self.integration.time_step_s,
+                R::closed(1e-6, 1e-3, "s"),
+            ),
+        ];
+        for (key, value, range) in checks {
+            check(key, value, range)?;
+        }
+        let inconsistent =
+            |keys: &'static str, reason: String| Err(ParamError::Inconsistent { keys, reason });
+        if b.hip_distance_m >= l.rest_length_m {
+            return inconsistent(
+                "model.body.hip_distance_m, model.leg.rest_length_m",
+                format!("the hip ({} m below the CoM) must be closer to the CoM than a leg is long ({} m)", b.hip_distance_m, l.rest_length_m),
+            );
+        }
         if a.interface_mass_kg >= 0.1 * b.mass_kg {
-            return Err(ParamError::Inconsistent {
-                keys: "model.amputated_leg.interface_mass_kg, model.body.mass_kg",
-                reason: format!(
+            return inconsistent(
+                "model.amputated_leg.interface_mass_kg, model.body.mass_kg",
+                format!(
                     "the interface mass ({} kg) must be much smaller than the body mass ({} kg): \
                      below 10 % of it (Section 3.1.1: m_IFP << m_VPP)",
                     a.interface_mass_kg, b.mass_kg
                 ),
-            });
+            );
         }
-        let c = &self.cop_shift;
-        non_negative("model.cop_shift.heel_length_m", c.heel_length_m)?;
-        non_negative("model.cop_shift.forefoot_length_m", c.forefoot_length_m)?;
-        check(
-            "model.cop_shift.takeoff_angle_deg",
-            c.takeoff_angle_deg,
-            c.takeoff_angle_deg > 90.0 && c.takeoff_angle_deg < 180.0,
-            "an angle in (90, 180) degrees, exclusive",
-        )?;
-        let f = &self.analytic_foot;
-        positive("model.analytic_foot.stiffness_n_per_m", f.stiffness_n_per_m)?;
-        non_negative("model.analytic_foot.damping_n_s_per_m", f.damping_n_s_per_m)?;
-        let i = &self.initial;
-        finite("model.initial.x_m", i.x_m)?;
-        check(
-            "model.initial.y_m",
-            i.y_m,
-            i.y_m - b.hip_distance_m > 0.0,
-            "a CoM height that puts the hip above the ground (y_m > hip_distance_m)",
-        )?;
-        finite("model.initial.vx_mps", i.vx_mps)?;
-        finite("model.initial.vy_mps", i.vy_mps)?;
-        check(
-            "model.initial.pitch_rad",
-            i.pitch_rad,
-            i.pitch_rad.abs() < std::f64::consts::FRAC_PI_2,
-            "a pitch in (-pi/2, pi/2) rad",
-        )?;
-        finite("model.initial.pitch_rate_radps", i.pitch_rate_radps)?;
-        let hip_y = i.y_m - b.hip_distance_m * i.pitch_rad.cos();
-        if hip_y >= l.rest_length_m {
-            return Err(ParamError::Inconsistent {
-                keys: "model.initial.y_m, model.leg.rest_length_m",
-                reason: format!(
-                    "the run starts in left stance, so the hip ({hip_y} m) must be below \
-                     the leg rest length ({} m)",
+        let prosthetic_leg_m = a.upper_rest_length_m + a.foot_height_m;
+        if (prosthetic_leg_m - l.rest_length_m).abs() > 1e-6 {
+            return inconsistent(
+                "model.amputated_leg.upper_rest_length_m, model.amputated_leg.foot_height_m, model.leg.rest_length_m",
+                format!(
+                    "the prosthetic leg l_0,u + h_f = {prosthetic_leg_m} m must have the intact leg's rest length \
+                     l_0 = {} m (Table 1: 0.84 m + 0.16 m = 1 m)",
                     l.rest_length_m
                 ),
-            });
+            );
         }
-        check(
-            "model.integration.time_step_s",
-            self.integration.time_step_s,
-            self.integration.time_step_s > 0.0 && self.integration.time_step_s < 0.01,
-            "a step in (0, 0.01) s, exclusive",
-        )?;
+        let hip_y = i.y_m - b.hip_distance_m * i.pitch_rad.cos();
+        if hip_y <= 0.0 || hip_y >= l.rest_length_m {
+            return inconsistent(
+                "model.initial.y_m, model.initial.pitch_rad, model.body.hip_distance_m, model.leg.rest_length_m",
+                format!(
+                    "the run starts in left stance, so the hip (y - r_h cos(pitch) = {hip_y} m) must be above \
+                     the ground and below the leg rest length ({} m)",
+                    l.rest_length_m
+                ),
+            );
+        }
         check(
             "model.fall.min_hip_height_m",
             self.fall.min_hip_height_m,
-            self.fall.min_hip_height_m >= 0.0 && self.fall.min_hip_height_m < hip_y,
-            "a height >= 0 and below the initial hip height",
+            Range {
+                lo: 0.0,
+                lo_open: false,
+                hi: hip_y,
+                hi_open: true,
+                unit: "m (below the initial hip height)",
+            },
         )?;
         check(
             "model.fall.max_trunk_pitch_rad",
             self.fall.max_trunk_pitch_rad,
-            self.fall.max_trunk_pitch_rad > i.pitch_rad.abs()
-                && self.fall.max_trunk_pitch_rad <= std::f64::consts::PI,
-            "a pitch in (|initial pitch|, pi] rad",
+            Range {
+                lo: i.pitch_rad.abs(),
+                lo_open: true,
+                hi: std::f64::consts::PI,
+                hi_open: false,
+                unit: "rad (above the initial |pitch|)",
+            },
         )?;
+        // The residual leg in swing (k_u, d_u on m_IFP) is integrated by every amputee run.
+        let dt = self.integration.time_step_s;
+        if !explicit_euler_stable(
+            a.interface_mass_kg,
+            a.upper_stiffness_n_per_m,
+            a.upper_damping_n_s_per_m,
+            dt,
+        ) {
+            return inconsistent(
+                "model.amputated_leg.interface_mass_kg, model.amputated_leg.upper_stiffness_n_per_m, \
+                 model.amputated_leg.upper_damping_n_s_per_m, model.integration.time_step_s",
+                format!(
+                    "explicit Euler is unstable for the interface mass on the residual leg \
+                     (m = {} kg, k = {} N/m, d = {} N s/m, dT = {dt} s): it needs 0 < c - w < 2 and \
+                     4 - 2c + w > 0 with c = d dT/m, w = k dT^2/m",
+                    a.interface_mass_kg, a.upper_stiffness_n_per_m, a.upper_damping_n_s_per_m
+                ),
+            );
+        }
         Ok(())
     }
 
-    /// The explicit-Euler stability margin of the interface-point mode of the amputee model
-    /// with the analytic foot: explicit Euler on `m x'' + d x' + k x = 0` is stable only for
-    /// `d > k dt` (with `k = k_u + k_foot`, `d = d_u + d_foot`). Returns `d / (k dt)`; below 1
-    /// the twin diverges. A real bench has its own foot, so this is advice, not an error.
-    pub fn interface_mode_euler_margin(&self) -> f64 {
+    /// The interface mode of the amputee model with the analytic foot in stance: the interface
+    /// mass between the residual leg and the foot, `k = k_u + k_foot`, `d = d_u + d_foot`. The
+    /// numerical twin (`sim::run` with the amputee model) refuses a config for which explicit
+    /// Euler is unstable there; a bench with a real foot has its own foot.
+    pub fn check_analytic_foot_stability(&self) -> Result<(), ParamError> {
         let a = &self.amputated_leg;
         let f = &self.analytic_foot;
         let k = a.upper_stiffness_n_per_m + f.stiffness_n_per_m;
         let d = a.upper_damping_n_s_per_m + f.damping_n_s_per_m;
-        d / (k * self.integration.time_step_s)
+        let dt = self.integration.time_step_s;
+        if explicit_euler_stable(a.interface_mass_kg, k, d, dt) {
+            Ok(())
+        } else {
+            Err(ParamError::Inconsistent {
+                keys: "model.amputated_leg.upper_stiffness_n_per_m, model.amputated_leg.upper_damping_n_s_per_m, \
+                       model.analytic_foot.stiffness_n_per_m, model.analytic_foot.damping_n_s_per_m, \
+                       model.amputated_leg.interface_mass_kg, model.integration.time_step_s",
+                reason: format!(
+                    "explicit Euler is unstable for the interface mass between the residual leg and the \
+                     analytic foot in stance (m = {} kg, k = k_u + k_foot = {k} N/m, d = d_u + d_foot = {d} N s/m, \
+                     dT = {dt} s): it needs 0 < c - w < 2 and 4 - 2c + w > 0 with c = d dT/m, w = k dT^2/m \
+                     (here c = {:.3}, w = {:.3})",
+                    a.interface_mass_kg,
+                    d * dt / a.interface_mass_kg,
+                    k * dt * dt / a.interface_mass_kg
+                ),
+            })
+        }
     }
 }
 

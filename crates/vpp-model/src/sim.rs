@@ -71,7 +71,8 @@ impl MidstanceDetector {
 }
 
 /// Runs a model (with the analytic foot for the amputee) until `stop`, a fall, divergence or
-/// `max_ticks`. Every sample goes to `sink`.
+/// `max_ticks`. Every sample goes to `sink`. Refuses an amputee config for which explicit Euler
+/// is unstable with the analytic foot ([`ModelConfig::check_analytic_foot_stability`]).
 pub fn run(
     config: &ModelConfig,
     kind: ModelKind,
@@ -79,6 +80,9 @@ pub fn run(
     max_ticks: u64,
     mut sink: impl FnMut(&Sample, &[Option<GaitEvent>; 4]),
 ) -> Result<RunOutcome, ParamError> {
+    if kind == ModelKind::Amputee {
+        config.check_analytic_foot_stability()?;
+    }
     let mut model = Model::new(config, kind)?;
     let foot = AnalyticFoot::from_config(config);
     let mut out = RunOutcome {
