@@ -13,6 +13,34 @@ fn collect(
     (out, v)
 }
 
+/// Appendix A, recomputed here from the CoM and the pitch (not taken from the model's sample):
+/// hip = CoM - r_h (sin phi, cos phi), VPP = CoM + r_VPP (sin phi, cos phi).
+fn hip_and_vpp(c: &ModelConfig, x: &Sample) -> ([f64; 2], [f64; 2]) {
+    let (sp, cp) = x.pitch_rad.sin_cos();
+    let (rh, rv) = (c.body.hip_distance_m, c.body.vpp_distance_m);
+    (
+        [x.com_m[0] - rh * sp, x.com_m[1] - rh * cp],
+        [x.com_m[0] + rv * sp, x.com_m[1] + rv * cp],
+    )
+}
+
+/// Eq. (9) recomputed from its printed form: linear in alpha from the heel (at alpha_0) to the
+/// foot point (at 90 deg) to the toe (at alpha_TO), held beyond.
+fn cop_eq9(c: &ModelConfig, fp: f64, alpha: f64) -> f64 {
+    let (a0, ato) = (
+        c.leg.touchdown_angle_deg.to_radians(),
+        c.cop_shift.takeoff_angle_deg.to_radians(),
+    );
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    if alpha <= half_pi {
+        let c1 = fp - c.cop_shift.heel_length_m / (half_pi - a0) * half_pi;
+        c.cop_shift.heel_length_m / (half_pi - a0) * alpha.max(a0) + c1
+    } else {
+        let c2 = fp - c.cop_shift.forefoot_length_m / (ato - half_pi) * half_pi;
+        c.cop_shift.forefoot_length_m / (ato - half_pi) * alpha.min(ato) + c2
+    }
+}
+
 /// Section 3.4: with Table 1's parameters and initial conditions the original VPP model (point
 /// feet, no CoP shift) walks more than 50 steps.
 #[test]
@@ -83,7 +111,9 @@ fn spring_mass_conserves_energy_with_first_order_drift() {
 }
 
 /// The GRF of every stance leg points from its CoP to the VPP (NOTES 1), with the CoP shift on
-/// and off, in both models.
+/// and off, in both models; its component along the leg axis is the axial leg force (Eq. 2), and
+/// for an intact leg that is k (l_0 - l) (Eq. 1). Hip, VPP and CoP are recomputed here from the
+/// CoM, the pitch and the foot point (Appendix A, Eq. 9), independently of the model.
 #[test]
 fn grf_points_from_cop_to_vpp() {
     for (kind, cop) in [
@@ -98,21 +128,50 @@ fn grf_points_from_cop_to_vpp() {
         let (_, s) = collect(&c, kind, StopRule::Strides(1));
         let mut checked = 0;
         for x in &s {
-            for leg in [&x.left, &x.right] {
+            let (hip, vpp) = hip_and_vpp(&c, x);
+            for (is_right, leg) in [(false, &x.left), (true, &x.right)] {
                 if !leg.stance || leg.axial_force_n <= 1.0 {
                     continue;
                 }
-                let to_vpp = [x.vpp_m[0] - leg.cop_x_m, x.vpp_m[1]];
+                let fp = leg.foot_point_x_m;
+                let axis = [hip[0] - fp, hip[1]];
+                let l = axis[0].hypot(axis[1]);
+                let alpha = hip[1].atan2(fp - hip[0]);
+                let cop_x = if cop { cop_eq9(&c, fp, alpha) } else { fp };
+                assert!(
+                    (cop_x - leg.cop_x_m).abs() < 1e-12,
+                    "CoP {} vs Eq. 9 {cop_x}",
+                    leg.cop_x_m
+                );
+                let to_vpp = [vpp[0] - cop_x, vpp[1]];
                 let n = to_vpp[0].hypot(to_vpp[1]);
                 let g = leg.grf_n;
                 let gn = g[0].hypot(g[1]);
                 let sin = (to_vpp[0] * g[1] - to_vpp[1] * g[0]) / (n * gn);
                 let cos = (to_vpp[0] * g[0] + to_vpp[1] * g[1]) / (n * gn);
                 assert!(
-                    sin.abs() < 1e-12 && cos > 0.0,
+                    sin.abs() < 1e-9 && cos > 0.0,
                     "{kind:?} cop={cop} tick {}: sin {sin} cos {cos}",
                     x.tick
                 );
+                // Eq. (2): the GRF's component along the leg axis is the axial force.
+                let along = (g[0] * axis[0] + g[1] * axis[1]) / l;
+                assert!(
+                    (along - leg.axial_force_n).abs() < 1e-9 * (1.0 + leg.axial_force_n),
+                    "tick {}: {along} vs {}",
+                    x.tick,
+                    leg.axial_force_n
+                );
+                if !(is_right && kind == ModelKind::Amputee) {
+                    // Eq. (1): F_s = k (l_0 - l).
+                    let f_s = c.leg.stiffness_n_per_m * (c.leg.rest_length_m - l);
+                    assert!(
+                        (f_s - leg.axial_force_n).abs() < 1e-9 * (1.0 + f_s),
+                        "tick {}: F_s {f_s} vs {}",
+                        x.tick,
+                        leg.axial_force_n
+                    );
+                }
                 checked += 1;
             }
         }
@@ -129,6 +188,80 @@ fn grf_points_from_cop_to_vpp() {
             assert!(lo < -0.01 && hi > 0.01, "CoP range {lo}..{hi}");
         }
     }
+}
+
+/// Eq. (8) and (13)-(15): the amputee model's trunk and interface mass move under the residual
+/// leg's spring-damper force along the leg axis, the redirected perpendicular force and the left
+/// GRF, recovered from consecutive samples (explicit Euler) with the hip recomputed here.
+#[test]
+fn amputee_equations_of_motion_hold_along_the_trace() {
+    let c = default_config();
+    let (m, j, g, dt) = (
+        c.body.mass_kg,
+        c.body.inertia_kg_m2,
+        c.body.gravity_mps2,
+        c.integration.time_step_s,
+    );
+    let a = &c.amputated_leg;
+    let (_, s) = collect(&c, ModelKind::Amputee, StopRule::Strides(1));
+    let mut worst = [0.0f64; 4];
+    let mut stance_samples = 0;
+    for w in s.windows(2) {
+        let (x, y) = (&w[0], &w[1]);
+        let (hip, vpp) = hip_and_vpp(&c, x);
+        let com = x.com_m;
+        let cross = |r: [f64; 2], f: [f64; 2]| r[0] * f[1] - r[1] * f[0];
+        let mut f = [0.0, -m * g];
+        let mut tau = 0.0;
+        if x.left.stance {
+            f[0] += x.left.grf_n[0];
+            f[1] += x.left.grf_n[1];
+            tau += cross([vpp[0] - com[0], vpp[1] - com[1]], x.left.grf_n);
+        }
+        // Eq. (8): F_u = k_u (l_u - l_0,u) + d_u dl_u/dt (tension positive).
+        let f_u = a.upper_stiffness_n_per_m * (x.upper_length_m - a.upper_rest_length_m)
+            + a.upper_damping_n_s_per_m * x.upper_rate_mps;
+        let upper_acc = (y.upper_rate_mps - x.upper_rate_mps) / dt;
+        if x.right.stance {
+            stance_samples += 1;
+            let fp = x.right.foot_point_x_m;
+            let l = (hip[0] - fp).hypot(hip[1]);
+            let e_up = [(hip[0] - fp) / l, hip[1] / l];
+            let e_perp = [-e_up[1], e_up[0]];
+            let perp = x.right.grf_n[0] * e_perp[0] + x.right.grf_n[1] * e_perp[1];
+            // Eq. (13)-(14): -F_u along the axis (a compressed leg pushes the hip up) and the
+            // perpendicular force of the redirected GRF (Eq. 12: F_int,perp + F_tau,R).
+            let f_r = [
+                -f_u * e_up[0] + perp * e_perp[0],
+                -f_u * e_up[1] + perp * e_perp[1],
+            ];
+            f[0] += f_r[0];
+            f[1] += f_r[1];
+            // Eq. (15): the forces at the hip plus the total hip torque (Eq. 10-11), the moment
+            // of the redirected GRF about the hip.
+            let cop = [x.right.cop_x_m, 0.0];
+            tau += cross([hip[0] - com[0], hip[1] - com[1]], f_r)
+                + cross([cop[0] - hip[0], cop[1] - hip[1]], x.right.grf_n);
+            worst[3] = worst[3].max(
+                (a.interface_mass_kg * upper_acc - (x.interface.force_parallel_n - f_u)).abs(),
+            );
+        } else {
+            worst[3] = worst[3].max((a.interface_mass_kg * upper_acc + f_u).abs());
+        }
+        let acc = [
+            (y.com_velocity_mps[0] - x.com_velocity_mps[0]) / dt,
+            (y.com_velocity_mps[1] - x.com_velocity_mps[1]) / dt,
+            (y.pitch_rate_radps - x.pitch_rate_radps) / dt,
+        ];
+        worst[0] = worst[0].max((m * acc[0] - f[0]).abs());
+        worst[1] = worst[1].max((m * acc[1] - f[1]).abs());
+        worst[2] = worst[2].max((-j * acc[2] - tau).abs());
+    }
+    assert!(stance_samples > 1000);
+    assert!(
+        worst.iter().all(|w| *w < 1e-6),
+        "residuals {worst:?} (N, N, N m, N)"
+    );
 }
 
 /// The reported GRFs are the forces that move the VPP model: Eq. (5)-(7) recovered from
@@ -153,8 +286,9 @@ fn reported_grfs_drive_the_vpp_model() {
             if leg.stance {
                 f[0] += leg.grf_n[0];
                 f[1] += leg.grf_n[1];
-                // Eq. (7): moment about the CoM of the GRF through the VPP.
-                let r = [a.vpp_m[0] - a.com_m[0], a.vpp_m[1] - a.com_m[1]];
+                // Eq. (7): moment about the CoM of the GRF through the VPP (Appendix A here).
+                let (_, vpp) = hip_and_vpp(&c, a);
+                let r = [vpp[0] - a.com_m[0], vpp[1] - a.com_m[1]];
                 tau += r[0] * leg.grf_n[1] - r[1] * leg.grf_n[0];
             }
         }
@@ -173,32 +307,29 @@ fn reported_grfs_drive_the_vpp_model() {
     );
 }
 
-/// The dissipated-energy account equals the integral of d_u (dl_u/dt)^2 over the trace
-/// (trapezoidal quadrature of the logged rate), and it closes the energy balance of a
-/// configuration whose only loss is d_u.
-#[test]
-fn damper_energy_is_the_integral_of_its_power_and_closes_the_balance() {
+/// Damper run: only d_u dissipates (no hip torque: VPP = hip = CoM; no CoP shift; undamped
+/// foot). Returns (logged dissipation, its trapezoidal integral from the logged rates, worst
+/// energy-balance residual), J, over 1 s.
+fn damper_run(dt: f64) -> (f64, f64, f64) {
     let mut c = default_config();
-    // Only d_u dissipates: no hip torque (VPP = hip = CoM), no CoP shift, an undamped foot.
     c.body.vpp_distance_m = 0.0;
     c.body.hip_distance_m = 0.0;
     c.initial.y_m -= 0.1;
     c.cop_shift.in_amputee_model = false;
     c.analytic_foot.damping_n_s_per_m = 0.0;
+    c.integration.time_step_s = dt;
     let du = c.amputated_leg.upper_damping_n_s_per_m;
-    let dt = c.integration.time_step_s;
-    let (out, s) = collect(&c, ModelKind::Amputee, StopRule::Ticks(5000));
+    let (out, s) = collect(
+        &c,
+        ModelKind::Amputee,
+        StopRule::Ticks((1.0 / dt).round() as u64),
+    );
     assert!(out.completed && !out.fell);
     let mut integral = 0.0;
     for w in s.windows(2) {
         integral += 0.5 * dt * du * (w[0].upper_rate_mps.powi(2) + w[1].upper_rate_mps.powi(2));
     }
     let logged = s.last().unwrap().energy.damper_dissipated_j;
-    assert!(logged > 0.05, "too little dissipation to test: {logged} J");
-    assert!(
-        (integral - logged).abs() < 0.01 * logged,
-        "integral {integral} J vs logged {logged} J"
-    );
     // Energy balance, including the analytic foot's spring.
     let foot = vpp_model::AnalyticFoot::from_config(&c);
     let total = |x: &Sample| {
@@ -206,12 +337,36 @@ fn damper_energy_is_the_integral_of_its_power_and_closes_the_balance() {
     };
     let e0 = total(&s[0]);
     let worst = s.iter().map(|x| (total(x) - e0).abs()).fold(0.0, f64::max);
+    (logged, integral, worst)
+}
+
+/// The dissipated-energy account equals the integral of d_u (dl_u/dt)^2 over the trace, and it
+/// closes the energy balance: what is left over is Euler's error, which halves with dT_hat,
+/// while the dissipation does not change.
+#[test]
+fn damper_energy_is_the_integral_of_its_power_and_closes_the_balance() {
+    let (logged, integral, worst) = damper_run(2e-4);
+    let (logged_half, _, worst_half) = damper_run(1e-4);
     eprintln!(
-        "damper: logged {logged:.5} J, trapezoid {integral:.5} J, balance residual {worst:.3e} J"
+        "damper: logged {logged:.5} J, trapezoid {integral:.5} J, balance residual {worst:.3e} J \
+         at 0.2 ms, {worst_half:.3e} J at 0.1 ms (logged {logged_half:.5} J)"
+    );
+    assert!(logged > 0.05, "too little dissipation to test: {logged} J");
+    assert!(
+        (integral - logged).abs() < 0.01 * logged,
+        "integral {integral} J vs logged {logged} J"
+    );
+    assert!(
+        (logged_half - logged).abs() < 0.05 * logged,
+        "dissipation depends on dT: {logged} vs {logged_half} J"
     );
     assert!(
         worst < 0.1 * logged,
         "balance off by {worst} J with {logged} J dissipated"
+    );
+    assert!(
+        worst_half < 0.6 * worst,
+        "residual does not shrink with dT: {worst} -> {worst_half} J"
     );
 }
 
