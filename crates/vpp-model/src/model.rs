@@ -91,7 +91,9 @@ impl LegPhase {
 pub struct InterfaceWrench {
     /// F_int,par: force along the leg axis (hip -> foot), N. Negative when the foot is loaded.
     pub force_parallel_n: f64,
-    /// F_int,perp: force perpendicular to the leg axis, N.
+    /// F_int,perp: force perpendicular to the leg axis, N. It cancels out of Eq. (13)-(15), as
+    /// in the paper: the hip controller adds F_tau,R = F_int,perp - F_int,par tan(gamma) (Eq. 12)
+    /// so that the total perpendicular force is that of the GRF redirected into the VPP.
     pub force_perpendicular_n: f64,
     /// M_int: moment about z, N m. Logged; like the paper, Eq. (13)-(15) do not use it.
     pub moment_n_m: f64,
@@ -100,6 +102,12 @@ pub struct InterfaceWrench {
 }
 
 /// What the transfer system needs to move the foot: the interface point and the leg axis.
+///
+/// In swing the leg is held at alpha_0 from the tick after take-off on (the VPP model's
+/// instantaneous repositioning, Section 2.2), so the commanded interface point jumps forward at
+/// take-off (about 0.4 m in the default twin) while `velocity_mps` is that of the held leg. The
+/// transfer system has to bring the foot there within the platform's limits before touch-down;
+/// stewart's workspace limiter rate-limits the jump.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct InterfaceCommand {
     /// Interface point (ankle) position, m, world frame.
@@ -174,8 +182,11 @@ impl LegSample {
         self.axis_up[1].atan2(-self.axis_up[0])
     }
 
-    /// gamma_VPP: angle between the leg axis and CoP -> VPP, rad (Appendix A, with the CoP in
-    /// place of the foot point: `atan(y_VPP / (x_CoP - x_VPP)) - alpha`). NaN in swing.
+    /// gamma_VPP: angle between the leg axis (hip -> foot point) and CoP -> VPP, rad
+    /// (Appendix A, with the CoP in place of the foot point in the VPP term:
+    /// `atan(y_VPP / (x_CoP - x_VPP)) - alpha`). The GRF is `F_s / cos(gamma)` along CoP -> VPP
+    /// (Eq. 2); the hip torque is its exact moment about the hip, which equals Eq. (1)/(10)
+    /// `F tan(gamma) l` only without CoP shift. NaN in swing.
     pub fn gamma_rad(&self) -> f64 {
         self.cop_to_vpp[1].atan2(-self.cop_to_vpp[0]) - self.angle_rad()
     }
