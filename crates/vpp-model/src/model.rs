@@ -479,13 +479,14 @@ impl P {
         vpp: [f64; 2],
         (d, length): ([f64; 2], f64),
         axial: f64,
+        known_cop_x: Option<f64>,
     ) -> StanceGeom {
         let e_up = scale(d, 1.0 / length);
         // Eq. (9) needs alpha (Appendix A); without the shift the CoP is the foot point.
-        let cop_x = if self.cop_on {
-            self.cop(fp, ground_angle_rad(fp, hip))
-        } else {
-            fp
+        let cop_x = match known_cop_x {
+            Some(x) => x,
+            None if self.cop_on => self.cop(fp, ground_angle_rad(fp, hip)),
+            None => fp,
         };
         let cop = [cop_x, 0.0];
         let u = sub(vpp, cop);
@@ -519,7 +520,6 @@ impl S {
 
 /// What the dynamics need from one evaluation.
 struct Eval {
-    sample: Sample,
     acc: [f64; 3],
     upper_acc: f64,
 }
@@ -765,7 +765,7 @@ impl Model {
     }
 
     /// Forces, accelerations and the sample for the current state and input.
-    fn evaluate(&self, input: &InterfaceWrench) -> Eval {
+    fn evaluate(&self, input: &InterfaceWrench, out: &mut Sample) -> Eval {
         let p = &self.p;
         let s = &self.s;
         let (hip, vpp, _) = self.hip_vpp();
@@ -806,7 +806,15 @@ impl Model {
                 // The axial load the foot carries, redirected into the VPP by the hip controller.
                 let axial = -input.force_parallel_n;
                 let d = sub(hip, [fp, 0.0]);
-                let g = p.stance(fp, hip, vpp, (d, norm(d)), axial);
+                // The command of this state already holds the leg length and Eq. (9)'s CoP.
+                let g = p.stance(
+                    fp,
+                    hip,
+                    vpp,
+                    (d, command.leg_length_m),
+                    axial,
+                    Some(command.cop_x_m),
+                );
                 let e_perp = perp(g.e_up);
                 // Eq. (12): F_tau,R = F_int,perp - F_int,par tan(gamma) in the paper's signs; here
                 // with F_perp as the force on the model: the total perpendicular force on the
@@ -829,7 +837,7 @@ impl Model {
                 // Eq. (1): F_s = k (l_0 - l).
                 let f_s = p.k * (p.l0 - l);
                 spring_j += 0.5 * p.k * (p.l0 - l).powi(2);
-                let g = p.stance(fp, hip, vpp, (d, l), f_s);
+                let g = p.stance(fp, hip, vpp, (d, l), f_s, None);
                 force[0] += g.grf[0];
                 force[1] += g.grf[1];
                 // Eq. (7): the GRF passes through the VPP, so its moment about the CoM is
@@ -846,7 +854,7 @@ impl Model {
             } else {
                 0.0
             };
-        let sample = Sample {
+        *out = Sample {
             tick: self.tick,
             time_s: self.time_s(),
             com_m: com,
@@ -874,7 +882,6 @@ impl Model {
         };
         // Eq. (5)-(7) / (13)-(15): m x'' = sum F_x, m y'' = sum F_y - m g, -J phi'' = tau_z.
         Eval {
-            sample,
             acc: [force[0] / p.m, force[1] / p.m, -torque_z / p.j],
             upper_acc,
         }
@@ -885,11 +892,23 @@ impl Model {
     /// Applies the touch-down / take-off rules to the current state (with the measured contact
     /// of `input` for the prosthetic leg), evaluates all forces, and advances the state. Returns
     /// the sample at the step's start (state, forces and energies at `tick`) and the events that
-    /// occurred at that tick. The VPP model ignores `input`.
+    /// occurred at that tick. The VPP model ignores `input`. [`Model::step_into`] does the same
+    /// without returning the ~500-byte sample by value.
     pub fn step(
         &mut self,
         input: &InterfaceWrench,
     ) -> Result<(Sample, [Option<GaitEvent>; 4]), StepError> {
+        let mut sample = Sample::default();
+        let events = self.step_into(input, &mut sample)?;
+        Ok((sample, events))
+    }
+
+    /// [`Model::step`], writing the sample into `out` (no copy of it, no allocation).
+    pub fn step_into(
+        &mut self,
+        input: &InterfaceWrench,
+        out: &mut Sample,
+    ) -> Result<[Option<GaitEvent>; 4], StepError> {
         if self.kind == ModelKind::Amputee {
             for (what, value) in [
                 ("force_parallel_n", input.force_parallel_n),
@@ -911,7 +930,7 @@ impl Model {
         if self.kind == ModelKind::Amputee && self.right != right_before {
             self.command = self.compute_command();
         }
-        let e = self.evaluate(input);
+        let e = self.evaluate(input, out);
         let dt = self.p.dt;
         let s = self.s;
         // Explicit Euler: positions with the old velocities, velocities with the old forces.
@@ -950,6 +969,6 @@ impl Model {
         {
             self.fallen = true;
         }
-        Ok((e.sample, events))
+        Ok(events)
     }
 }

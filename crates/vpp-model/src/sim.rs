@@ -97,12 +97,13 @@ pub fn run(
     };
     let mut midstance = MidstanceDetector::default();
     let mut last_midstance: Option<u64> = None;
+    let mut sample = Sample::default();
     while model.tick() < max_ticks {
         let input = match kind {
             ModelKind::Vpp => InterfaceWrench::default(),
             ModelKind::Amputee => foot.wrench(&model.interface_command()),
         };
-        let (sample, events) = match model.step(&input) {
+        let events = match model.step_into(&input, &mut sample) {
             Ok(r) => r,
             Err(e) => {
                 out.diverged = Some(e);
