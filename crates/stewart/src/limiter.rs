@@ -20,8 +20,17 @@
 //! respected); normally once, at most three times when the active set moved
 //! far. Each QP solution is polished on its active set (exact 12x12 KKT solve,
 //! accepted only if it verifiably meets the KKT conditions), and the final pose is always checked with the exact inverse
-//! kinematics. If the desired pose already satisfies every bound it is passed on
-//! unchanged (bit for bit) without a solve.
+//! kinematics. If the desired pose already satisfies every bound in use it is
+//! passed on unchanged (bit for bit) without a solve. The bounds in use are the
+//! hard ones tightened by the braking-ahead bounds below, so a pose feasible
+//! against the hard limits (stroke, speed, acceleration) passes unchanged
+//! *unless the legs could not stop at it*: a pose the legs would overshoot
+//! (moving too fast toward it to stop there at `a_max`) is limited although it
+//! is feasible for this one tick. This is how the issue's "a feasible pose
+//! passes unchanged" is met: a pose reachable and stoppable from the last
+//! command (e.g. any increment within the acceleration limit from rest, the
+//! `feasible_pose_passes_unchanged` test), and any desired trajectory that
+//! itself moves within the leg limits and is tracked exactly, passes unchanged.
 //!
 //! **Braking toward the target.** Choosing the nearest feasible pose one tick
 //! at a time never brakes ahead of a target: a step would overshoot (18-19 mm
@@ -32,8 +41,16 @@
 //! discrete ticks, planned with 1 % less than `a_max` to keep the bounds apart).
 //! The gap is taken relative to the target's own motion (its change since the
 //! last tick, used only while it moves like a leg can, i.e. within the speed
-//! and acceleration limits; a jump such as a step counts as a standing target),
-//! so a feasible trajectory is still passed on unchanged. A standing target
+//! and acceleration limits; after a jump such as a step the target counts as
+//! standing), so a feasible trajectory is still passed on unchanged. As the
+//! target may decelerate (within `a_max`) rather than keep its speed, a leg
+//! off the target's trajectory must also be able to stop where the target
+//! would stop braking at the planned deceleration from now on (so a lagging
+//! leg does not overshoot a target that stops). The target counts as standing
+//! if no leg's target moves by more than `room` = 0.5 % of `a_max dT^2` (50 nm
+//! per tick by default; jitter on the desired pose keeps the straight-line
+//! approach), and not in the tick of a jump (it may jump onto a moving
+//! trajectory). A standing target
 //! inside the stroke is approached along the straight line in leg space: every
 //! leg covers the fraction of its gap that the most constrained leg allows
 //! (at least 90 % of it, so the QP cannot trade one leg's progress for pose
@@ -283,6 +300,18 @@ fn so3_left_jacobian(theta: &Vector3<f64>) -> Matrix3<f64> {
     }
 }
 
+/// Distance (m) a target moving `step_m` >= 0 per tick covers after this tick
+/// while braking by `adt2` per tick: `sum_{k >= 1} max(0, step - k adt2)`.
+fn brake_distance_m(step_m: f64, adt2: f64) -> f64 {
+    let n = (step_m / adt2).floor().max(0.0);
+    n * step_m - 0.5 * adt2 * n * (n + 1.0)
+}
+
+/// Rounding allowance of the target-stop bound, m (far below `margin_m`): for a
+/// leg exactly on a feasible target trajectory the bound equals its step up to
+/// rounding, and such a pose must pass unchanged.
+const STOP_ROUNDING_M: f64 = 1e-12;
+
 /// Largest step `r` (m) toward a target `gap_m` > 0 away (relative to the
 /// target's motion) after which a leg can still stop exactly at the target
 /// decelerating by at most `adt2 = a_max dT^2` per tick: `r + b(r) <= gap` with
@@ -527,20 +556,32 @@ impl WorkspaceLimiter {
         // has to close relative to it.
         let mut tau = [0.0; LEGS];
         let mut gap = [0.0; LEGS];
+        let mut jumped = false;
         for i in 0..LEGS {
             let t = l_des[i] - self.prev_desired_lengths_m[i];
             // Kept as the target's velocity only if it moves like a leg can
             // (speed and acceleration within the limits); else (a jump, e.g. a
-            // step command) the target counts as standing.
+            // step command) the target counts as standing from the next tick.
             let smooth = t.abs() <= vdt * (1.0 + 1e-9)
                 && (t - self.prev_desired_step_m[i]).abs() <= adt2 * (1.0 + 1e-9);
             tau[i] = if smooth { t } else { 0.0 };
+            jumped |= !smooth && t.abs() > room;
+        }
+        // A target counts as standing if no leg's target moves by more than
+        // `room` (0.5 % of a_max dT^2, 50 nm by default) per tick, so jitter on
+        // the desired pose does not switch the straight-line approach off; the
+        // tick of a jump does not count (the target may jump onto a moving
+        // trajectory; a step counts as standing from the tick after).
+        let standing = !jumped && tau.iter().all(|t| t.abs() <= room);
+        if standing {
+            tau = [0.0; LEGS];
+        }
+        for i in 0..LEGS {
             gap[i] = l_des[i] - self.last.leg_lengths_m[i] - tau[i];
         }
         // A standing target inside the stroke is approached along the straight
         // line in leg space: every leg covers the same fraction `s` of its gap,
         // the fraction the most constrained leg allows.
-        let standing = tau.iter().all(|t| *t == 0.0);
         let lim = &self.geometry.limits;
         let reachable = l_des
             .iter()
@@ -601,6 +642,29 @@ impl WorkspaceLimiter {
                     if back < hi {
                         bounds[i].2 = back;
                         bounds[i].3 = ActiveLimit::TargetMax;
+                    }
+                }
+            }
+            // A moving target may decelerate (within a_max) instead of keeping
+            // its speed: the leg must also be able to stop where the target
+            // would stop braking at `a_plan` from now on. For a leg on the
+            // target's trajectory this is its own step (plus rounding), so the
+            // bound is only set for a leg off it (by more than `room`).
+            if tau[i] != 0.0 && g > room {
+                let l_stop = l_des[i] + tau[i].signum() * brake_distance_m(tau[i].abs(), a_plan);
+                let g_stop = l_stop - self.last.leg_lengths_m[i];
+                let (lo, _, hi, _) = bounds[i];
+                if g_stop > 0.0 {
+                    let cap = (stop_step_m(g_stop, a_plan) + STOP_ROUNDING_M).max(lo + room);
+                    if cap < hi {
+                        bounds[i].2 = cap;
+                        bounds[i].3 = ActiveLimit::TargetMax;
+                    }
+                } else if g_stop < 0.0 {
+                    let cap = (-stop_step_m(-g_stop, a_plan) - STOP_ROUNDING_M).min(hi - room);
+                    if cap > lo {
+                        bounds[i].0 = cap;
+                        bounds[i].1 = ActiveLimit::TargetMin;
                     }
                 }
             }

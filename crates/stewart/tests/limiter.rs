@@ -627,3 +627,92 @@ fn hold_while_a_slow_leg_brakes_for_its_end_stop_stays_in_stroke() {
         outputs[0].active
     );
 }
+
+/// A leg that lags a moving target must not overshoot the target's stop when
+/// the target decelerates within `a_max`: a z ramp that jumps from rest to
+/// 0.45 m/s and decelerates at 9.9 m/s^2 to a stop (it overshot by 5.08 mm when
+/// braking assumed the target keeps its speed).
+#[test]
+fn lagging_leg_does_not_overshoot_a_decelerating_target() {
+    let g = geometry();
+    let home = g.neutral_pose();
+    let (_, mut lim, c) = setup(&home);
+    let (v0, decel) = (0.45, 9.9);
+    let mut z = home.translation_m.z;
+    let mut v = v0;
+    let mut desired = home;
+    let mut max_z = f64::MIN;
+    let mut max_leg_beyond = f64::MIN;
+    let mut z_final = z;
+    let mut l_final = g.leg_lengths_m(&home);
+    for k in 0..600 {
+        if v > 0.0 {
+            z += v * DT;
+            v = (v - decel * DT).max(0.0);
+            desired = Pose::from_translation_m(Vector3::new(0.0, 0.0, z));
+            z_final = z;
+            l_final = g.leg_lengths_m(&desired);
+        }
+        let out = lim.limit(&desired);
+        assert!(!out.is_held(), "tick {k}: {:?}", out.status);
+        assert!(out.is_feasible());
+        max_z = max_z.max(out.pose.translation_m.z);
+        for i in 0..LEGS {
+            max_leg_beyond = max_leg_beyond.max(out.leg_lengths_m[i] - l_final[i]);
+        }
+    }
+    let out = lim.last_output();
+    let overshoot = max_z - z_final;
+    eprintln!(
+        "decelerating ramp: target stop {:.4} mm above home, pose overshoot {overshoot:e} m, \
+         legs {max_leg_beyond:e} m, final error {:e} m",
+        (z_final - home.translation_m.z) * 1e3,
+        out.pose.translation_m.z - z_final
+    );
+    // The legs' stop is planned at 99 % of a_max, i.e. at 9.9 m/s^2 like the
+    // target's, so only margin-level slack remains: 10 nm.
+    let bound = 10.0 * c.limiter.margin_m;
+    assert!(overshoot <= bound, "pose overshoot {overshoot:e} m");
+    assert!(
+        max_leg_beyond <= bound,
+        "leg overshoot {max_leg_beyond:e} m"
+    );
+    assert!((out.pose.translation_m.z - z_final).abs() <= 1e-6);
+    assert!(out.leg_speeds_mps.iter().all(|s| s.abs() < 1e-9));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The bounds the limiter uses (tightened toward the target) always lie
+    /// inside the hard bounds, with lo < hi, for random states and targets.
+    #[test]
+    fn tightened_bounds_lie_inside_the_hard_bounds(
+        start in inner_pose(),
+        pre in prop::array::uniform6(-1.0..1.0f64),
+        ticks in 0usize..40,
+        targets in prop::collection::vec(any_pose(), 1..4),
+    ) {
+        let (_, mut lim, _) = setup(&start);
+        // get moving toward `pre` (a state with speed), then follow the targets
+        let moving = pose_from([pre[0] * 0.1, pre[1] * 0.1, pre[2] * 0.1, pre[3] * 0.2, pre[4] * 0.2, pre[5] * 0.2]);
+        for _ in 0..ticks {
+            prop_assert!(!lim.limit(&moving).is_held());
+        }
+        for t in &targets {
+            for _ in 0..3 {
+                let hard = lim.increment_bounds_m();
+                let tight = lim.increment_bounds_toward_m(t);
+                for i in 0..LEGS {
+                    let (hl, _, hh, _) = hard[i];
+                    let (tl, _, th, _) = tight[i];
+                    prop_assert!(hl < hh, "leg {i}: hard {hl:e} .. {hh:e}");
+                    prop_assert!(tl < th, "leg {i}: tightened {tl:e} .. {th:e}");
+                    prop_assert!(tl >= hl && th <= hh,
+                        "leg {i}: tightened {tl:e} .. {th:e} outside hard {hl:e} .. {hh:e}");
+                }
+                prop_assert!(!lim.limit(t).is_held());
+            }
+        }
+    }
+}

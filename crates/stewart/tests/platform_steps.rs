@@ -10,9 +10,11 @@
 //!
 //! A 10 mm horizontal (x) and a 10 mm vertical (z) step of the desired pose,
 //! held, 3 s run: no leg faster than its limit (+2 %), overshoot <= 10 % of the
-//! step, residual error <= 0.1 mm from 0.5 s after the step on, and no growing
-//! oscillation (peak-to-peak <= 0.05 mm over the last 0.5 s). Also the limiter's
-//! own output alone must not overshoot the step in leg space.
+//! step, residual error <= 5 um from 0.5 s after the step on, and no growing
+//! oscillation (peak-to-peak <= 2 um over the last 0.5 s). Also the limiter's
+//! own output alone must not overshoot the step in leg space, nor its pose the
+//! target along the step by more than 10 nm; 1e-12 m and 1e-9 m of jitter on
+//! the desired y change none of this.
 
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, UnitQuaternion, Vector3, Vector6};
 use stewart::{Geometry, LegMeasurement, PlatformController, Pose, StewartConfig, LEGS};
@@ -25,6 +27,14 @@ const DAMPING_N_S_PER_M: f64 = 100.0;
 const T_STEP_S: f64 = 0.5;
 const T_END_S: f64 = 3.5;
 const STEP_M: f64 = 0.01;
+/// Residual bound from 0.5 s after the step on, m (measured ~0.4 um).
+const RESIDUAL_M: f64 = 5e-6;
+/// Peak-to-peak bound over the last 0.5 s, m (measured ~0.17 um).
+const TAIL_P2P_M: f64 = 2e-6;
+/// The limiter's pose may pass the target along the step by at most this, m:
+/// the leg-space approach is a straight line, so only the linearisation and
+/// the QP's margin-level slack remain (10 margins of 1e-9 m).
+const LIMITER_POSE_OVERSHOOT_M: f64 = 1e-8;
 
 fn body_mass(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) -> Matrix6<f64> {
     let s = c.cross_matrix();
@@ -90,6 +100,20 @@ struct StepResult {
 }
 
 fn ideal_step(step: Vector3<f64>) -> StepResult {
+    ideal_step_jittered(step, 0.0)
+}
+
+/// Deterministic jitter in [-1, 1] for tick `k` (a fixed pseudo-random sequence).
+fn jitter(k: usize) -> f64 {
+    let x = (k as u64)
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((x >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
+/// As [`ideal_step`], with `jitter_y_m` times a deterministic sequence in [-1, 1]
+/// added to the desired y every tick (sensor-like noise on the desired pose).
+fn ideal_step_jittered(step: Vector3<f64>, jitter_y_m: f64) -> StepResult {
     let cfg = StewartConfig::default();
     let g = Geometry::new(&cfg.geometry, &cfg.legs).unwrap();
     let m = plant_mass_matrix(&g);
@@ -123,7 +147,8 @@ fn ideal_step(step: Vector3<f64>) -> StepResult {
             position_m: (ik.lengths_m[i] * 1e6).round() * 1e-6,
             velocity_mps: rates[i],
         });
-        let desired = if t >= T_STEP_S { target } else { home };
+        let mut desired = if t >= T_STEP_S { target } else { home };
+        desired.translation_m.y += jitter_y_m * jitter(k);
         let tick = ctl.tick(&desired, &meas);
         assert!(
             !tick.limited.is_held(),
@@ -180,13 +205,13 @@ fn check(name: &str, r: &StepResult) {
     let v_max = StewartConfig::default().legs.max_speed_mps;
     eprintln!(
         "{name}: peak leg speed {:.4} m/s, overshoot {:.4} mm, residual after 0.5 s {:.5} mm, \
-         p2p last 0.5 s {:.5} mm, limiter overshoot: legs {:.3e} m, pose {:.4} mm",
+         p2p last 0.5 s {:.5} mm, limiter overshoot: legs {:.3e} m, pose {:.3e} m",
         r.peak_leg_speed_mps,
         r.overshoot_m * 1e3,
         r.residual_m * 1e3,
         r.tail_p2p_m * 1e3,
         r.limiter_leg_overshoot_m,
-        r.limiter_pose_overshoot_m * 1e3
+        r.limiter_pose_overshoot_m
     );
     assert!(
         r.peak_leg_speed_mps <= 1.02 * v_max,
@@ -198,9 +223,18 @@ fn check(name: &str, r: &StepResult) {
         "{name}: overshoot {} m",
         r.overshoot_m
     );
-    assert!(r.residual_m <= 1e-4, "{name}: residual {} m", r.residual_m);
     assert!(
-        r.tail_p2p_m <= 5e-5,
+        r.residual_m <= RESIDUAL_M,
+        "{name}: residual {} m",
+        r.residual_m
+    );
+    assert!(
+        r.limiter_pose_overshoot_m <= LIMITER_POSE_OVERSHOOT_M,
+        "{name}: limiter pose overshoot {} m",
+        r.limiter_pose_overshoot_m
+    );
+    assert!(
+        r.tail_p2p_m <= TAIL_P2P_M,
         "{name}: peak-to-peak {} m",
         r.tail_p2p_m
     );
@@ -229,6 +263,28 @@ fn limiter_output_does_not_overshoot_a_step_in_leg_space() {
         assert!(
             r.limiter_leg_overshoot_m <= margin,
             "step {step:?}: limiter leg overshoot {} m",
+            r.limiter_leg_overshoot_m
+        );
+    }
+}
+
+/// A target counts as standing up to a tolerance: 1e-12 m and 1e-9 m of jitter on
+/// the desired y must not switch off the straight-line approach of the x step
+/// (it overshot 2.33 mm with 1e-12 m of jitter when "standing" meant exactly 0).
+#[test]
+fn jitter_on_the_desired_pose_keeps_the_step_response() {
+    let margin = StewartConfig::default().limiter.margin_m;
+    for j in [1e-12, 1e-9] {
+        let r = ideal_step_jittered(Vector3::new(STEP_M, 0.0, 0.0), j);
+        check(&format!("x step, {j:e} m jitter on y"), &r);
+        assert!(
+            r.limiter_pose_overshoot_m <= LIMITER_POSE_OVERSHOOT_M,
+            "jitter {j:e}: limiter pose overshoot {} m",
+            r.limiter_pose_overshoot_m
+        );
+        assert!(
+            r.limiter_leg_overshoot_m <= margin + 2.0 * j,
+            "jitter {j:e}: limiter leg overshoot {} m",
             r.limiter_leg_overshoot_m
         );
     }
