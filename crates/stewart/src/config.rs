@@ -120,13 +120,20 @@ pub struct LegLimitsConfig {
     /// top-plate axes (assumed principal there), kg m^2. Each > 0, and they must
     /// meet the triangle inequality (`Ixx + Iyy >= Izz` etc.). Used by the
     /// leg-space mass matrix of the velocity loop (see [`LegControllerConfig`]).
+    /// About the CoM (less the parallel-axis share of `platform_com_m`) the
+    /// principal moments must also meet the triangle inequality (a physical
+    /// body). Absent (TOMLs older than the mass matrix):
+    /// [`DEFAULT_PLATFORM_INERTIA_KG_M2`], the default 25 kg plate's; give it
+    /// whenever `platform_mass_kg` or the plate differ from the default.
+    #[serde(default = "default_platform_inertia_kg_m2")]
     pub platform_inertia_kg_m2: [f64; 3],
     /// Centre of mass of `platform_mass_kg` in the top-plate frame, m (within
     /// 1 m of the origin). Absent: the origin.
     #[serde(default)]
     pub platform_com_m: [f64; 3],
     /// Optional point-mass payload rigidly fixed to the top plate (e.g. a test
-    /// weight), kg, >= 0, not part of `platform_mass_kg`. Absent: 0.
+    /// weight), kg, 0 ..= 200 ([`crate::geometry::MAX_PAYLOAD_MASS_KG`]), not
+    /// part of `platform_mass_kg`; also in the scalar effective leg mass. Absent: 0.
     #[serde(default)]
     pub payload_mass_kg: f64,
     /// Position of the payload in the top-plate frame, m (within 1 m of the
@@ -140,8 +147,9 @@ pub struct LegLimitsConfig {
 /// anti-windup.
 ///
 /// Gains are derived from bandwidths and a mass. A lone [`crate::LegController`]
-/// uses the scalar effective leg mass `m = leg_moving_mass_kg + platform_mass_kg
-/// / 6`. The [`crate::PlatformController`] instead maps the six legs'
+/// uses the scalar effective leg mass `m = leg_moving_mass_kg +
+/// (platform_mass_kg + payload_mass_kg) / 6`. The [`crate::PlatformController`]
+/// instead maps the six legs'
 /// acceleration demands through the leg-space mass matrix
 ///
 /// ```text
@@ -209,6 +217,10 @@ pub struct LimiterConfig {
 /// 2]`. This is exactly the top plate the virtual bench builds in rapier (its
 /// `mount.top_plate_radius_m` = 0.35 m, mass `legs.platform_mass_kg`).
 pub const DEFAULT_PLATFORM_INERTIA_KG_M2: [f64; 3] = [0.765625, 0.765625, 1.53125];
+
+fn default_platform_inertia_kg_m2() -> [f64; 3] {
+    DEFAULT_PLATFORM_INERTIA_KG_M2
+}
 
 impl Default for StewartConfig {
     fn default() -> Self {

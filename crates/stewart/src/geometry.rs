@@ -119,8 +119,11 @@ impl Geometry {
     /// Validates the configuration and builds the geometry.
     ///
     /// Refuses non-finite values, non-positive radii/lengths/limits, half angles
-    /// outside (0, 60) deg, coincident anchors, `stroke_min >= stroke_max`, and a
-    /// neutral pose that is outside the stroke or singular.
+    /// outside (0, 60) deg, coincident anchors, `stroke_min >= stroke_max`, a
+    /// platform inertia that is not a physical body's (triangle inequality of
+    /// the principal moments about the origin and about the CoM), a payload
+    /// outside 0 ..= [`MAX_PAYLOAD_MASS_KG`], and a neutral pose that is outside
+    /// the stroke or singular.
     pub fn new(geometry: &GeometryConfig, legs: &LegLimitsConfig) -> Result<Self, GeometryError> {
         build(geometry, legs)
     }
@@ -132,10 +135,12 @@ impl Geometry {
     }
 
     /// Effective moving mass seen by one leg, kg: `leg_moving_mass_kg +
-    /// platform_mass_kg / 6` (the platform mass shared evenly; exact near the
-    /// neutral pose for vertical motion, an approximation elsewhere).
+    /// (platform_mass_kg + payload_mass_kg) / 6` (the platform and payload mass
+    /// shared evenly; exact near the neutral pose for vertical motion, an
+    /// approximation elsewhere). The scalar mass of a lone leg controller and of
+    /// the decentralised fallback.
     pub fn effective_leg_mass_kg(&self) -> f64 {
-        self.leg_moving_mass_kg + self.platform_mass_kg / LEGS as f64
+        self.leg_moving_mass_kg + (self.platform_mass_kg + self.payload_mass_kg) / LEGS as f64
     }
 
     /// The moving platform's 6x6 rigid-body mass matrix `M_x` (platform plus
@@ -369,6 +374,11 @@ fn vector3(key: &str, v: [f64; 3], max_norm: f64) -> Result<Vector3<f64>, Geomet
     Ok(out)
 }
 
+/// Largest accepted `legs.payload_mass_kg`, kg: a test weight or dummy on the
+/// plate; 200 kg at 1 g already needs ~2 kN of the legs' 4 kN (default) just to
+/// hold it, so anything heavier is a typo (e.g. grams) rather than a payload.
+pub const MAX_PAYLOAD_MASS_KG: f64 = 200.0;
+
 fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryError> {
     let base = anchors(
         g.base_radius_m,
@@ -415,12 +425,28 @@ fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryEr
         }
     }
     let platform_com_m = vector3("legs.platform_com_m", l.platform_com_m, 1.0)?;
+    // A physical body about its CoM: the inertia there, I_C = I_O + m [c]x^2,
+    // has principal moments meeting the triangle inequality, i.e. the second
+    // moment S = tr(I_C) / 2 I - I_C = sum m_j r_j r_j^T is positive
+    // semidefinite (which also makes I_C so). Rounding allowance 1e-12 tr(I_C)
+    // (a flat disk, like the default plate, is on the boundary).
+    let i_c = Matrix3::from_diagonal(&Vector3::from(inertia))
+        + platform_com_m.cross_matrix() * platform_com_m.cross_matrix() * platform_mass_kg;
+    let second = Matrix3::identity() * (0.5 * i_c.trace()) - i_c;
+    let s_min = second.symmetric_eigenvalues().min();
+    if !(s_min >= -1e-12 * i_c.trace()) {
+        return Err(GeometryError::OutOfRange {
+            key: key_i.into(),
+            value: s_min,
+            valid: "a physical body with `legs.platform_com_m`: the principal moments about the CoM (the inertia less the CoM's parallel-axis share) must meet the triangle inequality (value: the smallest principal second moment there, kg m^2)",
+        });
+    }
     let payload_mass_kg = finite("legs.payload_mass_kg", l.payload_mass_kg)?;
-    if payload_mass_kg < 0.0 {
+    if !(0.0..=MAX_PAYLOAD_MASS_KG).contains(&payload_mass_kg) {
         return Err(GeometryError::OutOfRange {
             key: "legs.payload_mass_kg".into(),
             value: payload_mass_kg,
-            valid: ">= 0",
+            valid: "0 ..= 200 kg (a test weight or a person's share on the plate; far above the 4 kN legs' useful load)",
         });
     }
     let payload_com_m = vector3("legs.payload_com_m", l.payload_com_m, 1.0)?;

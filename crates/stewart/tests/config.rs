@@ -273,3 +273,58 @@ fn default_mass_matrix_is_the_25kg_disk_and_vertical_leg_mass_matches() {
     assert!((w[2] - m).abs() < 1e-9, "{w:?}");
     assert!(w.iter().enumerate().all(|(k, v)| k == 2 || v.abs() < 1e-9));
 }
+
+/// The inertia about the CoM (`platform_inertia_kg_m2` less the parallel-axis
+/// share of `platform_com_m`) must be a physical body's: its principal moments
+/// meet the triangle inequality. Here the inertia about the origin does, and
+/// the mass matrix is positive definite, but about the CoM it is diag(0.25,
+/// 0.25, 0.9): no body has that.
+#[test]
+fn inertia_about_the_com_must_be_physical() {
+    check(
+        |c| {
+            c.legs.platform_inertia_kg_m2 = [0.5, 0.5, 0.9];
+            c.legs.platform_com_m = [0.0, 0.0, 0.1];
+        },
+        "legs.platform_inertia_kg_m2",
+    );
+    // the same inertia without the offset is a physical body
+    let mut c = StewartConfig::default();
+    c.legs.platform_inertia_kg_m2 = [0.5, 0.5, 0.9];
+    Geometry::new(&c.geometry, &c.legs).unwrap();
+}
+
+#[test]
+fn payload_above_200kg_is_refused() {
+    check(|c| c.legs.payload_mass_kg = 200.5, "legs.payload_mass_kg");
+    let mut c = StewartConfig::default();
+    c.legs.payload_mass_kg = 200.0;
+    Geometry::new(&c.geometry, &c.legs).unwrap();
+}
+
+#[test]
+fn scalar_fallback_mass_includes_the_payload() {
+    let mut c = StewartConfig::default();
+    c.legs.payload_mass_kg = 6.0;
+    let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+    let want = c.legs.leg_moving_mass_kg + (c.legs.platform_mass_kg + 6.0) / 6.0;
+    assert!((g.effective_leg_mass_kg() - want).abs() < 1e-12);
+}
+
+/// TOMLs from before the mass matrix have no `platform_inertia_kg_m2`: it
+/// defaults to the documented default (the default 25 kg plate's).
+#[test]
+fn absent_platform_inertia_takes_the_documented_default() {
+    let text: String = DEFAULT_TOML
+        .lines()
+        .filter(|l| !l.starts_with("platform_inertia_kg_m2"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(text.len(), DEFAULT_TOML.len());
+    let parsed = StewartConfig::from_toml_str(&text).unwrap();
+    assert_eq!(
+        parsed.legs.platform_inertia_kg_m2,
+        stewart::config::DEFAULT_PLATFORM_INERTIA_KG_M2
+    );
+    assert_eq!(parsed, StewartConfig::default());
+}
