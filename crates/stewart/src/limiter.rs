@@ -47,8 +47,8 @@
 //! off the target's trajectory must also be able to stop where the target
 //! would stop braking at the planned deceleration from now on (so a lagging
 //! leg does not overshoot a target that stops). The target counts as standing
-//! if no leg's target moves by more than `room` = 0.5 % of `a_max dT^2` (50 nm
-//! per tick by default; jitter on the desired pose keeps the straight-line
+//! if no leg's target moves by more than `room` per tick (half the braking
+//! reserve: 0.5 % of `a_max dT^2`, at least 20 `margin_m`; 50 nm by default; jitter on the desired pose keeps the straight-line
 //! approach), and not in the tick of a jump (it may jump onto a moving
 //! trajectory). A standing target
 //! inside the stroke is approached along the straight line in leg space: every
@@ -568,7 +568,8 @@ impl WorkspaceLimiter {
             jumped |= !smooth && t.abs() > room;
         }
         // A target counts as standing if no leg's target moves by more than
-        // `room` (0.5 % of a_max dT^2, 50 nm by default) per tick, so jitter on
+        // `room` (0.5 % of a_max dT^2, at least 20 margins; 50 nm by default)
+        // per tick, so jitter on
         // the desired pose does not switch the straight-line approach off; the
         // tick of a jump does not count (the target may jump onto a moving
         // trajectory; a step counts as standing from the tick after).
