@@ -3,6 +3,7 @@
 //! the latter bounded by clarabel's own per-solve allocation, see below).
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::Vector3;
@@ -14,16 +15,29 @@ use stewart::{
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Whether allocations of this thread are counted: only the thread running the code under
+    /// test counts, so the test harness's own threads (output capture, timers) cannot add to it.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counted() {
+    // try_with: thread-local storage may already be gone while a thread exits.
+    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        counted();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        counted();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -31,19 +45,26 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Allocations made by this thread while `f` runs.
 fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
     let before = ALLOCS.load(Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     let r = f();
+    COUNTING.with(|c| c.set(false));
     (r, ALLOCS.load(Ordering::SeqCst) - before)
 }
 
-// One test function only: the counter is global and tests run in threads.
+// One test function only: the counter is shared by the threads that count.
 #[test]
 fn control_path_does_not_allocate() {
     let cfg = StewartConfig::default();
     let g = Geometry::new(&cfg.geometry, &cfg.legs).unwrap();
     let home = g.neutral_pose();
     let pose = Pose::from_translation_m(home.translation_m + Vector3::new(0.02, 0.01, 0.03));
+
+    // The counter itself works: one allocation on this thread is one count.
+    let (_, n) = count(|| std::hint::black_box(vec![0u8; 8]));
+    assert_eq!(n, 1, "the counting allocator does not count");
 
     let (_, n) = count(|| g.inverse_kinematics(&pose).unwrap());
     assert_eq!(n, 0, "IK allocates");
