@@ -199,16 +199,29 @@ impl BoxQp {
                     Err(QpFailure::Numerical)
                 }
             }
-            // "Almost solved" (reduced accuracy) is accepted only when the
-            // active-set polish verifiably meets the KKT conditions; the exact
-            // IK check in the limiter follows in any case.
+            // "Almost solved" (reduced accuracy): the active-set polish when it
+            // verifiably meets the KKT conditions, else the interior-point point
+            // itself if it satisfies the linearised bounds (slightly suboptimal,
+            // never infeasible: the limiter's exact IK check follows in any case).
             SolverStatus::AlmostSolved => {
                 match polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s) {
                     Some(z) => Ok(QpSolution {
                         z,
                         iterations: sol.iterations,
                     }),
-                    None => Err(QpFailure::Other),
+                    None => {
+                        let z = Vector6::from_column_slice(&sol.x);
+                        let gz = g * z;
+                        let inside = (0..6).all(|i| gz[i] >= lo[i] && gz[i] <= hi[i]);
+                        if inside && z.iter().all(|v| v.is_finite()) {
+                            Ok(QpSolution {
+                                z,
+                                iterations: sol.iterations,
+                            })
+                        } else {
+                            Err(QpFailure::Other)
+                        }
+                    }
                 }
             }
             SolverStatus::MaxIterations => Err(QpFailure::MaxIterations),
