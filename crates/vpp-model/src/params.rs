@@ -266,6 +266,28 @@ pub fn explicit_euler_stable(
     c - w > 0.0 && c - w < 2.0 && 4.0 - 2.0 * c + w > 0.0
 }
 
+/// The interface mass `m` on stiffness `k` and damping `d` must be stable under explicit Euler
+/// ([`explicit_euler_stable`]); `what` names the mode, `keys` the config keys involved.
+fn check_euler(
+    keys: &'static str,
+    what: &str,
+    (m, k, d, dt): (f64, f64, f64, f64),
+) -> Result<(), ParamError> {
+    if explicit_euler_stable(m, k, d, dt) {
+        return Ok(());
+    }
+    Err(ParamError::Inconsistent {
+        keys,
+        reason: format!(
+            "explicit Euler is unstable for the interface mass {what} (m = {m} kg, k = {k} N/m, \
+             d = {d} N s/m, dT = {dt} s): it needs 0 < c - w < 2 and 4 - 2c + w > 0 with \
+             c = d dT/m = {:.3}, w = k dT^2/m = {:.3}",
+            d * dt / m,
+            k * dt * dt / m
+        ),
+    })
+}
+
 impl ModelConfig {
     /// Checks every value against its physical range and the values against each other; the
     /// first problem found is returned.
@@ -458,24 +480,17 @@ impl ModelConfig {
             },
         )?;
         // The residual leg in swing (k_u, d_u on m_IFP) is integrated by every amputee run.
-        let dt = self.integration.time_step_s;
-        if !explicit_euler_stable(
-            a.interface_mass_kg,
-            a.upper_stiffness_n_per_m,
-            a.upper_damping_n_s_per_m,
-            dt,
-        ) {
-            return inconsistent(
-                "model.amputated_leg.interface_mass_kg, model.amputated_leg.upper_stiffness_n_per_m, \
-                 model.amputated_leg.upper_damping_n_s_per_m, model.integration.time_step_s",
-                format!(
-                    "explicit Euler is unstable for the interface mass on the residual leg \
-                     (m = {} kg, k = {} N/m, d = {} N s/m, dT = {dt} s): it needs 0 < c - w < 2 and \
-                     4 - 2c + w > 0 with c = d dT/m, w = k dT^2/m",
-                    a.interface_mass_kg, a.upper_stiffness_n_per_m, a.upper_damping_n_s_per_m
-                ),
-            );
-        }
+        check_euler(
+            "model.amputated_leg.interface_mass_kg, model.amputated_leg.upper_stiffness_n_per_m, \
+             model.amputated_leg.upper_damping_n_s_per_m, model.integration.time_step_s",
+            "on the residual leg",
+            (
+                a.interface_mass_kg,
+                a.upper_stiffness_n_per_m,
+                a.upper_damping_n_s_per_m,
+                self.integration.time_step_s,
+            ),
+        )?;
         Ok(())
     }
 
@@ -486,27 +501,18 @@ impl ModelConfig {
     pub fn check_analytic_foot_stability(&self) -> Result<(), ParamError> {
         let a = &self.amputated_leg;
         let f = &self.analytic_foot;
-        let k = a.upper_stiffness_n_per_m + f.stiffness_n_per_m;
-        let d = a.upper_damping_n_s_per_m + f.damping_n_s_per_m;
-        let dt = self.integration.time_step_s;
-        if explicit_euler_stable(a.interface_mass_kg, k, d, dt) {
-            Ok(())
-        } else {
-            Err(ParamError::Inconsistent {
-                keys: "model.amputated_leg.upper_stiffness_n_per_m, model.amputated_leg.upper_damping_n_s_per_m, \
-                       model.analytic_foot.stiffness_n_per_m, model.analytic_foot.damping_n_s_per_m, \
-                       model.amputated_leg.interface_mass_kg, model.integration.time_step_s",
-                reason: format!(
-                    "explicit Euler is unstable for the interface mass between the residual leg and the \
-                     analytic foot in stance (m = {} kg, k = k_u + k_foot = {k} N/m, d = d_u + d_foot = {d} N s/m, \
-                     dT = {dt} s): it needs 0 < c - w < 2 and 4 - 2c + w > 0 with c = d dT/m, w = k dT^2/m \
-                     (here c = {:.3}, w = {:.3})",
-                    a.interface_mass_kg,
-                    d * dt / a.interface_mass_kg,
-                    k * dt * dt / a.interface_mass_kg
-                ),
-            })
-        }
+        check_euler(
+            "model.amputated_leg.upper_stiffness_n_per_m, model.amputated_leg.upper_damping_n_s_per_m, \
+             model.analytic_foot.stiffness_n_per_m, model.analytic_foot.damping_n_s_per_m, \
+             model.amputated_leg.interface_mass_kg, model.integration.time_step_s",
+            "between the residual leg and the analytic foot in stance (k = k_u + k_foot, d = d_u + d_foot)",
+            (
+                a.interface_mass_kg,
+                a.upper_stiffness_n_per_m + f.stiffness_n_per_m,
+                a.upper_damping_n_s_per_m + f.damping_n_s_per_m,
+                self.integration.time_step_s,
+            ),
+        )
     }
 }
 
