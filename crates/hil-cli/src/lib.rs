@@ -3,5 +3,7 @@
 
 pub mod config;
 pub mod output;
+pub mod run;
+pub mod run_config;
 pub mod sim;
 pub mod trace;

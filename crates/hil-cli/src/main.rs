@@ -1,7 +1,8 @@
 //! `hil-cli`: the command-line front end of the prosthetic-foot HiL bench.
 //!
 //! Exit status: 0 the command ran (a fall is a result, see the summary), 1 a run-time failure
-//! (I/O), 2 bad input (arguments, config file, config values), 3 the model diverged.
+//! (I/O), 2 bad input (arguments, config file, config values), 3 the model diverged, 4 (`run`)
+//! the safety supervisor stopped the run (its reason is printed).
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -35,6 +36,27 @@ enum ModelArg {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The HiL test: the amputee model walking on the virtual bench (platform, sensor, foot).
+    Run {
+        /// Run config (TOML); the embedded configs/run-default.toml when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The foot: c-walk, soft, rigid (shipped) or a foot config file.
+        #[arg(long)]
+        foot: Option<String>,
+        /// Gait cycles to run, each from left midstance to the next left midstance.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+        strides: u32,
+        /// Accepted for compatibility: the run is in one process.
+        #[arg(long)]
+        in_process: bool,
+        /// Write the trace at every model step here (CSV, units in the header).
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Write the summary here (JSON).
+        #[arg(long)]
+        summary_json: Option<PathBuf>,
+    },
     /// Simulate the walking model alone (no bench).
     Sim {
         /// Which model.
@@ -61,6 +83,14 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Run {
+            config,
+            foot,
+            strides,
+            in_process: _,
+            csv,
+            summary_json,
+        } => run_command(config, foot, strides, csv, summary_json),
         Command::Sim {
             model,
             config,
@@ -158,4 +188,114 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
     }
+}
+
+fn run_command(
+    config: Option<PathBuf>,
+    foot: Option<String>,
+    strides: u32,
+    csv: Option<PathBuf>,
+    summary_json: Option<PathBuf>,
+) -> ExitCode {
+    let mut config = match hil_cli::run_config::RunConfig::load(config.as_deref()) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(f) = foot {
+        match hil_cli::run_config::foot_from_arg(&f) {
+            Ok(f) => config.foot = f,
+            Err(e) => {
+                eprintln!("error: --foot: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    // The trace is streamed to a temporary file, renamed only when the run is complete.
+    let mut csv_file = match csv.as_deref().map(AtomicFile::create).transpose() {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: cannot create CSV file: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let mut write_error: Option<std::io::Error> = None;
+    if let Some(f) = csv_file.as_mut() {
+        if let Err(e) = hil_cli::trace::write_hil_header(f.writer()) {
+            write_error = Some(e);
+        }
+    }
+    let started = std::time::Instant::now();
+    let mut last_progress = started;
+    let report = hil_cli::run::run_hil(&config, StopRule::Strides(strides), |t| {
+        if let (Some(f), None) = (csv_file.as_mut(), write_error.as_ref()) {
+            if let Err(e) = hil_cli::trace::write_hil_row(f.writer(), t) {
+                write_error = Some(e);
+            }
+        }
+        // Progress for the user only (wall clock never enters the physics).
+        if t.sample.tick % 500 == 0 && last_progress.elapsed().as_secs_f64() > 2.0 {
+            last_progress = std::time::Instant::now();
+            eprintln!(
+                "  ... model time {:.2} s, wall {:.1} s",
+                t.sample.time_s,
+                started.elapsed().as_secs_f64()
+            );
+        }
+    });
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(e) = write_error {
+        eprintln!("error: cannot write the CSV trace: {e}");
+        return ExitCode::from(1);
+    }
+    let twin = simulate(
+        &config.model_config(),
+        ModelKind::Amputee,
+        StopRule::Strides(strides),
+        None,
+    );
+    let written = (|| -> anyhow::Result<()> {
+        if let Some(path) = summary_json.as_ref() {
+            let mut f = AtomicFile::create(path)
+                .with_context(|| format!("cannot create summary file {}", path.display()))?;
+            serde_json::to_writer_pretty(f.writer(), &report.summary_json())?;
+            writeln!(f.writer())?;
+            f.commit()
+                .with_context(|| format!("cannot write summary file {}", path.display()))?;
+        }
+        if let (Some(f), Some(path)) = (csv_file.take(), csv.as_ref()) {
+            f.commit()
+                .with_context(|| format!("cannot write CSV file {}", path.display()))?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = written {
+        eprintln!("error: {e:#}");
+        return ExitCode::from(1);
+    }
+    let mut text = hil_cli::run::human_summary(&report);
+    match &twin {
+        Ok(t) => text.push_str(&hil_cli::run::comparison_table(&report, t)),
+        Err(e) => text.push_str(&format!("(no twin to compare: {e})\n")),
+    }
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        eprintln!("error: cannot write to standard output: {e}");
+        return ExitCode::from(1);
+    }
+    if report.sim.outcome.diverged.is_some() {
+        return ExitCode::from(3);
+    }
+    if report.safety_stop() {
+        return ExitCode::from(4);
+    }
+    ExitCode::SUCCESS
 }

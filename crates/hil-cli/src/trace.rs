@@ -5,6 +5,7 @@
 //! `tests/golden/` are such files.
 
 use std::io::Write;
+use transfer::HilTick;
 use vpp_model::{EventKind, GaitEvent, Leg, LegSample, Sample};
 
 /// Column names, units in brackets; the last column, `events`, is text.
@@ -138,6 +139,82 @@ pub fn write_header(w: &mut impl Write) -> std::io::Result<()> {
     writeln!(w, "{}", COLUMNS.join(","))
 }
 
+/// The columns a HiL trace adds before `events`: the foot pose (bench frame) the model
+/// commands, after delay compensation and after the limiter; the raw and the adapted sensor
+/// wrench; the measured leg lengths; the limiter's status on control ticks.
+pub const HIL_COLUMNS: &[&str] = &[
+    "foot_cmd_x [m]",
+    "foot_cmd_z [m]",
+    "foot_cmd_pitch [rad]",
+    "foot_desired_x [m]",
+    "foot_desired_z [m]",
+    "foot_desired_pitch [rad]",
+    "foot_limited_x [m]",
+    "foot_limited_z [m]",
+    "foot_limited_pitch [rad]",
+    "raw_fx [N]",
+    "raw_fy [N]",
+    "raw_fz [N]",
+    "raw_tx [N m]",
+    "raw_ty [N m]",
+    "raw_tz [N m]",
+    "adapted_fx [N]",
+    "adapted_fy [N]",
+    "adapted_fz [N]",
+    "adapted_tx [N m]",
+    "adapted_ty [N m]",
+    "adapted_tz [N m]",
+    "leg0 [m]",
+    "leg1 [m]",
+    "leg2 [m]",
+    "leg3 [m]",
+    "leg4 [m]",
+    "leg5 [m]",
+    "limiter [0 none/1 unchanged/2 limited/3 held]",
+];
+
+/// The columns of a HiL trace: the model's, then [`HIL_COLUMNS`], then `events`.
+pub fn hil_columns() -> Vec<&'static str> {
+    let n = COLUMNS.len() - 1;
+    COLUMNS[..n]
+        .iter()
+        .chain(HIL_COLUMNS)
+        .chain(&COLUMNS[n..])
+        .copied()
+        .collect()
+}
+
+/// Writes the HiL header line.
+pub fn write_hil_header(w: &mut impl Write) -> std::io::Result<()> {
+    writeln!(w, "{}", hil_columns().join(","))
+}
+
+/// Writes one HiL tick as a line.
+pub fn write_hil_row(w: &mut impl Write, t: &HilTick) -> std::io::Result<()> {
+    for x in numeric_row(t.sample) {
+        write!(w, "{x:?},")?;
+    }
+    let status = t.control.map_or(0.0, |c| match c.limited.status {
+        stewart::LimiterStatus::Unchanged => 1.0,
+        stewart::LimiterStatus::Limited { .. } => 2.0,
+        stewart::LimiterStatus::Held(_) => 3.0,
+    });
+    let hil = t
+        .foot_command
+        .to_array()
+        .into_iter()
+        .chain(t.foot_desired.to_array())
+        .chain(t.foot_limited.to_array())
+        .chain(t.frame.wrench.to_array())
+        .chain(t.adapted.wrench.to_array())
+        .chain(t.frame.leg_length_m)
+        .chain([status]);
+    for x in hil {
+        write!(w, "{x:?},")?;
+    }
+    writeln!(w, "{}", events_text(t.events))
+}
+
 /// Writes one sample as a line.
 pub fn write_row(
     w: &mut impl Write,
@@ -179,6 +256,12 @@ pub enum TraceError {
 
 /// Parses a CSV trace written by [`write_header`] and [`write_row`].
 pub fn parse(text: &str) -> Result<Trace, TraceError> {
+    parse_with(text, COLUMNS)
+}
+
+/// Parses a CSV trace with the given columns (the last one the events text), e.g.
+/// [`hil_columns`].
+pub fn parse_with(text: &str, columns: &[&str]) -> Result<Trace, TraceError> {
     let mut lines = text.lines();
     let header: Vec<String> = lines
         .next()
@@ -186,24 +269,24 @@ pub fn parse(text: &str) -> Result<Trace, TraceError> {
         .split(',')
         .map(str::to_string)
         .collect();
-    if header != COLUMNS {
+    if header != columns {
         return Err(TraceError::Header);
     }
     let mut rows = Vec::new();
     let mut events = Vec::new();
     for (i, line) in lines.enumerate() {
         let fields: Vec<&str> = line.split(',').collect();
-        if fields.len() != COLUMNS.len() {
+        if fields.len() != columns.len() {
             return Err(TraceError::Line {
                 line: i + 2,
-                what: format!("{} fields, expected {}", fields.len(), COLUMNS.len()),
+                what: format!("{} fields, expected {}", fields.len(), columns.len()),
             });
         }
         let mut row = Vec::with_capacity(fields.len() - 1);
         for (c, f) in fields[..fields.len() - 1].iter().enumerate() {
             row.push(f.parse::<f64>().map_err(|_| TraceError::Line {
                 line: i + 2,
-                what: format!("column `{}`: `{f}` is not a number", COLUMNS[c]),
+                what: format!("column `{}`: `{f}` is not a number", columns[c]),
             })?);
         }
         rows.push(row);
@@ -237,7 +320,7 @@ pub fn first_difference(
             if !same {
                 return Some(format!(
                     "sample {r} (tick {}), column `{}`: {x} vs expected {y}",
-                    e[0], COLUMNS[c]
+                    e[0], expected.columns[c]
                 ));
             }
         }

@@ -1,182 +1,55 @@
 //! # transfer
 //!
-//! The transfer system of the HiL bench (Insam et al. 2021, Sec. 3.2): the part
-//! between the numerical amputee model and the prosthetic foot. This crate owns
-//! the **bench interface** [`Bench`]: what the transfer system needs from a test
-//! bench, whether it is the virtual one (`virtual-bench`, rapier physics) or a
-//! real Stewart platform with a force-torque sensor.
+//! The transfer system of the HiL bench (Insam et al. 2021, Sec. 2.1 and 3.2): everything
+//! between the numerical amputee model (`vpp-model`) and the prosthetic foot on a bench. It owns
+//! the **bench interface** [`Bench`], which the virtual bench (`virtual-bench`, rapier) and a
+//! real Stewart platform with a force-torque sensor both implement, and the one loop that
+//! couples them ([`HilLoop`], built on [`PlatformLoop`]).
+//!
+//! * [`frames`]: the model's sagittal plane -> the bench frame anchored at the foot point ->
+//!   the platform pose ([`Mounting`]); the sensor wrench -> the leg frame.
+//! * [`delay`]: polynomial extrapolation of the pose command over the transfer delay.
+//! * [`adapt`], [`contact`]: tare, low-pass, leg frame, contact with hysteresis and debounce.
+//! * [`supervisor`]: force, tracking and hold limits, NaN guards; running -> stopping -> safe.
+//! * [`hil`]: the loop of Figure 2, one base tick (0.2 ms) at a time; the leg controller every
+//!   `control_period_ticks` (1 ms).
 //!
 //! ## Timing
 //!
-//! A bench advances in base ticks of [`BASE_TICK_S`] = 0.2 ms (the paper's
-//! `dT_hat`, at which the interface forces are sampled). The leg controller runs
-//! at 1 ms (`dT`), i.e. every [`TICKS_PER_CONTROL_PERIOD`] base ticks; between
-//! two controller updates the bench holds the last leg command (zero-order hold).
-//!
-//! ## One cycle
+//! A bench advances in base ticks of [`BASE_TICK_S`] = 0.2 ms (the paper's `dT_hat`). The leg
+//! controller runs at 1 ms (`dT`), every [`TICKS_PER_CONTROL_PERIOD`] base ticks by default;
+//! between two controller updates the bench holds the last leg command (zero-order hold).
 //!
 //! ```text
 //! bench.apply_leg_commands(&cmd)?;  // drive force per leg, held until replaced
 //! bench.step()?;                    // advance one base tick (0.2 ms)
 //! let frame = bench.read_frame();   // sensors sampled at the end of that tick
 //! ```
-//!
-//! ## Conventions
-//!
-//! * Leg `i` is leg `i` of `stewart::Geometry` (same anchors, same order).
-//! * A leg force is positive when it **extends** the leg (pushes the top plate
-//!   away from the base), N.
-//! * The sensor wrench ([`Wrench`]) is the force and torque that the **load side**
-//!   (the foot) exerts on the **platform side** of the force-torque sensor,
-//!   expressed in the sensor frame, torque about the sensor origin. A foot hanging
-//!   freely in the air reads its weight pulling away from the platform; a foot
-//!   pressed on the ground reads the ground reaction pushing toward the platform.
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
+// `!(a <= b)` is deliberate: it is also true for NaN (a NaN input trips a limit).
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![allow(clippy::needless_range_loop)]
 
-/// Number of legs of the hexapod.
-pub const LEGS: usize = 6;
+pub mod adapt;
+pub mod bench;
+pub mod config;
+pub mod contact;
+pub mod delay;
+pub mod frames;
+pub mod hil;
+pub mod platform_loop;
+pub mod supervisor;
 
-/// Base tick of every bench, s (0.2 ms, the paper's `dT_hat`).
-pub const BASE_TICK_S: f64 = 2e-4;
-
-/// Base ticks per leg-controller period (1 ms / 0.2 ms).
-pub const TICKS_PER_CONTROL_PERIOD: u64 = 5;
-
-/// Command for the six leg drives.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LegCommands {
-    /// Drive force per leg, N, positive extends the leg. The bench clamps it to
-    /// its drive limit (a real drive does the same); the applied value is
-    /// reported in [`SensorFrame::drive_force_n`].
-    pub force_n: [f64; LEGS],
-}
-
-/// A force-torque pair.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Wrench {
-    /// Force, N (x, y, z of the frame it is expressed in).
-    pub force_n: [f64; 3],
-    /// Torque, N m, about the frame origin.
-    pub torque_nm: [f64; 3],
-}
-
-impl Wrench {
-    /// The wrench as `[Fx, Fy, Fz, Tx, Ty, Tz]` (N, N m).
-    pub fn to_array(&self) -> [f64; 6] {
-        let f = self.force_n;
-        let t = self.torque_nm;
-        [f[0], f[1], f[2], t[0], t[1], t[2]]
-    }
-
-    /// A wrench from `[Fx, Fy, Fz, Tx, Ty, Tz]` (N, N m).
-    pub fn from_array(a: [f64; 6]) -> Self {
-        Self {
-            force_n: [a[0], a[1], a[2]],
-            torque_nm: [a[3], a[4], a[5]],
-        }
-    }
-
-    /// True if all six components are finite.
-    pub fn is_finite(&self) -> bool {
-        self.to_array().iter().all(|v| v.is_finite())
-    }
-}
-
-/// What the bench's sensors report at the end of a base tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SensorFrame {
-    /// Number of base ticks completed when this frame was sampled (0 before the
-    /// first [`Bench::step`]). Time = `tick * BASE_TICK_S`.
-    pub tick: u64,
-    /// Leg lengths (joint centre to joint centre) as measured by the leg
-    /// encoders, m.
-    pub leg_length_m: [f64; LEGS],
-    /// Leg speeds as measured by the encoders, m/s, positive extending.
-    pub leg_speed_mps: [f64; LEGS],
-    /// Drive force actually applied during the tick (after the drive limit),
-    /// as reported by the drive electronics, N.
-    pub drive_force_n: [f64; LEGS],
-    /// Force-torque sensor reading (see the crate docs for sign and frame).
-    pub wrench: Wrench,
-}
-
-/// Why a bench refused a command or stopped.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum BenchError {
-    /// A leg command is NaN or infinite; nothing was applied.
-    #[error("leg {leg}: force command {value} N is not finite")]
-    NonFiniteCommand {
-        /// Leg index, 0..6.
-        leg: usize,
-        /// Offending value, N.
-        value: f64,
-    },
-    /// The bench state became non-finite or left its physical bounds; the bench
-    /// must be rebuilt (a real bench would trip its safety chain here).
-    #[error("bench diverged at tick {tick}: {what}")]
-    Diverged {
-        /// Tick at which the divergence was detected.
-        tick: u64,
-        /// What went wrong.
-        what: String,
-    },
-    /// A real bench lost its hardware link or its safety chain opened.
-    #[error("bench hardware fault: {0}")]
-    Hardware(String),
-}
-
-/// A HiL test bench as the transfer system drives it: six force-commanded leg
-/// drives, leg encoders and a force-torque sensor, advanced in base ticks of
-/// [`BASE_TICK_S`].
-///
-/// Implementations must be deterministic for the same sequence of calls (the
-/// virtual bench is bitwise deterministic).
-pub trait Bench {
-    /// Sets the drive force commands, held (zero-order hold) until the next
-    /// call. Refuses non-finite values without applying anything.
-    fn apply_leg_commands(&mut self, commands: &LegCommands) -> Result<(), BenchError>;
-
-    /// Advances the bench by one base tick ([`Bench::base_tick_s`]) and samples
-    /// the sensors at its end.
-    fn step(&mut self) -> Result<(), BenchError>;
-
-    /// The latest sensor frame (the one sampled at the end of the last
-    /// [`Bench::step`], or the initial one before any step).
-    fn read_frame(&self) -> SensorFrame;
-
-    /// Length of one base tick, s. Always [`BASE_TICK_S`] for a conforming bench.
-    fn base_tick_s(&self) -> f64 {
-        BASE_TICK_S
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn wrench_array_round_trip() {
-        let w = Wrench::from_array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
-        assert_eq!(w.force_n, [1.0, 2.0, 3.0]);
-        assert_eq!(w.torque_nm, [4.0, 5.0, 6.0]);
-        assert_eq!(Wrench::from_array(w.to_array()), w);
-        assert!(w.is_finite());
-        assert!(!Wrench::from_array([f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]).is_finite());
-    }
-
-    #[test]
-    fn control_period_is_one_millisecond() {
-        let dt = BASE_TICK_S * TICKS_PER_CONTROL_PERIOD as f64;
-        assert!((dt - 1e-3).abs() < 1e-15);
-    }
-
-    #[test]
-    fn error_messages_name_the_leg_and_value() {
-        let e = BenchError::NonFiniteCommand {
-            leg: 3,
-            value: f64::INFINITY,
-        };
-        let s = e.to_string();
-        assert!(s.contains("leg 3") && s.contains("inf"), "{s}");
-    }
-}
+pub use adapt::{Adapted, Biquad, FilterConfig, ForceAdaptation};
+pub use bench::{
+    Bench, BenchError, LegCommands, SensorFrame, Wrench, BASE_TICK_S, LEGS,
+    TICKS_PER_CONTROL_PERIOD,
+};
+pub use config::{StartConfig, SwingConfig, TransferConfig};
+pub use contact::{ContactConfig, ContactDetector};
+pub use delay::{DelayCompensator, DelayConfig};
+pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
+pub use hil::{HilError, HilLoop, HilOutcome, HilTick, LimiterCounts};
+pub use platform_loop::{measured_legs, PlatformLoop};
+pub use supervisor::{SafetyConfig, StopReason, Supervisor, SupervisorState};

@@ -169,9 +169,10 @@ pub struct ModelConfig {
     pub fall: FallConfig,
 }
 
-/// A closed or half-open range `[lo, hi]` / `(lo, hi]` / `(lo, hi)` with its unit.
-#[derive(Clone, Copy)]
-struct Range {
+/// A closed or half-open range `[lo, hi]` / `(lo, hi]` / `(lo, hi)` with its unit: the one form
+/// of range check that every config of the workspace uses ([`check`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
     lo: f64,
     lo_open: bool,
     hi: f64,
@@ -180,7 +181,8 @@ struct Range {
 }
 
 impl Range {
-    const fn closed(lo: f64, hi: f64, unit: &'static str) -> Range {
+    /// `[lo, hi]` in `unit`.
+    pub const fn closed(lo: f64, hi: f64, unit: &'static str) -> Range {
         Range {
             lo,
             lo_open: false,
@@ -189,7 +191,8 @@ impl Range {
             unit,
         }
     }
-    const fn positive(hi: f64, unit: &'static str) -> Range {
+    /// `(0, hi]` in `unit`.
+    pub const fn positive(hi: f64, unit: &'static str) -> Range {
         Range {
             lo: 0.0,
             lo_open: true,
@@ -198,7 +201,8 @@ impl Range {
             unit,
         }
     }
-    const fn open(lo: f64, hi: f64, unit: &'static str) -> Range {
+    /// `(lo, hi)` in `unit`.
+    pub const fn open(lo: f64, hi: f64, unit: &'static str) -> Range {
         Range {
             lo,
             lo_open: true,
@@ -207,7 +211,8 @@ impl Range {
             unit,
         }
     }
-    fn contains(&self, v: f64) -> bool {
+    /// True if `v` lies inside (false for NaN).
+    pub fn contains(&self, v: f64) -> bool {
         let above = if self.lo_open {
             v > self.lo
         } else {
@@ -220,7 +225,8 @@ impl Range {
         };
         above && below
     }
-    fn describe(&self) -> String {
+    /// The range in words, e.g. `a number in (0, 500] kg`.
+    pub fn describe(&self) -> String {
         format!(
             "a number in {}{}, {}{} {}",
             if self.lo_open { "(" } else { "[" },
@@ -232,8 +238,9 @@ impl Range {
     }
 }
 
-/// Checks one value: finite and inside its range.
-fn check(key: &'static str, value: f64, range: Range) -> Result<(), ParamError> {
+/// Checks one value: finite and inside its range; the error names the key, the value and the
+/// valid range.
+pub fn check(key: &'static str, value: f64, range: Range) -> Result<(), ParamError> {
     if !value.is_finite() {
         return Err(ParamError::NotFinite {
             key,

@@ -70,6 +70,93 @@ impl MidstanceDetector {
     }
 }
 
+/// The bookkeeping of a run, shared by [`run`] and the HiL loop: events, steps, gait cycles
+/// (left midstance to left midstance) and the stop rule.
+#[derive(Debug, Clone)]
+pub struct RunTracker {
+    out: RunOutcome,
+    stop: StopRule,
+    midstance: MidstanceDetector,
+    last_midstance: Option<u64>,
+}
+
+impl RunTracker {
+    /// A tracker for a model stepping every `time_step_s`, until `stop`.
+    pub fn new(stop: StopRule, time_step_s: f64) -> Self {
+        Self {
+            out: RunOutcome {
+                fell: false,
+                diverged: None,
+                steps: 0,
+                events: Vec::new(),
+                gait_cycles: Vec::new(),
+                ticks: 0,
+                time_step_s,
+                completed: false,
+            },
+            stop,
+            midstance: MidstanceDetector::default(),
+            last_midstance: None,
+        }
+    }
+
+    /// Records one step (its sample, its events, and the model's tick after it); returns true
+    /// when the stop rule is reached (the run is then `completed`).
+    pub fn observe(
+        &mut self,
+        sample: &Sample,
+        events: &[Option<GaitEvent>; 4],
+        model_tick: u64,
+    ) -> bool {
+        let out = &mut self.out;
+        for e in events.iter().flatten() {
+            out.events.push(*e);
+            if e.kind == EventKind::TouchDown {
+                out.steps += 1;
+            }
+        }
+        out.ticks = model_tick;
+        if self.midstance.update(sample) {
+            if let Some(start) = self.last_midstance {
+                out.gait_cycles.push(GaitCycle {
+                    start_tick: start,
+                    end_tick: sample.tick,
+                });
+            }
+            self.last_midstance = Some(sample.tick);
+        }
+        let done = match self.stop {
+            StopRule::Strides(n) => out.gait_cycles.len() >= n as usize,
+            StopRule::Steps(n) => out.steps >= n,
+            StopRule::Ticks(n) => model_tick >= n,
+        };
+        if done {
+            out.completed = true;
+        }
+        done
+    }
+
+    /// Marks the run as fallen.
+    pub fn fell(&mut self) {
+        self.out.fell = true;
+    }
+
+    /// Marks the run as diverged.
+    pub fn diverged(&mut self, error: StepError) {
+        self.out.diverged = Some(error);
+    }
+
+    /// What the run did so far.
+    pub fn outcome(&self) -> &RunOutcome {
+        &self.out
+    }
+
+    /// What the run did.
+    pub fn finish(self) -> RunOutcome {
+        self.out
+    }
+}
+
 /// Runs a model (with the analytic foot for the amputee) until `stop`, a fall, divergence or
 /// `max_ticks`. Every sample goes to `sink`. Refuses an amputee config for which explicit Euler
 /// is unstable with the analytic foot ([`ModelConfig::check_analytic_foot_stability`]).
@@ -85,18 +172,7 @@ pub fn run(
     }
     let mut model = Model::new(config, kind)?;
     let foot = AnalyticFoot::from_config(config);
-    let mut out = RunOutcome {
-        fell: false,
-        diverged: None,
-        steps: 0,
-        events: Vec::new(),
-        gait_cycles: Vec::new(),
-        ticks: 0,
-        time_step_s: model.time_step_s(),
-        completed: false,
-    };
-    let mut midstance = MidstanceDetector::default();
-    let mut last_midstance: Option<u64> = None;
+    let mut tracker = RunTracker::new(stop, model.time_step_s());
     let mut sample = Sample::default();
     while model.tick() < max_ticks {
         let input = match kind {
@@ -106,40 +182,18 @@ pub fn run(
         let events = match model.step_into(&input, &mut sample) {
             Ok(r) => r,
             Err(e) => {
-                out.diverged = Some(e);
+                tracker.diverged(e);
                 break;
             }
         };
-        for e in events.iter().flatten() {
-            out.events.push(*e);
-            if e.kind == EventKind::TouchDown {
-                out.steps += 1;
-            }
-        }
         sink(&sample, &events);
-        out.ticks = model.tick();
-        if midstance.update(&sample) {
-            if let Some(start) = last_midstance {
-                out.gait_cycles.push(GaitCycle {
-                    start_tick: start,
-                    end_tick: sample.tick,
-                });
-            }
-            last_midstance = Some(sample.tick);
-        }
-        let done = match stop {
-            StopRule::Strides(n) => out.gait_cycles.len() >= n as usize,
-            StopRule::Steps(n) => out.steps >= n,
-            StopRule::Ticks(n) => model.tick() >= n,
-        };
-        if done {
-            out.completed = true;
+        if tracker.observe(&sample, &events, model.tick()) {
             break;
         }
         if model.has_fallen() {
-            out.fell = true;
+            tracker.fell();
             break;
         }
     }
-    Ok(out)
+    Ok(tracker.finish())
 }

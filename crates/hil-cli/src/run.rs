@@ -1,0 +1,304 @@
+//! `hil-cli run`: the paper's HiL test, the amputee model coupled with the virtual bench
+//! through the transfer system ([`transfer::HilLoop`]).
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::Serialize;
+use std::fmt::Write as _;
+use transfer::{
+    FootGeometry, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, Mounting, SupervisorState,
+};
+use virtual_bench::VirtualBench;
+use vpp_model::metrics::{gait_metrics, GaitMetrics};
+use vpp_model::sim::StopRule;
+use vpp_model::{Leg, ModelKind, Sample};
+
+use crate::run_config::RunConfig;
+use crate::sim::{SimReport, MAX_MODEL_TIME_S};
+
+/// Why a run could not happen.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The bench config was refused.
+    #[error("bench: {0}")]
+    Bench(#[from] virtual_bench::ConfigError),
+    /// The loop could not be built or started.
+    #[error(transparent)]
+    Hil(#[from] HilError),
+    /// Writing the CSV trace failed.
+    #[error("cannot write the CSV trace: {0}")]
+    Csv(#[from] std::io::Error),
+}
+
+/// The virtual bench's mounting: the base frame where the bench put it, the sensor
+/// `mount.sensor_offset_m` below the top plate, flipped (z up).
+pub fn virtual_bench_mounting(bench: &VirtualBench, config: &RunConfig) -> Mounting {
+    let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI);
+    Mounting {
+        world_from_base: bench.world_from_base().to_isometry(),
+        plate_from_sensor: Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, config.bench.mount.sensor_offset_m),
+            flip,
+        ),
+    }
+}
+
+/// Everything a HiL run produced.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// The model side, in the `sim` report's shape (events, gait cycles, metrics).
+    pub sim: SimReport,
+    /// Metrics of every complete gait cycle.
+    pub per_stride: Vec<GaitMetrics>,
+    /// The loop's outcome: supervisor, limiter counts, start and park.
+    pub hil: HilOutcome,
+    /// The foot's name.
+    pub foot: String,
+    /// The model's body weight, N.
+    pub body_weight_n: f64,
+}
+
+/// The summary of a HiL run beyond the `sim` schema.
+#[derive(Debug, Serialize)]
+struct HilSummary<'a> {
+    foot: &'a str,
+    supervisor: SupervisorState,
+    safety_stop: bool,
+    limiter: LimiterCounts,
+    limiter_per_stride: &'a [LimiterCounts],
+    metrics_per_stride: &'a [GaitMetrics],
+    start_ticks: u64,
+    park_ticks: u64,
+    tare_bias: [f64; 6],
+    max_tracking_error_m: f64,
+    max_interface_force_n: f64,
+}
+
+impl RunReport {
+    /// True if the supervisor stopped the run for a safety reason (not a normal end or a fall),
+    /// or could not park.
+    pub fn safety_stop(&self) -> bool {
+        match self.hil.supervisor {
+            SupervisorState::Safe { reason, .. } => {
+                !matches!(reason, None | Some(transfer::StopReason::ModelFell))
+            }
+            _ => true,
+        }
+    }
+
+    /// The summary JSON: the `sim` schema plus `hil`.
+    pub fn summary_json(&self) -> serde_json::Value {
+        let mut v = self.sim.summary_json();
+        v["hil"] = serde_json::to_value(HilSummary {
+            foot: &self.foot,
+            supervisor: self.hil.supervisor,
+            safety_stop: self.safety_stop(),
+            limiter: self.hil.limiter,
+            limiter_per_stride: &self.hil.limiter_per_stride,
+            metrics_per_stride: &self.per_stride,
+            start_ticks: self.hil.start_ticks,
+            park_ticks: self.hil.park_ticks,
+            tare_bias: self.hil.tare_bias,
+            max_tracking_error_m: self.hil.max_tracking_error_m,
+            max_interface_force_n: self.hil.max_interface_force_n,
+        })
+        .expect("the summary serialises");
+        v
+    }
+}
+
+/// Runs the HiL test of `config` until `stop`; every model tick goes to `sink`.
+pub fn run_hil(
+    config: &RunConfig,
+    stop: StopRule,
+    mut sink: impl FnMut(&HilTick),
+) -> Result<RunReport, RunError> {
+    let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+    let mounting = virtual_bench_mounting(&bench, config);
+    let mut hil = HilLoop::new(
+        &config.model,
+        &config.transfer,
+        &config.platform,
+        bench,
+        mounting,
+        FootGeometry {
+            heel_length_m: config.foot.heel_length_m,
+            forefoot_length_m: config.foot.forefoot_length_m,
+            height_m: config.foot.height_m,
+        },
+    )?;
+    hil.start()?;
+    let max_ticks = (MAX_MODEL_TIME_S / config.model.integration.time_step_s).ceil() as u64;
+    let mut samples: Vec<Sample> = Vec::new();
+    let outcome = hil.run(stop, max_ticks, |t| {
+        samples.push(*t.sample);
+        sink(t);
+    });
+    let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
+    let first_tick = samples.first().map_or(0, |s| s.tick);
+    let metrics_of = |start: u64, end: u64| {
+        let lo = (start - first_tick) as usize;
+        let hi = ((end - first_tick) as usize + 1).min(samples.len());
+        gait_metrics(&samples[lo..hi], start, end, bw)
+    };
+    let per_stride: Vec<GaitMetrics> = outcome
+        .model
+        .gait_cycles
+        .iter()
+        .filter_map(|c| metrics_of(c.start_tick, c.end_tick).ok())
+        .collect();
+    let metrics = match outcome.model.gait_cycles.first() {
+        None => Err(
+            if outcome.model.events.iter().any(|e| e.leg == Leg::Right) {
+                "no complete gait cycle (the run ended before the next left midstance)".to_string()
+            } else {
+                "no complete gait cycle: the right leg never touched down".to_string()
+            },
+        ),
+        Some(c) => metrics_of(c.start_tick, c.end_tick).map_err(|e| e.to_string()),
+    };
+    Ok(RunReport {
+        sim: SimReport {
+            kind: ModelKind::Amputee,
+            outcome: outcome.model.clone(),
+            metrics,
+        },
+        per_stride,
+        hil: outcome,
+        foot: config.foot.name.clone(),
+        body_weight_n: bw,
+    })
+}
+
+/// The paper's values (Section 4), for the comparison table; `None` where it gives none.
+fn paper_row(key: &str) -> &'static str {
+    match key {
+        "gait cycle [s]" => "0.67",
+        "stance R [%]" => "85",
+        "single support R [%]" => "17",
+        "CoM oscillation [m]" => "0.04",
+        "speed start [m/s]" => "0.98",
+        "speed end [m/s]" => "0.78",
+        "GRF_y peaks [% BW]" => "~110, ~110",
+        "GRF_x min [N]" => "< 0",
+        "GRF_x max [N]" => "~50 (abs max)",
+        "hip torque R 1st/2nd half" => "+ / -",
+        "damper energy [%]" => "~5",
+        "trunk pitch change [rad]" => "< 0 (backwards)",
+        _ => "",
+    }
+}
+
+fn metric_rows(m: &GaitMetrics) -> Vec<(&'static str, String)> {
+    let peaks: Vec<String> = m
+        .grf_right_y_peaks_bw
+        .iter()
+        .map(|p| format!("{p:.0}"))
+        .collect();
+    vec![
+        ("gait cycle [s]", format!("{:.3}", m.gait_cycle_s)),
+        ("stance R [%]", format!("{:.1}", m.stance_right_pct)),
+        ("stance L [%]", format!("{:.1}", m.stance_left_pct)),
+        (
+            "single support R [%]",
+            format!("{:.1}", m.single_support_right_pct),
+        ),
+        ("double support [%]", format!("{:.1}", m.double_support_pct)),
+        ("CoM oscillation [m]", format!("{:.4}", m.com_oscillation_m)),
+        ("speed start [m/s]", format!("{:.3}", m.speed_start_mps)),
+        ("speed end [m/s]", format!("{:.3}", m.speed_end_mps)),
+        ("GRF_y peaks [% BW]", peaks.join(", ")),
+        ("GRF_y m-shape", m.grf_right_y_m_shape.to_string()),
+        ("GRF_x min [N]", format!("{:.1}", m.grf_right_x_min_n)),
+        ("GRF_x max [N]", format!("{:.1}", m.grf_right_x_max_n)),
+        (
+            "hip torque R 1st/2nd half",
+            format!(
+                "{:+} / {:+}",
+                m.hip_torque_right_first_half_sign, m.hip_torque_right_second_half_sign
+            ),
+        ),
+        ("damper energy [%]", format!("{:.2}", m.damper_energy_pct)),
+        (
+            "trunk pitch change [rad]",
+            format!("{:+.4}", m.trunk_pitch_change_rad),
+        ),
+    ]
+}
+
+/// The closing table: each gait metric of the HiL run, of the numerical twin and the paper's.
+pub fn comparison_table(hil: &RunReport, twin: &SimReport) -> String {
+    let mut s = String::new();
+    let h = hil.sim.metrics.as_ref().ok().map(metric_rows);
+    let t = twin.metrics.as_ref().ok().map(metric_rows);
+    let keys: Vec<&str> = h
+        .as_ref()
+        .or(t.as_ref())
+        .map(|r| r.iter().map(|(k, _)| *k).collect())
+        .unwrap_or_default();
+    let _ = writeln!(
+        s,
+        "{:<27} {:>14} {:>14} {:>16}",
+        "first gait cycle",
+        format!("HiL ({})", hil.foot),
+        "twin (sim)",
+        "paper (HiL)"
+    );
+    for (i, k) in keys.iter().enumerate() {
+        let cell = |r: &Option<Vec<(&str, String)>>| {
+            r.as_ref().map_or("-".to_string(), |r| r[i].1.clone())
+        };
+        let _ = writeln!(
+            s,
+            "{:<27} {:>14} {:>14} {:>16}",
+            k,
+            cell(&h),
+            cell(&t),
+            paper_row(k)
+        );
+    }
+    s
+}
+
+/// A short human summary of the run (before the table).
+pub fn human_summary(r: &RunReport) -> String {
+    let o = &r.sim.outcome;
+    let dt = o.time_step_s;
+    let mut s = format!(
+        "HiL run, foot {}: {} steps in {:.3} s of model time, {} gait cycle(s); {}\n",
+        r.foot,
+        o.steps,
+        o.ticks as f64 * dt,
+        o.gait_cycles.len(),
+        match r.hil.supervisor {
+            SupervisorState::Safe { reason: None, .. } if o.completed =>
+                "completed, parked".to_string(),
+            SupervisorState::Safe { reason: None, .. } =>
+                "stopped at the time limit, parked".to_string(),
+            SupervisorState::Safe {
+                reason: Some(why),
+                tick,
+                ..
+            } => format!("STOPPED at bench tick {tick}: {why}; parked"),
+            SupervisorState::ParkFailed { reason, tick } => format!(
+                "STOPPED at bench tick {tick}: {}; PARK FAILED",
+                reason.map_or("end of run".to_string(), |r| r.to_string())
+            ),
+            other => format!("{other:?}"),
+        }
+    );
+    let l = &r.hil.limiter;
+    let _ = writeln!(
+        s,
+        "limiter: {} control ticks, {} unchanged, {} limited, {} held; active leg-ticks: stroke {}, speed {}, accel {}, braking {}; max deviation {:.2} mm / {:.4} rad",
+        l.control_ticks, l.unchanged, l.limited, l.held, l.stroke_leg_ticks, l.speed_leg_ticks,
+        l.accel_leg_ticks, l.target_leg_ticks, l.max_pose_deviation_m * 1e3, l.max_rotation_deviation_rad
+    );
+    let _ = writeln!(
+        s,
+        "max tracking error {:.3} mm; max interface force {:.1} N ({:.0} % BW)",
+        r.hil.max_tracking_error_m * 1e3,
+        r.hil.max_interface_force_n,
+        100.0 * r.hil.max_interface_force_n / r.body_weight_n,
+    );
+    s
+}

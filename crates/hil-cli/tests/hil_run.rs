@@ -1,0 +1,236 @@
+//! The HiL loop end to end on the virtual bench: the default stride, determinism, and each
+//! safety stop (force, tracking, limiter hold, NaN from the bench) ending with its reason.
+
+use hil_cli::run::{run_hil, virtual_bench_mounting};
+use hil_cli::run_config::RunConfig;
+use transfer::{
+    Bench, BenchError, FootGeometry, HilLoop, HilOutcome, LegCommands, SensorFrame, StopReason,
+    SupervisorState,
+};
+use virtual_bench::VirtualBench;
+use vpp_model::sim::StopRule;
+
+fn default_config() -> RunConfig {
+    RunConfig::load(None).expect("the embedded run config is valid")
+}
+
+/// A bench whose sensor returns NaN from a given tick on (a broken cable).
+struct NanSensorAfter<B> {
+    inner: B,
+    from_tick: u64,
+}
+
+impl<B: Bench> Bench for NanSensorAfter<B> {
+    fn apply_leg_commands(&mut self, c: &LegCommands) -> Result<(), BenchError> {
+        self.inner.apply_leg_commands(c)
+    }
+    fn step(&mut self) -> Result<(), BenchError> {
+        self.inner.step()
+    }
+    fn read_frame(&self) -> SensorFrame {
+        let mut f = self.inner.read_frame();
+        if f.tick >= self.from_tick {
+            f.wrench.force_n[2] = f64::NAN;
+        }
+        f
+    }
+}
+
+fn hil_loop<B: Bench>(config: &RunConfig, wrap: impl FnOnce(VirtualBench) -> B) -> HilLoop<B> {
+    let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot).unwrap();
+    let mounting = virtual_bench_mounting(&bench, config);
+    HilLoop::new(
+        &config.model,
+        &config.transfer,
+        &config.platform,
+        wrap(bench),
+        mounting,
+        FootGeometry {
+            heel_length_m: config.foot.heel_length_m,
+            forefoot_length_m: config.foot.forefoot_length_m,
+            height_m: config.foot.height_m,
+        },
+    )
+    .unwrap()
+}
+
+fn run_one_stride<B: Bench>(hil: &mut HilLoop<B>) -> HilOutcome {
+    hil.start().unwrap();
+    hil.run(StopRule::Strides(1), 20_000, |_| {})
+}
+
+#[test]
+fn default_stride_completes_without_a_safety_stop() {
+    let config = default_config();
+    let r = run_hil(&config, StopRule::Strides(1), |_| {}).unwrap();
+    assert!(r.sim.outcome.completed && !r.sim.outcome.fell);
+    assert!(
+        matches!(r.hil.supervisor, SupervisorState::Safe { reason: None, .. }),
+        "{:?}",
+        r.hil.supervisor
+    );
+    assert!(!r.safety_stop());
+    let m = r.sim.metrics.as_ref().unwrap();
+    let bw = r.body_weight_n;
+    // The bands of the paper's HiL stride that this coupling meets (see the README for the
+    // vertical GRF's m-shape, which it does not).
+    assert!((m.gait_cycle_s - 0.67).abs() <= 0.07, "{}", m.gait_cycle_s);
+    assert!(
+        (m.stance_right_pct - 85.0).abs() <= 7.0,
+        "{}",
+        m.stance_right_pct
+    );
+    assert!(
+        (m.com_oscillation_m - 0.04).abs() <= 0.015,
+        "{}",
+        m.com_oscillation_m
+    );
+    assert!(m.grf_right_x_sign_change && m.grf_right_x_min_n < 0.0);
+    assert!(m.grf_right_x_min_n.abs().max(m.grf_right_x_max_n) < 0.25 * bw);
+    assert_eq!(
+        (
+            m.hip_torque_right_first_half_sign,
+            m.hip_torque_right_second_half_sign
+        ),
+        (1, -1)
+    );
+    // The foot was unloaded and the platform parked at the end.
+    assert!(r.hil.park_ticks > 0);
+    assert_eq!(r.per_stride.len(), 1);
+    assert_eq!(
+        r.hil.limiter_per_stride[0].control_ticks,
+        r.hil.limiter.control_ticks
+    );
+}
+
+#[test]
+fn two_runs_are_bitwise_identical() {
+    let config = default_config();
+    let trace = || {
+        let mut rows = Vec::new();
+        run_hil(&config, StopRule::Ticks(1500), |t| {
+            let mut line = Vec::new();
+            hil_cli::trace::write_hil_row(&mut line, t).unwrap();
+            rows.push(line);
+        })
+        .unwrap();
+        rows
+    };
+    let a = trace();
+    assert_eq!(a.len(), 1500);
+    assert!(a == trace(), "two runs of one config differ");
+}
+
+#[test]
+fn force_limit_stops_and_parks() {
+    let mut config = default_config();
+    config.transfer.safety.max_force_bw = 0.5;
+    let mut hil = hil_loop(&config, |b| b);
+    let out = run_one_stride(&mut hil);
+    match out.supervisor {
+        SupervisorState::Safe {
+            reason: Some(StopReason::ForceLimit { force_n, limit_n }),
+            ..
+        } => {
+            assert!(force_n > limit_n && (limit_n - 0.5 * 294.3).abs() < 1e-9);
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(!out.model.completed);
+}
+
+#[test]
+fn tracking_error_limit_stops_and_parks() {
+    let mut config = default_config();
+    config.transfer.safety.max_tracking_error_m = 1e-4;
+    let mut hil = hil_loop(&config, |b| b);
+    let out = run_one_stride(&mut hil);
+    assert!(
+        matches!(
+            out.supervisor,
+            SupervisorState::Safe {
+                reason: Some(StopReason::TrackingError { .. }),
+                ..
+            }
+        ),
+        "{:?}",
+        out.supervisor
+    );
+}
+
+#[test]
+fn limiter_holding_too_long_stops_the_run() {
+    let config = default_config();
+    let mut hil = hil_loop(&config, |b| b);
+    hil.start().unwrap();
+    // No solver iterations: every limited tick fails and the limiter holds.
+    hil.platform_mut()
+        .controller_mut()
+        .limiter_mut()
+        .set_max_iterations(0);
+    let out = hil.run(StopRule::Strides(1), 20_000, |_| {});
+    let reason = hil.supervisor().stop_reason();
+    assert_eq!(
+        reason,
+        Some(StopReason::LimiterHeld {
+            control_ticks: config.transfer.safety.max_hold_control_ticks + 1
+        }),
+        "{:?}",
+        out.supervisor
+    );
+}
+
+#[test]
+fn nan_from_the_sensor_stops_safely_and_parks() {
+    let config = default_config();
+    // The start takes 0.8 s (4000 ticks); the sensor breaks 100 ms into the stride.
+    let mut hil = hil_loop(&config, |b| NanSensorAfter {
+        inner: b,
+        from_tick: 4500,
+    });
+    let out = run_one_stride(&mut hil);
+    match out.supervisor {
+        SupervisorState::Safe {
+            reason: Some(StopReason::NonFiniteInput { what }),
+            tick,
+            ..
+        } => {
+            assert_eq!(what, "sensor wrench");
+            assert_eq!(tick, 4500);
+        }
+        other => panic!("{other:?}"),
+    }
+    // The model never took the NaN.
+    assert_eq!(out.model.ticks, 4500 - out.start_ticks - 1);
+}
+
+#[test]
+fn run_default_transfer_section_is_the_documented_default() {
+    assert_eq!(
+        default_config().transfer,
+        transfer::TransferConfig::default()
+    );
+}
+
+#[test]
+fn a_bad_run_config_names_the_key_value_and_range() {
+    let text =
+        hil_cli::run_config::DEFAULT_RUN_TOML.replace("debounce_ticks = 2", "debounce_ticks = 0");
+    let e = RunConfig::from_toml_str(&text, "test.toml", None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("transfer.contact.debounce_ticks")
+            && e.contains("= 0")
+            && e.contains("[1, 100]"),
+        "{e}"
+    );
+    let text = hil_cli::run_config::DEFAULT_RUN_TOML.replace("feet/c-walk.toml", "feet/none.toml");
+    let e = RunConfig::from_toml_str(&text, "test.toml", None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("feet/none.toml") && e.contains("feet/soft.toml"),
+        "{e}"
+    );
+}

@@ -1,0 +1,247 @@
+//! The transfer system's settings (`[transfer]` of a run config): validated like every config
+//! of the workspace, with [`vpp_model::params::check`]: the error names the key, the value and
+//! the valid range.
+
+use serde::{Deserialize, Serialize};
+use vpp_model::params::{check, Range};
+use vpp_model::ParamError;
+
+use crate::adapt::FilterConfig;
+use crate::contact::ContactConfig;
+use crate::delay::DelayConfig;
+use crate::supervisor::SafetyConfig;
+
+/// The foot's path between take-off and touch-down.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SwingConfig {
+    /// After take-off the foot is blended (minimum jerk) from its take-off pose to the model's
+    /// swing pose over this time, s.
+    pub retract_time_s: f64,
+    /// Extra lift during that blend, `lift_m sin(pi t / retract_time_s)`, m.
+    pub lift_m: f64,
+    /// Until the model may take a touch-down (its hip descends and the other foot is behind the
+    /// hip), the swing foot is kept at least this far above the ground, m; then the hip's
+    /// descent brings it down.
+    pub clearance_m: f64,
+}
+
+/// Bringing the bench from its neutral pose to the model's start pose, and the tare.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartConfig {
+    /// Minimum-jerk move from the neutral pose to the start pose, s.
+    pub approach_time_s: f64,
+    /// Rest at the start pose before the model starts, s.
+    pub settle_time_s: f64,
+    /// The last part of the rest over which the sensor is tared, s (<= settle).
+    pub tare_time_s: f64,
+}
+
+/// Everything between the model and the bench.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransferConfig {
+    /// Base ticks (0.2 ms) per leg-controller period: 5 gives the paper's dT = 1 ms.
+    pub control_period_ticks: u32,
+    /// Bench `x` of the model's foot point (the ground anchor), m.
+    pub ground_origin_x_m: f64,
+    /// Delay compensation of the pose command.
+    pub delay: DelayConfig,
+    /// Low-pass on the sensor channels.
+    pub filter: FilterConfig,
+    /// Contact detection.
+    pub contact: ContactConfig,
+    /// The foot's path in swing.
+    pub swing: SwingConfig,
+    /// Start-up and tare.
+    pub start: StartConfig,
+    /// Safety limits.
+    pub safety: SafetyConfig,
+}
+
+impl Default for TransferConfig {
+    /// The values of `configs/run-default.toml`'s `[transfer]` (a test checks they agree).
+    fn default() -> Self {
+        TransferConfig {
+            control_period_ticks: 5,
+            ground_origin_x_m: 0.0,
+            delay: DelayConfig::Polynomial {
+                order: 2,
+                delay_s: 0.001,
+            },
+            filter: FilterConfig::Butterworth2 { cutoff_hz: 300.0 },
+            contact: ContactConfig {
+                on_threshold_n: 15.0,
+                off_threshold_n: 8.0,
+                debounce_ticks: 2,
+            },
+            swing: SwingConfig {
+                retract_time_s: 0.06,
+                lift_m: 0.01,
+                clearance_m: 0.003,
+            },
+            start: StartConfig {
+                approach_time_s: 0.5,
+                settle_time_s: 0.3,
+                tare_time_s: 0.1,
+            },
+            safety: SafetyConfig {
+                max_force_bw: 4.0,
+                max_tracking_error_m: 0.01,
+                max_hold_control_ticks: 20,
+                park_timeout_s: 3.0,
+                park_tolerance_m: 0.001,
+            },
+        }
+    }
+}
+
+impl TransferConfig {
+    /// Every value finite, in range and consistent; errors name the `transfer.*` key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use Range as R;
+        check(
+            "transfer.control_period_ticks",
+            f64::from(self.control_period_ticks),
+            R::closed(1.0, 50.0, "base ticks"),
+        )?;
+        check(
+            "transfer.ground_origin_x_m",
+            self.ground_origin_x_m,
+            R::closed(-0.3, 0.3, "m"),
+        )?;
+        if let DelayConfig::Polynomial { order, delay_s } = self.delay {
+            check(
+                "transfer.delay.order",
+                order as f64,
+                R::closed(0.0, 3.0, "(polynomial order)"),
+            )?;
+            check("transfer.delay.delay_s", delay_s, R::closed(0.0, 0.05, "s"))?;
+        }
+        if let FilterConfig::Butterworth2 { cutoff_hz } = self.filter {
+            // Below a tenth of the 5 kHz sampling rate the bilinear warping stays small.
+            check(
+                "transfer.filter.cutoff_hz",
+                cutoff_hz,
+                R::closed(1.0, 2000.0, "Hz"),
+            )?;
+        }
+        let c = &self.contact;
+        check(
+            "transfer.contact.on_threshold_n",
+            c.on_threshold_n,
+            R::positive(1000.0, "N"),
+        )?;
+        check(
+            "transfer.contact.off_threshold_n",
+            c.off_threshold_n,
+            R::open(
+                0.0,
+                c.on_threshold_n,
+                "N (below transfer.contact.on_threshold_n)",
+            ),
+        )?;
+        check(
+            "transfer.contact.debounce_ticks",
+            f64::from(c.debounce_ticks),
+            R::closed(1.0, 100.0, "base ticks"),
+        )?;
+        let s = &self.swing;
+        check(
+            "transfer.swing.retract_time_s",
+            s.retract_time_s,
+            R::positive(1.0, "s"),
+        )?;
+        check("transfer.swing.lift_m", s.lift_m, R::closed(0.0, 0.1, "m"))?;
+        check(
+            "transfer.swing.clearance_m",
+            s.clearance_m,
+            R::closed(0.0, 0.1, "m"),
+        )?;
+        let st = &self.start;
+        check(
+            "transfer.start.approach_time_s",
+            st.approach_time_s,
+            R::positive(10.0, "s"),
+        )?;
+        check(
+            "transfer.start.settle_time_s",
+            st.settle_time_s,
+            R::closed(0.0, 10.0, "s"),
+        )?;
+        check(
+            "transfer.start.tare_time_s",
+            st.tare_time_s,
+            R::closed(
+                0.0,
+                st.settle_time_s,
+                "s (at most transfer.start.settle_time_s)",
+            ),
+        )?;
+        let f = &self.safety;
+        check(
+            "transfer.safety.max_force_bw",
+            f.max_force_bw,
+            R::positive(20.0, "body weights"),
+        )?;
+        check(
+            "transfer.safety.max_tracking_error_m",
+            f.max_tracking_error_m,
+            R::positive(0.1, "m"),
+        )?;
+        check(
+            "transfer.safety.max_hold_control_ticks",
+            f64::from(f.max_hold_control_ticks),
+            R::closed(0.0, 10_000.0, "control ticks"),
+        )?;
+        check(
+            "transfer.safety.park_timeout_s",
+            f.park_timeout_s,
+            R::positive(60.0, "s"),
+        )?;
+        check(
+            "transfer.safety.park_tolerance_m",
+            f.park_tolerance_m,
+            R::positive(0.05, "m"),
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_errors_name_the_key() {
+        TransferConfig::default().validate().unwrap();
+        let mut c = TransferConfig::default();
+        c.contact.off_threshold_n = 20.0;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("transfer.contact.off_threshold_n") && e.contains("20"),
+            "{e}"
+        );
+        assert!(e.contains("(0, 15)"), "{e}");
+        let c = TransferConfig {
+            delay: DelayConfig::Polynomial {
+                order: 4,
+                delay_s: 0.001,
+            },
+            ..TransferConfig::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("transfer.delay.order") && e.contains("[0, 3]"),
+            "{e}"
+        );
+        let mut c = TransferConfig::default();
+        c.safety.max_force_bw = f64::NAN;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("transfer.safety.max_force_bw") && e.contains("NaN"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,493 @@
+//! The HiL loop: the signal flow of the paper's Figure 2, written once, over any [`Bench`].
+//!
+//! One base tick (0.2 ms, `dT_hat`) of a run:
+//!
+//! ```text
+//! model state k --interface command--> foot pose in the bench frame (frames.rs: anchored at
+//!   the foot point; swing shaping) --delay compensation--> plate pose (mounting)
+//!   --[every control_period_ticks: QP limiter -> IK -> leg loops]--> leg forces --> bench tick
+//! bench --sensor frame--> supervisor (NaN, force) --> tare, low-pass, leg frame, contact
+//!   --interface wrench--> model step k -> k+1
+//! ```
+//!
+//! Before the model starts, the platform moves from its neutral pose to the model's start
+//! pose, rests, and the sensor is tared ([`HilLoop::start`]). After the run, or after a
+//! safety stop, the platform lifts the foot and parks at its neutral pose ([`HilLoop::run`]).
+
+use stewart::{ActiveLimit, LimiterStatus, PlatformController, PlatformError, PlatformTick, Pose};
+use stewart::{StewartConfig, LEGS};
+use vpp_model::sim::{RunOutcome, RunTracker, StopRule};
+use vpp_model::{GaitEvent, Leg, LegPhase, Model, ModelConfig, ModelKind, ParamError, Sample};
+
+use crate::adapt::{Adapted, ForceAdaptation};
+use crate::bench::{Bench, BenchError, SensorFrame};
+use crate::config::TransferConfig;
+use crate::contact::ContactDetector;
+use crate::delay::DelayCompensator;
+use crate::frames::{FootGeometry, Mounting, SagittalPose};
+use crate::platform_loop::PlatformLoop;
+use crate::supervisor::{StopReason, Supervisor, SupervisorState};
+
+/// Why a HiL loop could not be built or started.
+#[derive(Debug, thiserror::Error)]
+pub enum HilError {
+    /// A model or transfer value is out of range.
+    #[error(transparent)]
+    Config(#[from] ParamError),
+    /// The platform config was refused.
+    #[error("platform: {0}")]
+    Platform(#[from] PlatformError),
+    /// The bench failed during start-up.
+    #[error("bench: {0}")]
+    Bench(#[from] BenchError),
+    /// The start pose puts the foot on the ground (or the sensor reads a load at rest).
+    #[error(
+        "the foot is loaded at the start pose ({load_n:.1} N along the pylon): the model's start \
+         state puts the prosthetic foot on the ground; valid is a start in right swing with the \
+         foot clear (transfer.swing.min_interface_height_m)"
+    )]
+    LoadedAtStart {
+        /// Axial load read after the tare, N.
+        load_n: f64,
+    },
+}
+
+/// Per-stride count of what the workspace limiter did (the "does the motion fit the platform"
+/// report).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct LimiterCounts {
+    /// Control ticks counted.
+    pub control_ticks: u64,
+    /// Ticks the desired pose passed unchanged.
+    pub unchanged: u64,
+    /// Ticks the desired pose was projected onto the feasible set.
+    pub limited: u64,
+    /// Ticks the limiter held.
+    pub held: u64,
+    /// Leg-ticks with a stroke limit active.
+    pub stroke_leg_ticks: u64,
+    /// Leg-ticks with a speed limit active.
+    pub speed_leg_ticks: u64,
+    /// Leg-ticks with an acceleration limit active.
+    pub accel_leg_ticks: u64,
+    /// Leg-ticks braking toward the target.
+    pub target_leg_ticks: u64,
+    /// Largest distance between the desired and the commanded (limited) pose, m.
+    pub max_pose_deviation_m: f64,
+    /// Largest rotation between the desired and the commanded pose, rad.
+    pub max_rotation_deviation_rad: f64,
+}
+
+impl LimiterCounts {
+    fn add(&mut self, desired: &Pose, tick: &PlatformTick) {
+        self.control_ticks += 1;
+        match tick.limited.status {
+            LimiterStatus::Unchanged => self.unchanged += 1,
+            LimiterStatus::Limited { .. } => self.limited += 1,
+            LimiterStatus::Held(_) => self.held += 1,
+        }
+        for a in tick.limited.active {
+            match a {
+                ActiveLimit::None => {}
+                ActiveLimit::StrokeMin | ActiveLimit::StrokeMax => self.stroke_leg_ticks += 1,
+                ActiveLimit::SpeedMin | ActiveLimit::SpeedMax => self.speed_leg_ticks += 1,
+                ActiveLimit::AccelMin | ActiveLimit::AccelMax => self.accel_leg_ticks += 1,
+                ActiveLimit::TargetMin | ActiveLimit::TargetMax => self.target_leg_ticks += 1,
+            }
+        }
+        let (dp, dr) = desired.distance_to(&tick.limited.pose);
+        self.max_pose_deviation_m = self.max_pose_deviation_m.max(dp);
+        self.max_rotation_deviation_rad = self.max_rotation_deviation_rad.max(dr);
+    }
+}
+
+/// What one model tick of a HiL run saw and did, handed to the run's sink.
+#[derive(Debug, Clone, Copy)]
+pub struct HilTick<'a> {
+    /// The model's sample (state at the tick, the interface wrench it took).
+    pub sample: &'a Sample,
+    /// Gait events at the tick.
+    pub events: &'a [Option<GaitEvent>; 4],
+    /// The bench's sensor frame of the tick.
+    pub frame: &'a SensorFrame,
+    /// Tared, filtered wrench and the interface wrench given to the model.
+    pub adapted: &'a Adapted,
+    /// The foot pose the model commands (after the swing shaping), bench frame.
+    pub foot_command: SagittalPose,
+    /// The foot pose sent to the limiter (after delay compensation), bench frame.
+    pub foot_desired: SagittalPose,
+    /// The foot pose the platform has, from the commanded (limited) plate pose, bench frame.
+    pub foot_limited: SagittalPose,
+    /// The controller's output, on control ticks.
+    pub control: Option<&'a PlatformTick>,
+}
+
+/// What a HiL run did.
+#[derive(Debug, Clone)]
+pub struct HilOutcome {
+    /// The model's run: events, gait cycles, fall, completion (model ticks).
+    pub model: RunOutcome,
+    /// Where the supervisor ended (safe after a normal end, or with the stop's reason).
+    pub supervisor: SupervisorState,
+    /// The limiter's counts over the whole run.
+    pub limiter: LimiterCounts,
+    /// The limiter's counts per gait cycle (`model.gait_cycles`), and for the part after the
+    /// last complete one.
+    pub limiter_per_stride: Vec<LimiterCounts>,
+    /// Bench ticks spent before the model started (approach, settle, tare).
+    pub start_ticks: u64,
+    /// Bench ticks spent parking after the run.
+    pub park_ticks: u64,
+    /// The tare, `[Fx, Fy, Fz, Tx, Ty, Tz]`, N and N m.
+    pub tare_bias: [f64; 6],
+    /// Largest leg tracking error over the run, m.
+    pub max_tracking_error_m: f64,
+    /// Largest tared interface force magnitude over the run, N.
+    pub max_interface_force_n: f64,
+}
+
+/// The swing shaping's memory: where and when the foot left the ground.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TakeOff {
+    pose: SagittalPose,
+    tick: u64,
+}
+
+/// The model, the transfer system and a bench, coupled.
+pub struct HilLoop<B: Bench> {
+    platform: PlatformLoop<B>,
+    model: Model,
+    model_foot_height_m: f64,
+    mounting: Mounting,
+    foot: FootGeometry,
+    config: TransferConfig,
+    adapt: ForceAdaptation,
+    delay: DelayCompensator,
+    supervisor: Supervisor,
+    park_pose: Pose,
+    last_target: SagittalPose,
+    last_desired: SagittalPose,
+    last_stance: bool,
+    take_off: Option<TakeOff>,
+    start_ticks: u64,
+    tare_bias: [f64; 6],
+}
+
+fn min_jerk(tau: f64) -> f64 {
+    let t = tau.clamp(0.0, 1.0);
+    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+}
+
+impl<B: Bench> HilLoop<B> {
+    /// Couples the amputee model of `model_config` with `bench` through the platform of
+    /// `stewart` mounted as `mounting`, with `foot` the sole geometry of the foot on the bench.
+    /// The bench must be at rest at the platform's neutral pose.
+    pub fn new(
+        model_config: &ModelConfig,
+        transfer: &TransferConfig,
+        stewart: &StewartConfig,
+        bench: B,
+        mounting: Mounting,
+        foot: FootGeometry,
+    ) -> Result<Self, HilError> {
+        model_config.validate()?;
+        transfer.validate()?;
+        let model = Model::new(model_config, ModelKind::Amputee)?;
+        let geometry = stewart::Geometry::new(&stewart.geometry, &stewart.legs)
+            .map_err(PlatformError::from)?;
+        let park_pose = geometry.neutral_pose();
+        let controller = PlatformController::new(stewart, &park_pose)?;
+        let platform =
+            PlatformLoop::new(bench, controller, u64::from(transfer.control_period_ticks));
+        let dt = platform.bench().base_tick_s();
+        let body_weight_n = model.mass_kg() * model.gravity_mps2();
+        Ok(Self {
+            adapt: ForceAdaptation::new(
+                &transfer.filter,
+                dt,
+                ContactDetector::new(&transfer.contact),
+            ),
+            delay: DelayCompensator::new(&transfer.delay, platform.control_period_s()),
+            supervisor: Supervisor::new(&transfer.safety, body_weight_n),
+            park_pose,
+            last_target: SagittalPose::default(),
+            last_desired: mounting.foot_pose(&park_pose),
+            last_stance: false,
+            take_off: None,
+            start_ticks: 0,
+            tare_bias: [0.0; 6],
+            platform,
+            model,
+            model_foot_height_m: model_config.amputated_leg.foot_height_m,
+            mounting,
+            foot,
+            config: transfer.clone(),
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The platform loop (bench and controller).
+    pub fn platform(&self) -> &PlatformLoop<B> {
+        &self.platform
+    }
+
+    /// The platform loop, mutable (tests inject faults through it).
+    pub fn platform_mut(&mut self) -> &mut PlatformLoop<B> {
+        &mut self.platform
+    }
+
+    /// The supervisor.
+    pub fn supervisor(&self) -> &Supervisor {
+        &self.supervisor
+    }
+
+    /// The mounting.
+    pub fn mounting(&self) -> &Mounting {
+        &self.mounting
+    }
+
+    /// The foot pose the model commands now, after the swing shaping (bench frame).
+    fn foot_target(&mut self) -> SagittalPose {
+        let cmd = self.model.interface_command();
+        let mut target = SagittalPose::from_command(&cmd, self.config.ground_origin_x_m);
+        target.z_m = self.foot.bench_height_m(&cmd, self.model_foot_height_m);
+        let tick = self.platform.tick();
+        if cmd.stance != self.last_stance {
+            self.delay.reset();
+            self.take_off = (!cmd.stance).then_some(TakeOff {
+                pose: self.last_target,
+                tick,
+            });
+            self.last_stance = cmd.stance;
+        }
+        if !cmd.stance {
+            let s = &self.config.swing;
+            if !self.touchdown_allowed(&cmd) {
+                let clear = self.foot.contact_height_m(target.pitch_rad) + s.clearance_m;
+                target.z_m = target.z_m.max(clear);
+            }
+            if let Some(t) = self.take_off {
+                let tau =
+                    (tick - t.tick) as f64 * self.platform.bench().base_tick_s() / s.retract_time_s;
+                if tau < 1.0 {
+                    let b = min_jerk(tau);
+                    let (from, to) = (t.pose.to_array(), target.to_array());
+                    let mut p = [0.0; 3];
+                    for i in 0..3 {
+                        p[i] = from[i] + b * (to[i] - from[i]);
+                    }
+                    p[1] += s.lift_m * (core::f64::consts::PI * tau).sin();
+                    target = SagittalPose::from_array(p);
+                }
+            }
+        }
+        self.last_target = target;
+        target
+    }
+
+    /// The model's touch-down guard (NOTES 4), seen from outside: the hip descends and the
+    /// left foot is behind the hip (or in the air). Until then the swing foot is kept clear of
+    /// the ground, so a contact cannot come before the model may take it.
+    fn touchdown_allowed(&self, cmd: &vpp_model::InterfaceCommand) -> bool {
+        let hip_x = cmd.position_m[0] - cmd.upper_length_m * cmd.axis_down[0];
+        cmd.velocity_mps[1] < 0.0
+            && match self.model.phase(Leg::Left) {
+                LegPhase::Swing => true,
+                LegPhase::Stance { foot_point_x_m } => foot_point_x_m < hip_x,
+            }
+    }
+
+    /// Moves the platform from its neutral pose to the model's start pose (minimum jerk), lets
+    /// it rest and tares the sensor over the end of the rest. Refuses a start with the foot
+    /// loaded.
+    pub fn start(&mut self) -> Result<(), HilError> {
+        let dt = self.platform.bench().base_tick_s();
+        let st = self.config.start;
+        let from = self.mounting.foot_pose(&self.park_pose);
+        self.last_stance = self.model.interface_command().stance;
+        let to = self.foot_target();
+        let approach = (st.approach_time_s / dt).round() as u64;
+        let settle = (st.settle_time_s / dt).round() as u64;
+        let tare = (st.tare_time_s / dt).round() as u64;
+        for k in 0..approach + settle {
+            let b = min_jerk(k as f64 / approach as f64);
+            let (f, t) = (from.to_array(), to.to_array());
+            let p = SagittalPose::from_array(std::array::from_fn(|i| f[i] + b * (t[i] - f[i])));
+            let pose = self.mounting.plate_pose(&p);
+            self.platform.step(|| pose)?;
+            if k >= approach + settle - tare {
+                self.adapt.accumulate_tare(&self.platform.frame().wrench);
+            }
+        }
+        self.tare_bias = self.adapt.finish_tare();
+        self.start_ticks = self.platform.tick();
+        self.last_desired = to;
+        let load_n = -self
+            .adapt
+            .adapt(&self.platform.frame().wrench)
+            .interface
+            .force_parallel_n;
+        if load_n.abs() > self.config.contact.on_threshold_n {
+            return Err(HilError::LoadedAtStart { load_n });
+        }
+        Ok(())
+    }
+
+    /// Runs the coupled loop until `stop` (or a fall, a safety stop, `max_model_ticks`), then
+    /// parks the platform. Every model tick goes to `sink`.
+    pub fn run(
+        &mut self,
+        stop: StopRule,
+        max_model_ticks: u64,
+        mut sink: impl FnMut(&HilTick),
+    ) -> HilOutcome {
+        let mut tracker = RunTracker::new(stop, self.model.time_step_s());
+        let mut limiter = LimiterCounts::default();
+        let mut stride = LimiterCounts::default();
+        let mut per_stride = Vec::new();
+        let mut max_err = 0.0f64;
+        let mut max_force = 0.0f64;
+        let mut sample = Sample::default();
+        let mut limited_foot = self.last_desired;
+        while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
+            let mut target = self.last_target;
+            let mut desired = self.last_desired;
+            let control = if self.platform.is_control_tick() {
+                target = self.foot_target();
+                desired = self.delay.compensate(&target);
+                self.last_desired = desired;
+                let pose = self.mounting.plate_pose(&desired);
+                let measured = self.platform.frame().leg_length_m;
+                let result = self.platform.step(|| pose);
+                if let Ok(Some(t)) = &result {
+                    limiter.add(&pose, t);
+                    stride.add(&pose, t);
+                    let err: [f64; LEGS] =
+                        std::array::from_fn(|i| t.limited.leg_lengths_m[i] - measured[i]);
+                    max_err = err.iter().fold(max_err, |m, e| m.max(e.abs()));
+                    limited_foot = self.mounting.foot_pose(&t.limited.pose);
+                    self.supervisor
+                        .check_control(self.platform.tick(), &err, t.limited.is_held());
+                }
+                result
+            } else {
+                let mounting = &self.mounting;
+                self.platform.step(|| mounting.plate_pose(&desired))
+            };
+            let control = match control {
+                Ok(c) => c,
+                Err(_) => {
+                    self.supervisor
+                        .stop(Some(StopReason::BenchFault), self.platform.tick());
+                    break;
+                }
+            };
+            let frame = self.platform.frame();
+            let adapted = self.adapt.adapt(&frame.wrench);
+            self.supervisor.check_frame(&frame, &adapted.wrench.force_n);
+            if !self.supervisor.is_running() {
+                break;
+            }
+            let f = adapted.wrench.force_n;
+            max_force = max_force.max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
+            let events = match self.model.step_into(&adapted.interface, &mut sample) {
+                Ok(e) => e,
+                Err(e) => {
+                    tracker.diverged(e);
+                    self.supervisor
+                        .stop(Some(StopReason::ModelDiverged), self.platform.tick());
+                    break;
+                }
+            };
+            sink(&HilTick {
+                sample: &sample,
+                events: &events,
+                frame: &frame,
+                adapted: &adapted,
+                foot_command: target,
+                foot_desired: desired,
+                foot_limited: limited_foot,
+                control: control.as_ref(),
+            });
+            let cycles = tracker.outcome().gait_cycles.len();
+            let done = tracker.observe(&sample, &events, self.model.tick());
+            if tracker.outcome().gait_cycles.len() > cycles {
+                per_stride.push(std::mem::take(&mut stride));
+            }
+            if done {
+                break;
+            }
+            if self.model.has_fallen() {
+                tracker.fell();
+                self.supervisor
+                    .stop(Some(StopReason::ModelFell), self.platform.tick());
+                break;
+            }
+        }
+        if stride.control_ticks > 0 {
+            per_stride.push(stride);
+        }
+        self.supervisor.stop(None, self.platform.tick());
+        let park_start = self.platform.tick();
+        self.park();
+        HilOutcome {
+            model: tracker.finish(),
+            supervisor: self.supervisor.state(),
+            limiter,
+            limiter_per_stride: per_stride,
+            start_ticks: self.start_ticks,
+            park_ticks: self.platform.tick() - park_start,
+            tare_bias: self.tare_bias,
+            max_tracking_error_m: max_err,
+            max_interface_force_n: max_force,
+        }
+    }
+
+    /// Drives the platform to its park pose (through the limiter, so within its limits) until
+    /// every leg is within `safety.park_tolerance_m` of its park length, slower than 1 mm/s, and
+    /// the foot unloaded; or until `safety.park_timeout_s`.
+    fn park(&mut self) {
+        let dt = self.platform.bench().base_tick_s();
+        let safety = *self.supervisor.config();
+        let park_lengths = self
+            .platform
+            .controller()
+            .geometry()
+            .leg_lengths_m(&self.park_pose);
+        let timeout = (safety.park_timeout_s / dt).round() as u64;
+        let pose = self.park_pose;
+        for _ in 0..timeout {
+            if self.platform.step(|| pose).is_err() {
+                break;
+            }
+            let frame = self.platform.frame();
+            let adapted = self.adapt.adapt(&frame.wrench);
+            let at_rest = (0..LEGS).all(|i| {
+                (frame.leg_length_m[i] - park_lengths[i]).abs() <= safety.park_tolerance_m
+                    && frame.leg_speed_mps[i].abs() <= 1e-3
+            });
+            if at_rest && !adapted.interface.contact {
+                self.supervisor.parked(self.platform.tick());
+                return;
+            }
+        }
+        self.supervisor.park_failed();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::min_jerk;
+
+    #[test]
+    fn min_jerk_profile() {
+        assert_eq!(min_jerk(0.0), 0.0);
+        assert_eq!(min_jerk(1.0), 1.0);
+        assert!((min_jerk(0.5) - 0.5).abs() < 1e-15);
+        assert_eq!(min_jerk(2.0), 1.0);
+    }
+}
