@@ -124,6 +124,10 @@ pub fn run_hil(
             heel_length_m: config.foot.heel_length_m,
             forefoot_length_m: config.foot.forefoot_length_m,
             height_m: config.foot.height_m,
+            axial_stiffness_n_per_m: config
+                .foot
+                .springs()
+                .map(|_| config.foot.flat_stiffness_n_per_m()),
         },
     )?;
     hil.start()?;

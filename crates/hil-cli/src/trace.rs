@@ -152,6 +152,10 @@ pub const HIL_COLUMNS: &[&str] = &[
     "foot_limited_x [m]",
     "foot_limited_z [m]",
     "foot_limited_pitch [rad]",
+    "foot_actual_x [m]",
+    "foot_actual_z [m]",
+    "foot_actual_pitch [rad]",
+    "force_correction [N]",
     "raw_fx [N]",
     "raw_fy [N]",
     "raw_fz [N]",
@@ -205,6 +209,8 @@ pub fn write_hil_row(w: &mut impl Write, t: &HilTick) -> std::io::Result<()> {
         .into_iter()
         .chain(t.foot_desired.to_array())
         .chain(t.foot_limited.to_array())
+        .chain(t.foot_actual.to_array())
+        .chain([t.force_correction_n])
         .chain(t.frame.wrench.to_array())
         .chain(t.adapted.wrench.to_array())
         .chain(t.frame.leg_length_m)

@@ -49,6 +49,10 @@ fn hil_loop<B: Bench>(config: &RunConfig, wrap: impl FnOnce(VirtualBench) -> B) 
             heel_length_m: config.foot.heel_length_m,
             forefoot_length_m: config.foot.forefoot_length_m,
             height_m: config.foot.height_m,
+            axial_stiffness_n_per_m: config
+                .foot
+                .springs()
+                .map(|_| config.foot.flat_stiffness_n_per_m()),
         },
     )
     .unwrap()
@@ -72,8 +76,7 @@ fn default_stride_completes_without_a_safety_stop() {
     assert!(!r.safety_stop());
     let m = r.sim.metrics.as_ref().unwrap();
     let bw = r.body_weight_n;
-    // The bands of the paper's HiL stride that this coupling meets (see the README for the
-    // vertical GRF's m-shape, which it does not).
+    // The bands around the paper's HiL stride.
     assert!((m.gait_cycle_s - 0.67).abs() <= 0.07, "{}", m.gait_cycle_s);
     assert!(
         (m.stance_right_pct - 85.0).abs() <= 7.0,
@@ -85,6 +88,16 @@ fn default_stride_completes_without_a_safety_stop() {
         "{}",
         m.com_oscillation_m
     );
+    assert!(m.grf_right_y_m_shape, "{:?}", m.grf_right_y_peaks_bw);
+    assert_eq!(
+        m.grf_right_y_peaks_bw.len(),
+        2,
+        "{:?}",
+        m.grf_right_y_peaks_bw
+    );
+    for p in &m.grf_right_y_peaks_bw {
+        assert!((75.0..=130.0).contains(p), "{:?}", m.grf_right_y_peaks_bw);
+    }
     assert!(m.grf_right_x_sign_change && m.grf_right_x_min_n < 0.0);
     assert!(m.grf_right_x_min_n.abs().max(m.grf_right_x_max_n) < 0.25 * bw);
     assert_eq!(

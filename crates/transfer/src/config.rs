@@ -26,6 +26,41 @@ pub struct SwingConfig {
     pub clearance_m: f64,
 }
 
+/// How the model's interface height becomes the bench foot's height.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rollover {
+    /// The bench holds the interface point at the model's height: the real foot's heel and toe
+    /// reach lower than the model's point foot when it is tilted, so it touches down earlier
+    /// and lifts the model during roll-over (the paper's bench; the CoM lift it reports).
+    ModelHeight,
+    /// The model's axial foot compression is mapped onto the foot below its unloaded contact
+    /// height at the same pitch ([`crate::FootGeometry::bench_height_m`]): the real foot is
+    /// loaded as the model's point foot would be; its roll-over does not lift the model.
+    MapCompression,
+}
+
+/// Correction of the measured force for the platform's tracking error (the force-correction
+/// method of real-time hybrid simulation, Nakashima and Masaoka 1999): the force the foot would
+/// exert at the commanded pose, `F_par,fed = F_par - k_hat ((p_actual - p_cmd) . e_up)`, with
+/// `k_hat` an estimate of the foot's axial stiffness, applied while the foot is in contact. It
+/// takes the platform's lag out of the force-position loop, whose gain `k_foot / k_u` is about
+/// 13 here.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum ForceCorrection {
+    /// The measured force is passed on.
+    None,
+    /// Correct by the tracking error along the pylon axis.
+    TrackingError {
+        /// Estimated axial stiffness of the foot, N/m. Absent: the foot's characterised
+        /// stiffness ([`crate::FootGeometry::axial_stiffness_n_per_m`]); a foot without one
+        /// (rigid) is then not corrected.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        stiffness_n_per_m: Option<f64>,
+    },
+}
+
 /// Bringing the bench from its neutral pose to the model's start pose, and the tare.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -46,10 +81,14 @@ pub struct TransferConfig {
     pub control_period_ticks: u32,
     /// Bench `x` of the model's foot point (the ground anchor), m.
     pub ground_origin_x_m: f64,
+    /// How the interface height is mapped onto the bench foot.
+    pub rollover: Rollover,
     /// Delay compensation of the pose command.
     pub delay: DelayConfig,
     /// Low-pass on the sensor channels.
     pub filter: FilterConfig,
+    /// Correction of the measured force for the tracking error.
+    pub force_correction: ForceCorrection,
     /// Contact detection.
     pub contact: ContactConfig,
     /// The foot's path in swing.
@@ -66,11 +105,15 @@ impl Default for TransferConfig {
         TransferConfig {
             control_period_ticks: 5,
             ground_origin_x_m: 0.0,
+            rollover: Rollover::MapCompression,
             delay: DelayConfig::Polynomial {
                 order: 2,
                 delay_s: 0.001,
             },
-            filter: FilterConfig::Butterworth2 { cutoff_hz: 300.0 },
+            filter: FilterConfig::Butterworth2 { cutoff_hz: 150.0 },
+            force_correction: ForceCorrection::TrackingError {
+                stiffness_n_per_m: None,
+            },
             contact: ContactConfig {
                 on_threshold_n: 15.0,
                 off_threshold_n: 8.0,
@@ -125,6 +168,16 @@ impl TransferConfig {
                 "transfer.filter.cutoff_hz",
                 cutoff_hz,
                 R::closed(1.0, 2000.0, "Hz"),
+            )?;
+        }
+        if let ForceCorrection::TrackingError {
+            stiffness_n_per_m: Some(stiffness_n_per_m),
+        } = self.force_correction
+        {
+            check(
+                "transfer.force_correction.stiffness_n_per_m",
+                stiffness_n_per_m,
+                R::closed(0.0, 1e7, "N/m"),
             )?;
         }
         let c = &self.contact;

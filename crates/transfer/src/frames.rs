@@ -104,6 +104,9 @@ pub struct FootGeometry {
     pub forefoot_length_m: f64,
     /// Sole below the interface point, m (> 0).
     pub height_m: f64,
+    /// The foot's axial stiffness pressed flat, N/m, as characterised on a stiffness test
+    /// (`None`: unknown or rigid). The force correction's default estimate.
+    pub axial_stiffness_n_per_m: Option<f64>,
 }
 
 impl FootGeometry {
@@ -243,6 +246,7 @@ mod tests {
             heel_length_m: 0.055,
             forefoot_length_m: 0.13,
             height_m: 0.16,
+            axial_stiffness_n_per_m: None,
         };
         assert!((f.contact_height_m(0.0) - 0.16).abs() < 1e-15);
         let b = 15f64.to_radians();

@@ -15,13 +15,13 @@
 //! safety stop, the platform lifts the foot and parks at its neutral pose ([`HilLoop::run`]).
 
 use stewart::{ActiveLimit, LimiterStatus, PlatformController, PlatformError, PlatformTick, Pose};
-use stewart::{StewartConfig, LEGS};
+use stewart::{FkSettings, StewartConfig, LEGS};
 use vpp_model::sim::{RunOutcome, RunTracker, StopRule};
 use vpp_model::{GaitEvent, Leg, LegPhase, Model, ModelConfig, ModelKind, ParamError, Sample};
 
 use crate::adapt::{Adapted, ForceAdaptation};
 use crate::bench::{Bench, BenchError, SensorFrame};
-use crate::config::TransferConfig;
+use crate::config::{ForceCorrection, Rollover, TransferConfig};
 use crate::contact::ContactDetector;
 use crate::delay::DelayCompensator;
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
@@ -118,6 +118,11 @@ pub struct HilTick<'a> {
     pub foot_desired: SagittalPose,
     /// The foot pose the platform has, from the commanded (limited) plate pose, bench frame.
     pub foot_limited: SagittalPose,
+    /// The foot pose measured (forward kinematics of the encoders), bench frame; the
+    /// commanded one where the force correction is off.
+    pub foot_actual: SagittalPose,
+    /// What the force correction added to `F_int,par`, N.
+    pub force_correction_n: f64,
     /// The controller's output, on control ticks.
     pub control: Option<&'a PlatformTick>,
 }
@@ -169,6 +174,8 @@ pub struct HilLoop<B: Bench> {
     last_desired: SagittalPose,
     last_stance: bool,
     take_off: Option<TakeOff>,
+    fk_guess: Pose,
+    actual_foot: SagittalPose,
     start_ticks: u64,
     tare_bias: [f64; 6],
 }
@@ -214,6 +221,8 @@ impl<B: Bench> HilLoop<B> {
             last_desired: mounting.foot_pose(&park_pose),
             last_stance: false,
             take_off: None,
+            fk_guess: park_pose,
+            actual_foot: mounting.foot_pose(&park_pose),
             start_ticks: 0,
             tare_bias: [0.0; 6],
             platform,
@@ -254,7 +263,9 @@ impl<B: Bench> HilLoop<B> {
     fn foot_target(&mut self) -> SagittalPose {
         let cmd = self.model.interface_command();
         let mut target = SagittalPose::from_command(&cmd, self.config.ground_origin_x_m);
-        target.z_m = self.foot.bench_height_m(&cmd, self.model_foot_height_m);
+        if self.config.rollover == Rollover::MapCompression {
+            target.z_m = self.foot.bench_height_m(&cmd, self.model_foot_height_m);
+        }
         let tick = self.platform.tick();
         if cmd.stance != self.last_stance {
             self.delay.reset();
@@ -267,7 +278,11 @@ impl<B: Bench> HilLoop<B> {
         if !cmd.stance {
             let s = &self.config.swing;
             if !self.touchdown_allowed(&cmd) {
-                let clear = self.foot.contact_height_m(target.pitch_rad) + s.clearance_m;
+                let clear = self
+                    .foot
+                    .contact_height_m(target.pitch_rad)
+                    .max(self.foot.contact_height_m(self.actual_foot.pitch_rad))
+                    + s.clearance_m;
                 target.z_m = target.z_m.max(clear);
             }
             if let Some(t) = self.take_off {
@@ -280,13 +295,58 @@ impl<B: Bench> HilLoop<B> {
                     for i in 0..3 {
                         p[i] = from[i] + b * (to[i] - from[i]);
                     }
-                    p[1] += s.lift_m * (core::f64::consts::PI * tau).sin();
+                    // Clear of the ground at the blended pitch and at the pitch the platform
+                    // has (it may lag the blend), plus the lift.
+                    let clear = self
+                        .foot
+                        .contact_height_m(p[2])
+                        .max(self.foot.contact_height_m(self.actual_foot.pitch_rad))
+                        + s.clearance_m;
+                    p[1] = p[1].max(clear) + s.lift_m * (core::f64::consts::PI * tau).sin();
                     target = SagittalPose::from_array(p);
                 }
             }
         }
         self.last_target = target;
         target
+    }
+
+    /// The measured foot pose and the force correction for the tracking error
+    /// ([`ForceCorrection`]): `-k_hat ((p_actual - p_target) . e_up)`, applied in contact, never
+    /// turning the foot's push into a pull. Err if the forward kinematics fail.
+    fn force_correction(
+        &mut self,
+        frame: &SensorFrame,
+        target: &SagittalPose,
+        adapted: &Adapted,
+    ) -> Result<(SagittalPose, f64), ()> {
+        let stiffness_n_per_m = match self.config.force_correction {
+            ForceCorrection::None => None,
+            ForceCorrection::TrackingError { stiffness_n_per_m } => {
+                stiffness_n_per_m.or(self.foot.axial_stiffness_n_per_m)
+            }
+        };
+        let Some(stiffness_n_per_m) = stiffness_n_per_m else {
+            return Ok((*target, 0.0));
+        };
+        let fk = self
+            .platform
+            .controller()
+            .geometry()
+            .forward_kinematics(&frame.leg_length_m, &self.fk_guess, &FkSettings::default())
+            .map_err(|_| ())?;
+        self.fk_guess = fk.pose;
+        let actual = self.mounting.foot_pose(&fk.pose);
+        self.actual_foot = actual;
+        let (s, c) = target.pitch_rad.sin_cos();
+        let along_up = (actual.x_m - target.x_m) * s + (actual.z_m - target.z_m) * c;
+        // Only where the model takes the force: in its stance, with the foot in contact.
+        if !adapted.interface.contact || !self.model.interface_command().stance {
+            return Ok((actual, 0.0));
+        }
+        let f = adapted.interface.force_parallel_n;
+        let corrected = (f - stiffness_n_per_m * along_up).min(0.0);
+        Ok((actual, corrected - f))
     }
 
     /// The model's touch-down guard (NOTES 4), seen from outside: the hip descends and the
@@ -354,10 +414,9 @@ impl<B: Bench> HilLoop<B> {
         let mut sample = Sample::default();
         let mut limited_foot = self.last_desired;
         while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
-            let mut target = self.last_target;
+            let target = self.foot_target();
             let mut desired = self.last_desired;
             let control = if self.platform.is_control_tick() {
-                target = self.foot_target();
                 desired = self.delay.compensate(&target);
                 self.last_desired = desired;
                 let pose = self.mounting.plate_pose(&desired);
@@ -387,11 +446,20 @@ impl<B: Bench> HilLoop<B> {
                 }
             };
             let frame = self.platform.frame();
-            let adapted = self.adapt.adapt(&frame.wrench);
+            let mut adapted = self.adapt.adapt(&frame.wrench);
             self.supervisor.check_frame(&frame, &adapted.wrench.force_n);
             if !self.supervisor.is_running() {
                 break;
             }
+            let (actual, correction) = match self.force_correction(&frame, &target, &adapted) {
+                Ok(c) => c,
+                Err(()) => {
+                    self.supervisor
+                        .stop(Some(StopReason::ForwardKinematics), self.platform.tick());
+                    break;
+                }
+            };
+            adapted.interface.force_parallel_n += correction;
             let f = adapted.wrench.force_n;
             max_force = max_force.max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
             let events = match self.model.step_into(&adapted.interface, &mut sample) {
@@ -411,6 +479,8 @@ impl<B: Bench> HilLoop<B> {
                 foot_command: target,
                 foot_desired: desired,
                 foot_limited: limited_foot,
+                foot_actual: actual,
+                force_correction_n: correction,
                 control: control.as_ref(),
             });
             let cycles = tracker.outcome().gait_cycles.len();

@@ -46,7 +46,7 @@ pub use bench::{
     Bench, BenchError, LegCommands, SensorFrame, Wrench, BASE_TICK_S, LEGS,
     TICKS_PER_CONTROL_PERIOD,
 };
-pub use config::{StartConfig, SwingConfig, TransferConfig};
+pub use config::{ForceCorrection, Rollover, StartConfig, SwingConfig, TransferConfig};
 pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};

@@ -56,6 +56,9 @@ pub enum StopReason {
     },
     /// The bench reported an error (diverged, hardware fault, refused a command).
     BenchFault,
+    /// The forward kinematics of the measured leg lengths failed (no pose, singular, wrong
+    /// assembly mode).
+    ForwardKinematics,
     /// The walking model fell (hip too low, trunk pitched too far, not walking forward).
     ModelFell,
     /// The walking model's state became non-finite.
@@ -85,6 +88,9 @@ impl std::fmt::Display for StopReason {
             ),
             StopReason::NonFiniteInput { what } => write!(f, "bench input {what} is not finite"),
             StopReason::BenchFault => write!(f, "the bench reported a fault"),
+            StopReason::ForwardKinematics => {
+                write!(f, "forward kinematics of the measured leg lengths failed")
+            }
             StopReason::ModelFell => write!(f, "the walking model fell"),
             StopReason::ModelDiverged => write!(f, "the walking model diverged"),
         }

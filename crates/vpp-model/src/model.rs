@@ -292,6 +292,8 @@ struct P {
     alpha_to: f64,
     /// dT_hat, s.
     dt: f64,
+    /// Minimum swing, in ticks.
+    min_swing_ticks: u64,
     /// Fall criterion: minimum hip height, m.
     min_hip: f64,
     /// Fall criterion: maximum |phi|, rad.
@@ -327,6 +329,8 @@ pub struct Model {
     right: LegPhase,
     dissipated_j: f64,
     fallen: bool,
+    /// Tick of each leg's last take-off (left, right), for the minimum swing.
+    last_take_off: [Option<u64>; 2],
     /// Hip and VPP of the current state (computed once per step).
     kin: Kin,
     /// Interface command of the current state and phases (computed once per step).
@@ -450,6 +454,7 @@ impl P {
             l_ff: c.cop_shift.forefoot_length_m,
             alpha_to: c.cop_shift.takeoff_angle_deg.to_radians(),
             dt: c.integration.time_step_s,
+            min_swing_ticks: (c.leg.min_swing_time_s / c.integration.time_step_s).round() as u64,
             min_hip: c.fall.min_hip_height_m,
             max_pitch: c.fall.max_trunk_pitch_rad,
         }
@@ -554,6 +559,7 @@ impl Model {
             right: LegPhase::Swing,
             dissipated_j: 0.0,
             fallen: false,
+            last_take_off: [None; 2],
             kin,
             command: InterfaceCommand::default(),
         };
@@ -698,7 +704,8 @@ impl Model {
     }
 
     /// NOTES 4: a swing leg may touch down only while the hip descends and the other foot is
-    /// behind the hip (or the other leg is in the air too).
+    /// behind the hip (or the other leg is in the air too), and not before the minimum swing
+    /// time after its take-off (`model.leg.min_swing_time_s`, checked in `update_phases`).
     fn touchdown_allowed(&self, other: LegPhase, hip: [f64; 2], hip_v: [f64; 2]) -> bool {
         hip_v[1] < 0.0
             && match other {
@@ -728,6 +735,7 @@ impl Model {
                 };
                 if off {
                     self.set_phase(leg, LegPhase::Swing);
+                    self.last_take_off[leg as usize] = Some(tick);
                     push(events, leg, EventKind::TakeOff, tick);
                 }
             }
@@ -737,7 +745,13 @@ impl Model {
                 Leg::Left => Leg::Right,
                 Leg::Right => Leg::Left,
             });
-            if self.phase(leg).is_stance() || !self.touchdown_allowed(other, hip, hip_v) {
+            // The minimum swing: no touch-down within min_swing_ticks of the leg's take-off.
+            let swinging_long_enough =
+                self.last_take_off[leg as usize].is_none_or(|t| tick - t >= self.p.min_swing_ticks);
+            if self.phase(leg).is_stance()
+                || !swinging_long_enough
+                || !self.touchdown_allowed(other, hip, hip_v)
+            {
                 continue;
             }
             let fp = if leg == Leg::Right && self.kind == ModelKind::Amputee {

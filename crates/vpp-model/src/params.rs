@@ -65,6 +65,11 @@ pub struct LegConfig {
     pub stiffness_n_per_m: f64,
     /// alpha_0: touch-down angle between leg and ground, degrees, in (0, 90).
     pub touchdown_angle_deg: f64,
+    /// Minimum swing: a leg that took off may not touch down again before this time, s
+    /// (absent: 0, no minimum). Without it a leg can take off and touch down again within one
+    /// tick, when its spring is back at rest length while its foot is still at the ground.
+    #[serde(default)]
+    pub min_swing_time_s: f64,
 }
 
 /// The right leg of the amputee model (Section 3.1.1, Eq. 8).
@@ -306,7 +311,7 @@ impl ModelConfig {
         let c = &self.cop_shift;
         let f = &self.analytic_foot;
         let i = &self.initial;
-        let checks: [(&'static str, f64, Range); 25] = [
+        let checks: [(&'static str, f64, Range); 26] = [
             ("model.body.mass_kg", b.mass_kg, R::positive(500.0, "kg")),
             (
                 "model.body.inertia_kg_m2",
@@ -342,6 +347,11 @@ impl ModelConfig {
                 "model.leg.touchdown_angle_deg",
                 l.touchdown_angle_deg,
                 R::open(0.0, 90.0, "deg"),
+            ),
+            (
+                "model.leg.min_swing_time_s",
+                l.min_swing_time_s,
+                R::closed(0.0, 1.0, "s"),
             ),
             (
                 "model.amputated_leg.upper_rest_length_m",
@@ -540,6 +550,7 @@ impl ModelConfig {
                 rest_length_m: 1.0,
                 stiffness_n_per_m: 5.4e3,
                 touchdown_angle_deg: 75.0,
+                min_swing_time_s: 0.05,
             },
             amputated_leg: AmputatedLegConfig {
                 upper_rest_length_m: 0.84,
