@@ -132,8 +132,21 @@ impl ForceAdaptation {
         self.bias
     }
 
-    /// One tick: tare, filter, leg frame, contact.
+    /// One tick: tare, filter, leg frame, contact on the measured load.
     pub fn adapt(&mut self, raw: &Wrench) -> Adapted {
+        let mut a = self.filter(raw);
+        a.interface.contact = self.detect(-a.interface.force_parallel_n);
+        a
+    }
+
+    /// Feeds the contact detector one tick's axial load, N (positive: the foot pushed toward
+    /// the hip); returns its decision.
+    pub fn detect(&mut self, load_n: f64) -> bool {
+        self.contact.update(load_n)
+    }
+
+    /// One tick without the contact detector: tare, filter, leg frame (`contact` false).
+    pub fn filter(&mut self, raw: &Wrench) -> Adapted {
         let mut w = raw.to_array();
         for (v, b) in w.iter_mut().zip(self.bias) {
             *v -= b;
@@ -144,9 +157,10 @@ impl ForceAdaptation {
             }
         }
         let wrench = Wrench::from_array(w);
-        let mut interface = interface_wrench(&wrench);
-        interface.contact = self.contact.update(-interface.force_parallel_n);
-        Adapted { wrench, interface }
+        Adapted {
+            wrench,
+            interface: interface_wrench(&wrench),
+        }
     }
 
     /// The contact detector's current decision.

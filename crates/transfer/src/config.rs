@@ -24,6 +24,10 @@ pub struct SwingConfig {
     /// hip), the swing foot is kept at least this far above the ground, m; then the hip's
     /// descent brings it down.
     pub clearance_m: f64,
+    /// A contact in swing counts as the touch-down only with the foot at its touch-down pitch
+    /// (the platform's pitch within this of the model's swing pitch), rad: a foot the platform
+    /// has not yet turned back from its take-off pose (toe still dragging) does not land.
+    pub touchdown_pitch_tolerance_rad: f64,
 }
 
 /// How the model's interface height becomes the bench foot's height.
@@ -123,6 +127,7 @@ impl Default for TransferConfig {
                 retract_time_s: 0.06,
                 lift_m: 0.01,
                 clearance_m: 0.003,
+                touchdown_pitch_tolerance_rad: 0.05,
             },
             start: StartConfig {
                 approach_time_s: 0.5,

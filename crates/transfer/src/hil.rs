@@ -320,6 +320,7 @@ impl<B: Bench> HilLoop<B> {
         target: &SagittalPose,
         adapted: &Adapted,
     ) -> Result<(SagittalPose, f64), ()> {
+        // (`adapted` carries the measured force; the contact is the detector's last decision.)
         let stiffness_n_per_m = match self.config.force_correction {
             ForceCorrection::None => None,
             ForceCorrection::TrackingError { stiffness_n_per_m } => {
@@ -341,7 +342,7 @@ impl<B: Bench> HilLoop<B> {
         let (s, c) = target.pitch_rad.sin_cos();
         let along_up = (actual.x_m - target.x_m) * s + (actual.z_m - target.z_m) * c;
         // Only where the model takes the force: in its stance, with the foot in contact.
-        if !adapted.interface.contact || !self.model.interface_command().stance {
+        if !self.adapt.in_contact() || !self.model.interface_command().stance {
             return Ok((actual, 0.0));
         }
         let f = adapted.interface.force_parallel_n;
@@ -446,7 +447,7 @@ impl<B: Bench> HilLoop<B> {
                 }
             };
             let frame = self.platform.frame();
-            let mut adapted = self.adapt.adapt(&frame.wrench);
+            let mut adapted = self.adapt.filter(&frame.wrench);
             self.supervisor.check_frame(&frame, &adapted.wrench.force_n);
             if !self.supervisor.is_running() {
                 break;
@@ -460,6 +461,14 @@ impl<B: Bench> HilLoop<B> {
                 }
             };
             adapted.interface.force_parallel_n += correction;
+            // Contact on the load the model takes: measured in swing (a touch-down is a measured
+            // event), corrected in stance (take-off when the commanded pose unloads the foot).
+            adapted.interface.contact = self.adapt.detect(-adapted.interface.force_parallel_n);
+            if !self.model.interface_command().stance {
+                // A touch-down needs the foot at its touch-down pitch.
+                let off = (actual.pitch_rad - target.pitch_rad).abs();
+                adapted.interface.contact &= off <= self.config.swing.touchdown_pitch_tolerance_rad;
+            }
             let f = adapted.wrench.force_n;
             max_force = max_force.max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
             let events = match self.model.step_into(&adapted.interface, &mut sample) {
