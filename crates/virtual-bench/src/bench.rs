@@ -19,79 +19,168 @@
 //!
 //! `z_base` is chosen so that the sole is `home_sole_clearance_m` above the
 //! ground at the neutral pose.
+//!
+//! # Fidelity (`physics.fidelity`)
+//!
+//! The sensor joint, the foot, the ground plate, the sensor model, the solver
+//! settings, the drive law (`F = clamp(F_cmd, +-F_max)`, limited in the
+//! direction of motion to `F_max (1 - |v| / v_0)`, minus viscous friction) and
+//! the encoders are the same code in both; the platform differs:
+//!
+//! * **full** (default): per leg a cylinder body on a universal joint at the
+//!   base (twist locked), a piston body on a prismatic joint in it, end stops
+//!   as the prismatic joint's limits, a spherical joint to the 25 kg top plate;
+//!   the drive force acts between piston and cylinder. 16 dynamic bodies and 21
+//!   joints, the foot's included.
+//! * **lean**: the top plate is the platform's one dynamic body (4 dynamic
+//!   bodies and 3 joints, the foot's included). Each leg is a
+//!   force element from its fixed base anchor to its top anchor: the drive
+//!   force and viscous friction at the top anchor along the unit vector base
+//!   -> top anchor, the reaction into the fixed frame; the end stops are stiff
+//!   one-sided spring-dampers (2e7 N/m, 1e4 N s/m) while a leg is outside
+//!   `[stroke_min, stroke_max]` (0.01 mm deep at rest under a 150 N drive;
+//!   the full scene's limits are rigid constraints). The piston's mass is a
+//!   point mass at the top anchor; the weights of cylinder and piston put on
+//!   the top joint the sideways force they put there in the full scene (a
+//!   rigid leg pivoting at the base), so the statics are the full scene's.
+//!   Leg lengths and speeds come from the plate's pose and twist by exact
+//!   geometry (`|top anchor - base anchor|`, the top anchor's velocity along
+//!   the leg), quantised by the same encoders. About a third of full's cost
+//!   per tick; the rest is the foot, the sensor joint and the contacts, which
+//!   both share (the foot rig alone costs 92 % of a lean tick).
+//!
+//! What lean leaves out, and why that is small: the legs' inertia about their
+//! base joints (a leg rotating sideways is worth ~1.8 kg at its top anchor,
+//! lean puts the piston's 2.5 kg there, in every direction: along the leg
+//! exact, sideways ~0.7 kg per leg too heavy, on a ~41 kg platform), the
+//! gyroscopic and Coriolis terms of the rotating legs (quadratic in the leg
+//! rates, below 0.5 m/s), the joints' compliance (rapier's joint constraints
+//! yield by um) and any joint friction (the full scene has none either: its
+//! joints are ideal; the drives' viscous friction is in both). Measured against
+//! full (`tests/lean.rs`): on a 2 Hz, 20 mm sine in the air the plates stay
+//! within 0.001 mm and the true force within 0.03 N; pressing the foot 5 mm
+//! and rolling it +-10 deg, within 0.012 mm, 0.03 mrad and 4.3 N (1.5 % of the
+//! 294 N body weight); a 10 mm sideways step overshoots 9.0 % (full 7.1 %).
+//! Per tick (foot in contact): lean 14 us, full 43 us on the project's 2-core
+//! machine with the other core busy (183k vs 593k instructions).
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use rapier3d_f64::glamx::{DQuat, DVec3};
+use nalgebra::Vector3;
+use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::prelude::*;
 use stewart::{Geometry, Pose as StewartPose, StewartConfig, LEGS};
-use transfer::{Bench, BenchError, LegCommands, SensorFrame, Wrench, BASE_TICK_S};
+use transfer::{Bench, BenchError, LegCommands, SensorFrame, Wrench};
 
-use crate::config::{BenchConfig, ConfigError, FootConfig};
-use crate::foot::{
-    build_foot, flip_x, ground_contact, sensor_wrench, FootHandles, FOOT_GROUP, GROUND_GROUP,
+use crate::config::{BenchConfig, ConfigError, Fidelity, FootConfig, MountConfig};
+use crate::foot::{build_foot, ground_contact, sensor_wrench, FootHandles};
+use crate::legs::{insert_full_legs, LeanLegs, LegBodies, LegMasses};
+use crate::scene::{
+    configure_world, flip_x, insert_ground_plate, to_glam_pose, to_glam_v, to_na_v, to_stewart_pose,
 };
 use crate::sensor::SensorModel;
 
-/// Sets the rapier parameters shared by the bench and the rig.
-pub(crate) fn configure_world(world: &mut PhysicsWorld, cfg: &BenchConfig) {
-    world.gravity = DVec3::new(0.0, 0.0, -cfg.physics.gravity_mps2);
-    let ip = &mut world.integration_parameters;
-    ip.dt = BASE_TICK_S;
-    ip.num_solver_iterations = cfg.physics.substeps;
-    ip.num_internal_pgs_iterations = cfg.physics.pgs_iterations;
-    ip.normalized_allowed_linear_error = cfg.physics.allowed_penetration_m;
-    ip.contact_recycling = false;
-    ip.length_unit = 1.0;
-    let soft = SpringCoefficients {
-        natural_frequency: cfg.physics.contact_natural_frequency_hz,
-        damping_ratio: cfg.physics.contact_damping_ratio,
-    };
-    ip.contact_softness = soft;
-    ip.static_contact_softness = soft;
-}
-
-pub(crate) fn to_glam_v(v: &Vector3<f64>) -> DVec3 {
-    DVec3::new(v.x, v.y, v.z)
-}
-
-pub(crate) fn to_na_v(v: DVec3) -> Vector3<f64> {
-    Vector3::new(v.x, v.y, v.z)
-}
-
-fn to_glam_pose(p: &StewartPose) -> Pose {
-    let q = p.rotation.quaternion();
-    Pose::from_parts(
-        to_glam_v(&p.translation_m),
-        DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize(),
-    )
-}
-
-fn to_stewart_pose(p: &Pose) -> StewartPose {
-    let q = p.rotation;
-    StewartPose::new(
-        to_na_v(p.translation),
-        UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z)),
-    )
-}
-
+/// The legs in the scene, per fidelity.
 #[derive(Debug, Clone)]
-struct Leg {
-    cylinder: RigidBodyHandle,
-    piston: RigidBodyHandle,
-    base_world: DVec3,
+enum Legs {
+    /// Cylinder and piston bodies on joints.
+    Full([LegBodies; LEGS]),
+    /// Force elements on the plate.
+    Lean(LeanLegs),
+}
+
+/// The drives' plant parameters.
+#[derive(Debug, Clone, Copy)]
+struct Drives {
+    max_force_n: f64,
+    no_load_speed_mps: Option<f64>,
+    damping_n_s_per_m: f64,
+}
+
+/// The mount's frames at the neutral pose: base B, top plate P in the world,
+/// sensor S on the plate.
+struct MountFrames {
+    t_wb: Pose,
+    t_wp: Pose,
+    t_ps: Pose,
+}
+
+impl MountFrames {
+    fn new(geometry: &Geometry, m: &MountConfig, foot: &FootConfig) -> Self {
+        let z_base =
+            m.home_sole_clearance_m + foot.height_m + m.sensor_offset_m + geometry.neutral_height_m;
+        let t_wb = Pose::from_parts(DVec3::new(0.0, 0.0, z_base), flip_x());
+        let t_wp = t_wb * to_glam_pose(&geometry.neutral_pose());
+        let t_ps = Pose::from_parts(DVec3::new(0.0, 0.0, m.sensor_offset_m), flip_x());
+        Self { t_wb, t_wp, t_ps }
+    }
+}
+
+/// The top plate's own mass properties: a disk of `mass_kg` and `radius_m`,
+/// CoM at the P origin.
+fn plate_disk(mass_kg: f64, radius_m: f64) -> MassProperties {
+    let (m, r) = (mass_kg, radius_m);
+    MassProperties::new(
+        DVec3::ZERO,
+        m,
+        DVec3::new(0.25 * m * r * r, 0.25 * m * r * r, 0.5 * m * r * r),
+    )
+}
+
+/// Inserts the top plate at `t_wp` with `mass`.
+fn insert_plate(world: &mut PhysicsWorld, t_wp: Pose, mass: MassProperties) -> RigidBodyHandle {
+    world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .pose(t_wp)
+            .can_sleep(false)
+            .additional_mass_properties(mass),
+    )
+}
+
+/// Inserts the top plate and the legs in `bench.physics.fidelity`: full, the
+/// plate (a disk) and the leg bodies and joints; lean, the plate with the legs'
+/// lumped masses.
+fn insert_platform(
+    world: &mut PhysicsWorld,
+    bench: &BenchConfig,
+    geometry: &Geometry,
+    base_world: &[DVec3; LEGS],
+    frames: &MountFrames,
+) -> (RigidBodyHandle, Legs) {
+    let d = &bench.drives;
+    let masses = LegMasses {
+        cylinder_kg: d.cylinder_mass_kg,
+        piston_kg: d.piston_mass_kg.unwrap_or(geometry.leg_moving_mass_kg),
+    };
+    let disk = plate_disk(
+        d.top_plate_mass_kg.unwrap_or(geometry.platform_mass_kg),
+        bench.mount.top_plate_radius_m,
+    );
+    match bench.physics.fidelity {
+        Fidelity::Full => {
+            let plate = insert_plate(world, frames.t_wp, disk);
+            let legs = insert_full_legs(world, plate, geometry, base_world, frames.t_wp, masses);
+            (plate, Legs::Full(legs))
+        }
+        Fidelity::Lean => {
+            let mut lean = LeanLegs::new(geometry, masses, world.gravity);
+            let mass = disk + lean.lumped_mass_properties();
+            lean.set_plate_com(mass.local_com);
+            (insert_plate(world, frames.t_wp, mass), Legs::Lean(lean))
+        }
+    }
 }
 
 /// The virtual bench (implements [`transfer::Bench`]).
 pub struct VirtualBench {
     world: PhysicsWorld,
     geometry: Geometry,
+    fidelity: Fidelity,
     t_wb: Pose,
-    legs: [Leg; LEGS],
+    /// Base anchors in the world, m.
+    base_world: [DVec3; LEGS],
+    legs: Legs,
     plate: RigidBodyHandle,
     foot: FootHandles,
-    max_force_n: f64,
-    no_load_speed_mps: Option<f64>,
-    damping_n_s_per_m: f64,
+    drives: Drives,
     encoder_resolution_m: f64,
     command_n: [f64; LEGS],
     applied_n: [f64; LEGS],
@@ -101,13 +190,9 @@ pub struct VirtualBench {
     tick: u64,
 }
 
-fn rod_inertia(m: f64, len: f64, radius: f64) -> DVec3 {
-    let perp = m * (len * len / 12.0 + radius * radius / 4.0);
-    DVec3::new(0.5 * m * radius * radius, perp, perp)
-}
-
 impl VirtualBench {
-    /// Builds the bench at the platform's neutral pose, at rest.
+    /// Builds the bench at the platform's neutral pose, at rest, in the
+    /// fidelity `bench.physics.fidelity`.
     pub fn new(
         stewart: &StewartConfig,
         bench: &BenchConfig,
@@ -118,126 +203,37 @@ impl VirtualBench {
         let geometry = Geometry::new(&stewart.geometry, &stewart.legs)
             .map_err(|e| ConfigError::Stewart(e.to_string()))?;
         let d = &bench.drives;
-        let max_force_n = d.max_force_n.unwrap_or(geometry.limits.max_force_n);
-        let piston_mass = d.piston_mass_kg.unwrap_or(geometry.leg_moving_mass_kg);
-        let plate_mass = d.top_plate_mass_kg.unwrap_or(geometry.platform_mass_kg);
-
+        let drives = Drives {
+            max_force_n: d.max_force_n.unwrap_or(geometry.limits.max_force_n),
+            no_load_speed_mps: d.no_load_speed_mps,
+            damping_n_s_per_m: d.viscous_damping_n_s_per_m,
+        };
         let mut world = PhysicsWorld::new();
         configure_world(&mut world, bench);
-
-        // Ground plate, top surface at z = 0.
         let g = &bench.ground;
-        let ground = world.insert_body(RigidBodyBuilder::fixed());
-        world.insert_collider(
-            ColliderBuilder::cuboid(g.half_length_m, g.half_width_m, 0.01)
-                .translation(DVec3::new(0.0, 0.0, -0.01))
-                .friction(g.friction)
-                .collision_groups(InteractionGroups::new(
-                    GROUND_GROUP,
-                    FOOT_GROUP,
-                    InteractionTestMode::And,
-                )),
-            Some(ground),
+        insert_ground_plate(&mut world, g, g.half_length_m, 0.0);
+        let frames = MountFrames::new(&geometry, &bench.mount, foot);
+        let base_world: [DVec3; LEGS] =
+            std::array::from_fn(|i| frames.t_wb * to_glam_v(&geometry.base_anchors_m[i]));
+        let (plate, legs) = insert_platform(&mut world, bench, &geometry, &base_world, &frames);
+        let foot_h = build_foot(
+            &mut world,
+            plate,
+            frames.t_ps,
+            frames.t_wp * frames.t_ps,
+            foot,
+            &bench.sensor,
         );
-
-        let m = &bench.mount;
-        let z_base =
-            m.home_sole_clearance_m + foot.height_m + m.sensor_offset_m + geometry.neutral_height_m;
-        let t_wb = Pose::from_parts(DVec3::new(0.0, 0.0, z_base), flip_x());
-        let t_wp = t_wb * to_glam_pose(&geometry.neutral_pose());
-        let t_ps = Pose::from_parts(DVec3::new(0.0, 0.0, m.sensor_offset_m), flip_x());
-
-        // Top plate: a disk, CoM at the P origin.
-        let r = m.top_plate_radius_m;
-        let plate = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .pose(t_wp)
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    DVec3::ZERO,
-                    plate_mass,
-                    DVec3::new(
-                        0.25 * plate_mass * r * r,
-                        0.25 * plate_mass * r * r,
-                        0.5 * plate_mass * r * r,
-                    ),
-                )),
-        );
-
-        let frame_body = world.insert_body(RigidBodyBuilder::fixed());
-        let lmin = geometry.limits.stroke_min_length_m;
-        let lmax = geometry.limits.stroke_max_length_m;
-        let legs: [Leg; LEGS] = std::array::from_fn(|i| {
-            let a = t_wb * to_glam_v(&geometry.base_anchors_m[i]);
-            let p = t_wp * to_glam_v(&geometry.top_anchors_m[i]);
-            let len = (p - a).length();
-            let u = (p - a) / len;
-            let q = DQuat::from_rotation_arc(DVec3::X, u);
-            let cyl_len = 0.5 * lmin;
-            let cylinder = world.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .pose(Pose::from_parts(a, q))
-                    .can_sleep(false)
-                    .additional_mass_properties(MassProperties::new(
-                        DVec3::new(0.5 * cyl_len, 0.0, 0.0),
-                        d.cylinder_mass_kg,
-                        rod_inertia(d.cylinder_mass_kg, cyl_len, 0.05),
-                    )),
-            );
-            let rod_len = 0.5 * lmin;
-            let piston = world.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .pose(Pose::from_parts(p, q))
-                    .can_sleep(false)
-                    .additional_mass_properties(MassProperties::new(
-                        DVec3::new(-0.5 * rod_len, 0.0, 0.0),
-                        piston_mass,
-                        rod_inertia(piston_mass, rod_len, 0.02),
-                    )),
-            );
-            // Universal joint at the base: all translations and the twist about
-            // the leg axis locked.
-            let universal =
-                GenericJointBuilder::new(JointAxesMask::LIN_AXES | JointAxesMask::ANG_X)
-                    .local_frame1(Pose::from_parts(a, q))
-                    .local_frame2(Pose::IDENTITY)
-                    .contacts_enabled(false)
-                    .build();
-            world.insert_impulse_joint(frame_body, cylinder, universal);
-            // Prismatic drive with end stops at the stroke limits.
-            let prismatic = PrismaticJointBuilder::new(DVec3::X)
-                .local_anchor1(DVec3::new(len, 0.0, 0.0))
-                .local_anchor2(DVec3::ZERO)
-                .limits([lmin - len, lmax - len])
-                .contacts_enabled(false)
-                .build();
-            world.insert_impulse_joint(cylinder, piston, prismatic);
-            // Spherical joint at the top plate.
-            let spherical = SphericalJointBuilder::new()
-                .local_anchor1(DVec3::ZERO)
-                .local_anchor2(to_glam_v(&geometry.top_anchors_m[i]))
-                .contacts_enabled(false)
-                .build();
-            world.insert_impulse_joint(piston, plate, spherical);
-            Leg {
-                cylinder,
-                piston,
-                base_world: a,
-            }
-        });
-
-        let foot_h = build_foot(&mut world, plate, t_ps, t_wp * t_ps, foot, &bench.sensor);
-
         let mut bench_out = Self {
             world,
             geometry,
-            t_wb,
+            fidelity: bench.physics.fidelity,
+            t_wb: frames.t_wb,
+            base_world,
             legs,
             plate,
             foot: foot_h,
-            max_force_n,
-            no_load_speed_mps: d.no_load_speed_mps,
-            damping_n_s_per_m: d.viscous_damping_n_s_per_m,
+            drives,
             encoder_resolution_m: bench.encoders.resolution_m,
             command_n: [0.0; LEGS],
             applied_n: [0.0; LEGS],
@@ -248,6 +244,11 @@ impl VirtualBench {
         };
         bench_out.frame = bench_out.sample_frame(false);
         Ok(bench_out)
+    }
+
+    /// The fidelity the bench simulates the platform in.
+    pub fn fidelity(&self) -> Fidelity {
+        self.fidelity
     }
 
     /// The validated hexapod geometry.
@@ -319,7 +320,7 @@ impl VirtualBench {
 
     /// Drive force limit, N.
     pub fn drive_max_force_n(&self) -> f64 {
-        self.max_force_n
+        self.drives.max_force_n
     }
 
     /// Mass below the sensor (foot + sensor lower half), kg.
@@ -327,26 +328,88 @@ impl VirtualBench {
         self.foot.load_mass_kg
     }
 
-    fn leg_state(&self, i: usize) -> (f64, f64, DVec3) {
-        let leg = &self.legs[i];
-        let piston = &self.world.bodies[leg.piston];
-        let p = piston.translation();
-        let d = p - leg.base_world;
+    /// Leg `i`'s length (base to top joint centre), speed (positive extending)
+    /// and unit vector base -> top anchor, in the world; `p` its top anchor.
+    fn leg_state_at(&self, i: usize) -> (f64, f64, DVec3, DVec3) {
+        let (body, p) = match &self.legs {
+            Legs::Full(bodies) => {
+                let piston = &self.world.bodies[bodies[i].piston];
+                (piston, piston.translation())
+            }
+            Legs::Lean(lean) => {
+                let plate = &self.world.bodies[self.plate];
+                (plate, lean.top_anchor_world(plate.position(), i))
+            }
+        };
+        let d = p - self.base_world[i];
         let len = d.length();
         let u = d / len;
-        let v = piston.velocity_at_point(p).dot(u);
+        let v = body.velocity_at_point(p).dot(u);
+        (len, v, u, p)
+    }
+
+    fn leg_state(&self, i: usize) -> (f64, f64, DVec3) {
+        let (len, v, u, _) = self.leg_state_at(i);
         (len, v, u)
     }
 
     fn drive_force(&self, i: usize, speed: f64) -> f64 {
-        let mut f = self.command_n[i].clamp(-self.max_force_n, self.max_force_n);
-        if let Some(v0) = self.no_load_speed_mps {
+        let max = self.drives.max_force_n;
+        let mut f = self.command_n[i].clamp(-max, max);
+        if let Some(v0) = self.drives.no_load_speed_mps {
             if f * speed > 0.0 {
-                let avail = self.max_force_n * (1.0 - speed.abs() / v0).max(0.0);
+                let avail = max * (1.0 - speed.abs() / v0).max(0.0);
                 f = f.clamp(-avail, avail);
             }
         }
         f
+    }
+
+    /// Full scene: each drive's force (plus viscous friction) on its piston,
+    /// the reaction on its cylinder.
+    fn apply_full_leg_forces(&mut self, bodies: &[LegBodies; LEGS]) {
+        for (i, leg) in bodies.iter().enumerate() {
+            let (_, speed, u) = self.leg_state(i);
+            let f = self.drive_force(i, speed);
+            self.applied_n[i] = f;
+            let total = f - self.drives.damping_n_s_per_m * speed;
+            let b = &mut self.world.bodies[leg.piston];
+            b.reset_forces(false);
+            b.add_force(u * total, true);
+            let c = &mut self.world.bodies[leg.cylinder];
+            c.reset_forces(false);
+            c.add_force(-u * total, true);
+        }
+    }
+
+    /// Lean scene: each leg's drive force, viscous friction and end stop along
+    /// the leg at its top anchor, plus the legs' gravity correction
+    /// ([`LeanLegs`]), on the plate; the reactions go into the fixed frame.
+    fn apply_lean_leg_forces(&mut self) {
+        let Legs::Lean(lean) = &self.legs else {
+            unreachable!("lean legs")
+        };
+        // About the plate's centre of mass, from its pose: rapier's own
+        // world CoM is not set before the first step.
+        let com = lean.plate_com_world(self.world.bodies[self.plate].position());
+        let (mut force, mut torque) = (DVec3::ZERO, DVec3::ZERO);
+        let mut applied_n = [0.0; LEGS];
+        for (i, a) in applied_n.iter_mut().enumerate() {
+            let (len, speed, u, p) = self.leg_state_at(i);
+            let f = self.drive_force(i, speed);
+            *a = f;
+            let along =
+                f - self.drives.damping_n_s_per_m * speed + lean.end_stop_force_n(len, speed);
+            let leg = u * along + lean.gravity_correction_n(u, len);
+            force += leg;
+            torque += (p - com).cross(leg);
+        }
+        self.applied_n = applied_n;
+        let plate = &mut self.world.bodies[self.plate];
+        plate.reset_forces(false);
+        plate.reset_torques(false);
+        plate.add_force(force, true);
+        plate.add_torque(torque, true);
     }
 
     fn sample_frame(&mut self, sample_sensor: bool) -> SensorFrame {
@@ -409,18 +472,12 @@ impl Bench for VirtualBench {
     }
 
     fn step(&mut self) -> Result<(), BenchError> {
-        for i in 0..LEGS {
-            let (_, speed, u) = self.leg_state(i);
-            let f = self.drive_force(i, speed);
-            self.applied_n[i] = f;
-            let total = f - self.damping_n_s_per_m * speed;
-            let (cyl, pis) = (self.legs[i].cylinder, self.legs[i].piston);
-            let b = &mut self.world.bodies[pis];
-            b.reset_forces(false);
-            b.add_force(u * total, true);
-            let c = &mut self.world.bodies[cyl];
-            c.reset_forces(false);
-            c.add_force(-u * total, true);
+        match &self.legs {
+            Legs::Full(bodies) => {
+                let bodies = *bodies;
+                self.apply_full_leg_forces(&bodies);
+            }
+            Legs::Lean(_) => self.apply_lean_leg_forces(),
         }
         self.world.step();
         self.tick += 1;

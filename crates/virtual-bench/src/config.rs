@@ -116,6 +116,27 @@ pub struct PhysicsConfig {
     pub contact_natural_frequency_hz: f64,
     /// Damping ratio of rapier's contact regularisation, -.
     pub contact_damping_ratio: f64,
+    /// How the hexapod's legs are simulated (`"full"` or `"lean"`; absent:
+    /// `"full"`). See [`Fidelity`].
+    #[serde(default)]
+    pub fidelity: Fidelity,
+}
+
+/// Fidelity of the platform in the rapier scene (`physics.fidelity`). The
+/// sensor joint, the foot, the ground and the sensor model are the same in
+/// both; see the module docs of [`crate::bench`] for what lean leaves out.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Fidelity {
+    /// Every leg is a cylinder and a piston body on a universal, a prismatic
+    /// (with the end stops as joint limits) and a spherical joint.
+    #[default]
+    Full,
+    /// The legs are force elements between the fixed base anchors and the top
+    /// plate, the plate the one dynamic body of the platform, the pistons'
+    /// masses lumped into it at the top anchors, the end stops stiff one-sided
+    /// spring-dampers: about a third of full's cost per tick.
+    Lean,
 }
 
 /// Mounting of the inverted hexapod above the ground plate.
@@ -588,6 +609,31 @@ mod tests {
     fn shipped_configs_parse_and_validate() {
         BenchConfig::default_config();
         assert_eq!(FootConfig::shipped().len(), 3);
+    }
+
+    #[test]
+    fn fidelity_defaults_to_full_parses_lean_and_refuses_others() {
+        let text = include_str!("../../../configs/bench-default.toml");
+        assert_eq!(
+            BenchConfig::default_config().physics.fidelity,
+            Fidelity::Full
+        );
+        let absent: String = text
+            .lines()
+            .filter(|l| !l.starts_with("fidelity"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(absent, text);
+        let c = BenchConfig::from_toml_str(&absent).unwrap();
+        assert_eq!(c.physics.fidelity, Fidelity::Full);
+        let lean = text.replace("fidelity = \"full\"", "fidelity = \"lean\"");
+        let c = BenchConfig::from_toml_str(&lean).unwrap();
+        assert_eq!(c.physics.fidelity, Fidelity::Lean);
+        let bad = text.replace("fidelity = \"full\"", "fidelity = \"medium\"");
+        let e = BenchConfig::from_toml_str(&bad).unwrap_err();
+        assert!(matches!(e, ConfigError::Parse(_)), "{e}");
+        let s = e.to_string();
+        assert!(s.contains("medium") && s.contains("lean"), "{s}");
     }
 
     #[test]

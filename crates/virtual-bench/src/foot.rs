@@ -20,7 +20,7 @@
 //! those of frame1 (S), the torque is about the origin of S, and it acts on the
 //! mount, i.e. it is the wrench the foot exerts on the platform.
 
-use rapier3d_f64::glamx::{DQuat, DVec3};
+use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::prelude::*;
 use transfer::Wrench;
 
@@ -332,9 +332,4 @@ pub fn ground_contact(world: &PhysicsWorld, foot: &FootHandles) -> (DVec3, f64) 
         }
     }
     (force, depth)
-}
-
-/// Rotation about x by pi (flips z and y).
-pub(crate) fn flip_x() -> DQuat {
-    DQuat::from_rotation_x(std::f64::consts::PI)
 }

@@ -9,6 +9,9 @@
 //! * [`VirtualBench`] implements [`transfer::Bench`]: apply the six leg force
 //!   commands (from `stewart`'s leg controllers), step one tick, read a
 //!   [`transfer::SensorFrame`] (encoders, drive forces, sensor wrench).
+//!   [`Fidelity`] (`physics.fidelity`): `Full` simulates every leg's bodies
+//!   and joints, `Lean` makes the legs force elements on the top plate (a
+//!   third of the cost per tick; see [`bench`]).
 //! * [`FootRig`]: the same foot and sensor on a simple rig, for static checks
 //!   and force-deflection curves.
 //! * [`BenchConfig`] (`configs/bench-default.toml`), [`FootConfig`]
@@ -37,13 +40,15 @@
 pub mod bench;
 pub mod config;
 pub mod foot;
+mod legs;
 pub mod rig;
+mod scene;
 pub mod sensor;
 
 pub use bench::VirtualBench;
 pub use config::{
-    BenchConfig, ConfigError, DriveConfig, EncoderConfig, FootConfig, FootSprings, GroundConfig,
-    MountConfig, PhysicsConfig, SensorConfig,
+    BenchConfig, ConfigError, DriveConfig, EncoderConfig, Fidelity, FootConfig, FootSprings,
+    GroundConfig, MountConfig, PhysicsConfig, SensorConfig,
 };
 pub use rig::{FootRig, RigMode, RigSupport};
 pub use sensor::SensorModel;

@@ -14,10 +14,8 @@ use rapier3d_f64::prelude::*;
 use transfer::{Wrench, BASE_TICK_S};
 
 use crate::config::{check, check_pos, BenchConfig, ConfigError, FootConfig};
-use crate::foot::{
-    attach_payload, build_foot, ground_contact, sensor_wrench, FootHandles, FOOT_GROUP,
-    GROUND_GROUP,
-};
+use crate::foot::{attach_payload, build_foot, ground_contact, sensor_wrench, FootHandles};
+use crate::scene::{configure_world, insert_ground_plate};
 use crate::sensor::SensorModel;
 
 /// What the foot stands on.
@@ -111,19 +109,8 @@ impl FootRig {
             }
         };
         let mut world = PhysicsWorld::new();
-        crate::bench::configure_world(&mut world, bench);
-        let ground = world.insert_body(RigidBodyBuilder::fixed());
-        world.insert_collider(
-            ColliderBuilder::cuboid(half_x_m, g.half_width_m, 0.01)
-                .translation(DVec3::new(centre_x_m, 0.0, -0.01))
-                .friction(g.friction)
-                .collision_groups(InteractionGroups::new(
-                    GROUND_GROUP,
-                    FOOT_GROUP,
-                    InteractionTestMode::And,
-                )),
-            Some(ground),
-        );
+        configure_world(&mut world, bench);
+        let ground = insert_ground_plate(&mut world, g, half_x_m, centre_x_m);
         let z0 = foot.height_m + clearance_m;
         let pose = Pose::from_translation(DVec3::new(0.0, 0.0, z0));
         let mount = match mode {
