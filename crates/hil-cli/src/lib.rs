@@ -1,6 +1,7 @@
 //! Library side of the `hil-cli` binary: configuration loading, the commands, trace files.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod config;
 pub mod output;
 pub mod run;

@@ -36,6 +36,21 @@ enum ModelArg {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Benchmark the HiL stride: wall time against simulated time, the share of each part.
+    Bench {
+        /// Run config (TOML); the embedded configs/run-default.toml when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The foot: c-walk, soft, rigid (shipped) or a foot config file.
+        #[arg(long)]
+        foot: Option<String>,
+        /// Gait cycles to run.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+        strides: u32,
+        /// Write the figures here (JSON).
+        #[arg(long)]
+        summary_json: Option<PathBuf>,
+    },
     /// The HiL test: the amputee model walking on the virtual bench (platform, sensor, foot).
     Run {
         /// Run config (TOML); the embedded configs/run-default.toml when omitted.
@@ -91,6 +106,12 @@ fn main() -> ExitCode {
             csv,
             summary_json,
         } => run_command(config, foot, strides, csv, summary_json),
+        Command::Bench {
+            config,
+            foot,
+            strides,
+            summary_json,
+        } => bench_command(config, foot, strides, summary_json),
         Command::Sim {
             model,
             config,
@@ -190,6 +211,56 @@ fn main() -> ExitCode {
     }
 }
 
+/// The run config with the `--foot` override; errors are bad input (exit 2).
+fn load_run_config(
+    config: Option<PathBuf>,
+    foot: Option<String>,
+) -> Result<hil_cli::run_config::RunConfig, ExitCode> {
+    let mut config = hil_cli::run_config::RunConfig::load(config.as_deref()).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })?;
+    if let Some(f) = foot {
+        config.foot = hil_cli::run_config::foot_from_arg(&f).map_err(|e| {
+            eprintln!("error: --foot: {e}");
+            ExitCode::from(2)
+        })?;
+    }
+    Ok(config)
+}
+
+fn bench_command(
+    config: Option<PathBuf>,
+    foot: Option<String>,
+    strides: u32,
+    summary_json: Option<PathBuf>,
+) -> ExitCode {
+    let config = match load_run_config(config, foot) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let report = match hil_cli::bench::bench(&config, strides) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(path) = summary_json {
+        let written = AtomicFile::create(&path).and_then(|mut f| {
+            serde_json::to_writer_pretty(f.writer(), &report)?;
+            writeln!(f.writer())?;
+            f.commit()
+        });
+        if let Err(e) = written {
+            eprintln!("error: cannot write summary file {}: {e}", path.display());
+            return ExitCode::from(1);
+        }
+    }
+    print!("{}", report.table());
+    ExitCode::SUCCESS
+}
+
 fn run_command(
     config: Option<PathBuf>,
     foot: Option<String>,
@@ -197,22 +268,10 @@ fn run_command(
     csv: Option<PathBuf>,
     summary_json: Option<PathBuf>,
 ) -> ExitCode {
-    let mut config = match hil_cli::run_config::RunConfig::load(config.as_deref()) {
+    let config = match load_run_config(config, foot) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
-    if let Some(f) = foot {
-        match hil_cli::run_config::foot_from_arg(&f) {
-            Ok(f) => config.foot = f,
-            Err(e) => {
-                eprintln!("error: --foot: {e}");
-                return ExitCode::from(2);
-            }
-        }
-    }
     // The trace is streamed to a temporary file, renamed only when the run is complete.
     let mut csv_file = match csv.as_deref().map(AtomicFile::create).transpose() {
         Ok(f) => f,

@@ -5,7 +5,8 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::fmt::Write as _;
 use transfer::{
-    FootGeometry, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, Mounting, SupervisorState,
+    FootGeometry, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, Mounting, PartTimes,
+    SupervisorState,
 };
 use virtual_bench::VirtualBench;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
@@ -110,8 +111,19 @@ impl RunReport {
 pub fn run_hil(
     config: &RunConfig,
     stop: StopRule,
-    mut sink: impl FnMut(&HilTick),
+    sink: impl FnMut(&HilTick),
 ) -> Result<RunReport, RunError> {
+    run_hil_profiled(config, stop, false, sink).map(|(r, _)| r)
+}
+
+/// [`run_hil`], with the wall time of the run phase's loop (not the start, the park or the
+/// sink) measured per part when `profile` is set.
+pub fn run_hil_profiled(
+    config: &RunConfig,
+    stop: StopRule,
+    profile: bool,
+    mut sink: impl FnMut(&HilTick),
+) -> Result<(RunReport, PartTimes), RunError> {
     let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
     let mounting = virtual_bench_mounting(&bench, config);
     let mut hil = HilLoop::new(
@@ -133,10 +145,12 @@ pub fn run_hil(
     hil.start()?;
     let max_ticks = (MAX_MODEL_TIME_S / config.model.integration.time_step_s).ceil() as u64;
     let mut samples: Vec<Sample> = Vec::new();
+    hil.platform_mut().set_profiling(profile);
     let outcome = hil.run(stop, max_ticks, |t| {
         samples.push(*t.sample);
         sink(t);
     });
+    let times = outcome.part_times;
     let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
     let first_tick = samples.first().map_or(0, |s| s.tick);
     let metrics_of = |start: u64, end: u64| {
@@ -160,17 +174,20 @@ pub fn run_hil(
         ),
         Some(c) => metrics_of(c.start_tick, c.end_tick).map_err(|e| e.to_string()),
     };
-    Ok(RunReport {
-        sim: SimReport {
-            kind: ModelKind::Amputee,
-            outcome: outcome.model.clone(),
-            metrics,
+    Ok((
+        RunReport {
+            sim: SimReport {
+                kind: ModelKind::Amputee,
+                outcome: outcome.model.clone(),
+                metrics,
+            },
+            per_stride,
+            hil: outcome,
+            foot: config.foot.name.clone(),
+            body_weight_n: bw,
         },
-        per_stride,
-        hil: outcome,
-        foot: config.foot.name.clone(),
-        body_weight_n: bw,
-    })
+        times,
+    ))
 }
 
 /// The paper's values (Section 4), for the comparison table; `None` where it gives none.

@@ -25,7 +25,7 @@ use crate::config::{ForceCorrection, Rollover, TransferConfig};
 use crate::contact::ContactDetector;
 use crate::delay::DelayCompensator;
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
-use crate::platform_loop::PlatformLoop;
+use crate::platform_loop::{PartTimes, PlatformLoop};
 use crate::supervisor::{StopReason, Supervisor, SupervisorState};
 
 /// Why a HiL loop could not be built or started.
@@ -149,6 +149,8 @@ pub struct HilOutcome {
     pub max_tracking_error_m: f64,
     /// Largest tared interface force magnitude over the run, N.
     pub max_interface_force_n: f64,
+    /// Wall time per part of the run phase (zero unless the platform loop was profiling).
+    pub part_times: PartTimes,
 }
 
 /// The swing shaping's memory: where and when the foot left the ground.
@@ -415,6 +417,7 @@ impl<B: Bench> HilLoop<B> {
         let mut sample = Sample::default();
         let mut limited_foot = self.last_desired;
         while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
+            let loop_start = self.platform.is_profiling().then(std::time::Instant::now);
             let target = self.foot_target();
             let mut desired = self.last_desired;
             let control = if self.platform.is_control_tick() {
@@ -471,7 +474,13 @@ impl<B: Bench> HilLoop<B> {
             }
             let f = adapted.wrench.force_n;
             max_force = max_force.max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
-            let events = match self.model.step_into(&adapted.interface, &mut sample) {
+            let model_start = loop_start.map(|_| std::time::Instant::now());
+            let stepped = self.model.step_into(&adapted.interface, &mut sample);
+            if let (Some(l), Some(m)) = (loop_start, model_start) {
+                self.platform
+                    .add_times(m.elapsed().as_secs_f64(), l.elapsed().as_secs_f64());
+            }
+            let events = match stepped {
                 Ok(e) => e,
                 Err(e) => {
                     tracker.diverged(e);
@@ -511,6 +520,7 @@ impl<B: Bench> HilLoop<B> {
             per_stride.push(stride);
         }
         self.supervisor.stop(None, self.platform.tick());
+        let part_times = self.platform.part_times();
         let park_start = self.platform.tick();
         self.park();
         HilOutcome {
@@ -523,6 +533,7 @@ impl<B: Bench> HilLoop<B> {
             tare_bias: self.tare_bias,
             max_tracking_error_m: max_err,
             max_interface_force_n: max_force,
+            part_times,
         }
     }
 

@@ -51,5 +51,5 @@ pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
 pub use hil::{HilError, HilLoop, HilOutcome, HilTick, LimiterCounts};
-pub use platform_loop::{measured_legs, PlatformLoop};
+pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
 pub use supervisor::{SafetyConfig, StopReason, Supervisor, SupervisorState};

@@ -2,9 +2,24 @@
 //! limiter, inverse kinematics, leg loops) every `ticks_per_control` base ticks, the bench every
 //! base tick. Every test, example and run that drives a bench goes through it.
 
+use std::time::Instant;
 use stewart::{LegMeasurement, PlatformController, PlatformTick, Pose, LEGS};
 
 use crate::bench::{Bench, BenchError, LegCommands, SensorFrame};
+
+/// Wall time per part of the loop, accumulated while profiling is on (benchmarks only: it never
+/// enters the physics, and a loop that is not profiled reads no clock).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct PartTimes {
+    /// Controller: limiter (QP), inverse kinematics, leg loops, s.
+    pub control_s: f64,
+    /// Bench: one base tick of the (virtual) bench, s.
+    pub bench_s: f64,
+    /// Walking model steps, s.
+    pub model_s: f64,
+    /// The whole loop, s (the rest is force adaptation, frames, supervisor, bookkeeping).
+    pub total_s: f64,
+}
 
 /// A bench and its platform controller, scheduled on the base tick.
 pub struct PlatformLoop<B: Bench> {
@@ -12,6 +27,7 @@ pub struct PlatformLoop<B: Bench> {
     controller: PlatformController,
     ticks_per_control: u64,
     tick: u64,
+    profile: Option<PartTimes>,
 }
 
 impl<B: Bench> PlatformLoop<B> {
@@ -23,7 +39,31 @@ impl<B: Bench> PlatformLoop<B> {
             controller,
             ticks_per_control: ticks_per_control.max(1),
             tick: 0,
+            profile: None,
         }
+    }
+
+    /// Starts (or stops) accumulating [`PartTimes`].
+    pub fn set_profiling(&mut self, on: bool) {
+        self.profile = on.then(PartTimes::default);
+    }
+
+    /// The accumulated part times (zero when profiling is off).
+    pub fn part_times(&self) -> PartTimes {
+        self.profile.unwrap_or_default()
+    }
+
+    /// Adds to the model and total times (the HiL loop measures those).
+    pub(crate) fn add_times(&mut self, model_s: f64, total_s: f64) {
+        if let Some(p) = self.profile.as_mut() {
+            p.model_s += model_s;
+            p.total_s += total_s;
+        }
+    }
+
+    /// True while profiling.
+    pub fn is_profiling(&self) -> bool {
+        self.profile.is_some()
     }
 
     /// Base ticks stepped so far.
@@ -48,6 +88,7 @@ impl<B: Bench> PlatformLoop<B> {
         &mut self,
         desired: impl FnOnce() -> Pose,
     ) -> Result<Option<PlatformTick>, BenchError> {
+        let t0 = self.profile.map(|_| Instant::now());
         let control = if self.is_control_tick() {
             let measured = measured_legs(&self.bench.read_frame());
             let tick = self.controller.tick(&desired(), &measured);
@@ -57,7 +98,13 @@ impl<B: Bench> PlatformLoop<B> {
         } else {
             None
         };
-        self.bench.step()?;
+        let t1 = self.profile.map(|_| Instant::now());
+        let stepped = self.bench.step();
+        if let (Some(p), Some(t0), Some(t1)) = (self.profile.as_mut(), t0, t1) {
+            p.control_s += (t1 - t0).as_secs_f64();
+            p.bench_s += t1.elapsed().as_secs_f64();
+        }
+        stepped?;
         self.tick += 1;
         Ok(control)
     }
