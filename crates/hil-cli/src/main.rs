@@ -34,6 +34,23 @@ enum ModelArg {
     Amputee,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum FidelityArg {
+    /// Every leg a cylinder and a piston on its joints.
+    Full,
+    /// The legs as force elements, their masses lumped into the plate (about 3x cheaper).
+    Lean,
+}
+
+impl From<FidelityArg> for virtual_bench::Fidelity {
+    fn from(f: FidelityArg) -> Self {
+        match f {
+            FidelityArg::Full => virtual_bench::Fidelity::Full,
+            FidelityArg::Lean => virtual_bench::Fidelity::Lean,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Benchmark the HiL stride: wall time against simulated time, the share of each part.
@@ -47,6 +64,9 @@ enum Command {
         /// Gait cycles to run.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
         strides: u32,
+        /// The rapier scene's fidelity (overrides the bench config's `physics.fidelity`).
+        #[arg(long, value_enum)]
+        fidelity: Option<FidelityArg>,
         /// Write the figures here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
@@ -62,6 +82,9 @@ enum Command {
         /// Gait cycles to run, each from left midstance to the next left midstance.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
         strides: u32,
+        /// The rapier scene's fidelity (overrides the bench config's `physics.fidelity`).
+        #[arg(long, value_enum)]
+        fidelity: Option<FidelityArg>,
         /// Accepted for compatibility: the run is in one process.
         #[arg(long)]
         in_process: bool,
@@ -102,16 +125,24 @@ fn main() -> ExitCode {
             config,
             foot,
             strides,
+            fidelity,
             in_process: _,
             csv,
             summary_json,
-        } => run_command(config, foot, strides, csv, summary_json),
+        } => match load_run_config(config, foot, fidelity) {
+            Ok(c) => run_command(&c, strides, csv, summary_json),
+            Err(code) => code,
+        },
         Command::Bench {
             config,
             foot,
             strides,
+            fidelity,
             summary_json,
-        } => bench_command(config, foot, strides, summary_json),
+        } => match load_run_config(config, foot, fidelity) {
+            Ok(c) => bench_command(&c, strides, summary_json),
+            Err(code) => code,
+        },
         Command::Sim {
             model,
             config,
@@ -215,6 +246,7 @@ fn main() -> ExitCode {
 fn load_run_config(
     config: Option<PathBuf>,
     foot: Option<String>,
+    fidelity: Option<FidelityArg>,
 ) -> Result<hil_cli::run_config::RunConfig, ExitCode> {
     let mut config = hil_cli::run_config::RunConfig::load(config.as_deref()).map_err(|e| {
         eprintln!("error: {e}");
@@ -226,20 +258,18 @@ fn load_run_config(
             ExitCode::from(2)
         })?;
     }
+    if let Some(f) = fidelity {
+        config.bench.physics.fidelity = f.into();
+    }
     Ok(config)
 }
 
 fn bench_command(
-    config: Option<PathBuf>,
-    foot: Option<String>,
+    config: &hil_cli::run_config::RunConfig,
     strides: u32,
     summary_json: Option<PathBuf>,
 ) -> ExitCode {
-    let config = match load_run_config(config, foot) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
-    let report = match hil_cli::bench::bench(&config, strides) {
+    let report = match hil_cli::bench::bench(config, strides) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
@@ -262,16 +292,11 @@ fn bench_command(
 }
 
 fn run_command(
-    config: Option<PathBuf>,
-    foot: Option<String>,
+    config: &hil_cli::run_config::RunConfig,
     strides: u32,
     csv: Option<PathBuf>,
     summary_json: Option<PathBuf>,
 ) -> ExitCode {
-    let config = match load_run_config(config, foot) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
     // The trace is streamed to a temporary file, renamed only when the run is complete.
     let mut csv_file = match csv.as_deref().map(AtomicFile::create).transpose() {
         Ok(f) => f,
@@ -288,7 +313,7 @@ fn run_command(
     }
     let started = std::time::Instant::now();
     let mut last_progress = started;
-    let report = hil_cli::run::run_hil(&config, StopRule::Strides(strides), |t| {
+    let report = hil_cli::run::run_hil(config, StopRule::Strides(strides), |t| {
         if let (Some(f), None) = (csv_file.as_mut(), write_error.as_ref()) {
             if let Err(e) = hil_cli::trace::write_hil_row(f.writer(), t) {
                 write_error = Some(e);

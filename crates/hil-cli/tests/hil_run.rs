@@ -247,3 +247,94 @@ fn a_bad_run_config_names_the_key_value_and_range() {
         "{e}"
     );
 }
+
+/// The lean scene (legs as force elements) reproduces the full one in the HiL loop: every gait
+/// event within 1 ms, and the interface force the model takes (`F_int,par`: tared, filtered,
+/// corrected) within 2 % of body weight at 99 % of the ticks of the stride (the rest: the
+/// ticks next to an event shifted by up to 0.8 ms, where the force has a step). The raw sensor
+/// wrench differs more, tick by tick: with the sole stuck by friction, the shear load path is
+/// as stiff as the sensor (2e8 N/m), so a micrometre of plate offset moves the shear by
+/// hundreds of newtons, in either scene (printed here, not bounded).
+#[test]
+fn lean_scene_reproduces_the_full_one_over_a_stride() {
+    let run = |fidelity| {
+        let mut config = default_config();
+        config.bench.physics.fidelity = fidelity;
+        let mut ticks = Vec::new();
+        let r = run_hil(&config, StopRule::Strides(1), |t| {
+            ticks.push((t.sample.interface.force_parallel_n, t.frame.wrench.force_n));
+        })
+        .unwrap();
+        (r, ticks)
+    };
+    let (full, t_full) = run(virtual_bench::Fidelity::Full);
+    let (lean, t_lean) = run(virtual_bench::Fidelity::Lean);
+    let bw = full.body_weight_n;
+    let n = t_full.len().min(t_lean.len());
+    let mut par: Vec<f64> = (0..n).map(|k| (t_full[k].0 - t_lean[k].0).abs()).collect();
+    par.sort_by(f64::total_cmp);
+    let raw = (0..n)
+        .map(|k| {
+            let (a, b) = (t_full[k].1, t_lean[k].1);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        })
+        .fold(0.0f64, f64::max);
+    let (ef, el) = (&full.sim.outcome.events, &lean.sim.outcome.events);
+    let dt_ms = 1e3 * full.sim.outcome.time_step_s;
+    let shifts: Vec<f64> = ef
+        .iter()
+        .zip(el)
+        .map(|(a, b)| (a.tick as f64 - b.tick as f64).abs() * dt_ms)
+        .collect();
+    let p99 = par[(0.99 * n as f64) as usize];
+    eprintln!(
+        "lean vs full: F_int,par p99 {p99:.2} N ({:.2} % BW), max {:.2} N; raw sensor force max {raw:.1} N; event shifts {shifts:?} ms",
+        100.0 * p99 / bw,
+        par[n - 1]
+    );
+    assert_eq!(ef.len(), el.len(), "{ef:?} vs {el:?}");
+    for (a, b) in ef.iter().zip(el) {
+        assert_eq!((a.leg, a.kind), (b.leg, b.kind));
+    }
+    assert!(shifts.iter().all(|s| *s <= 1.0), "{shifts:?}");
+    assert!(p99 <= 0.02 * bw, "p99 {p99} N");
+}
+
+/// Every shipped foot walks the stride or stops safely with its reason, parked; the feet differ
+/// in the gait (the paper's open question, one stride each).
+#[test]
+fn each_shipped_foot_completes_or_stops_safely() {
+    let mut peaks = Vec::new();
+    for foot in ["c-walk", "soft", "rigid"] {
+        let mut config = default_config();
+        config.foot = hil_cli::run_config::foot_from_arg(foot).unwrap();
+        let r = run_hil(&config, StopRule::Strides(1), |_| {}).unwrap();
+        match r.hil.supervisor {
+            SupervisorState::Safe { reason: None, .. } => {
+                assert!(r.sim.outcome.completed, "{foot}");
+                let m = r.sim.metrics.as_ref().unwrap();
+                assert!(
+                    m.grf_right_y_m_shape,
+                    "{foot}: {:?}",
+                    m.grf_right_y_peaks_bw
+                );
+                peaks.push((foot, m.grf_right_y_peaks_bw.clone(), m.com_oscillation_m));
+            }
+            SupervisorState::Safe {
+                reason: Some(reason),
+                ..
+            } => {
+                // A stop names its reason and ends parked.
+                assert!(!reason.to_string().is_empty());
+                eprintln!("{foot}: stopped safely: {reason}");
+            }
+            other => panic!("{foot}: {other:?}"),
+        }
+    }
+    eprintln!("{peaks:?}");
+    // The C-Walk-like and the soft foot both walk; the soft one loads the model less and lets
+    // the CoM swing more.
+    assert_eq!(peaks.len(), 2, "{peaks:?}");
+    let (cwalk, soft) = (&peaks[0], &peaks[1]);
+    assert!(soft.1[0] < cwalk.1[0] && soft.2 > cwalk.2, "{peaks:?}");
+}
