@@ -191,6 +191,13 @@ fn limiter_holding_too_long_stops_the_run() {
         "{:?}",
         out.supervisor
     );
+    // Parking goes through the same limiter: with it broken, the platform is held where it
+    // braked to a stop (inside its limits) and the run says the park failed.
+    assert!(
+        matches!(out.supervisor, SupervisorState::ParkFailed { .. }),
+        "{:?}",
+        out.supervisor
+    );
 }
 
 #[test]
