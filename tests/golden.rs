@@ -35,15 +35,18 @@ fn fresh(kind: ModelKind) -> Trace {
     parse(std::str::from_utf8(&csv).unwrap()).unwrap()
 }
 
-fn golden(name: &str) -> Trace {
+fn golden_text(name: &str) -> String {
     let path = golden_path(name);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+    std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
             "cannot read {}: {e} (see this file's header to regenerate)",
             path.display()
         )
-    });
-    parse(&text).unwrap()
+    })
+}
+
+fn golden(name: &str) -> Trace {
+    parse(&golden_text(name)).unwrap()
 }
 
 fn check(kind: ModelKind, name: &str) {
@@ -116,14 +119,7 @@ fn fresh_hil() -> Trace {
 }
 
 fn golden_hil() -> Trace {
-    let path = golden_path("hil-c-walk-stride.csv");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!(
-            "cannot read {}: {e} (see this file's header to regenerate)",
-            path.display()
-        )
-    });
-    parse_with(&text, &hil_columns()).unwrap()
+    parse_with(&golden_text("hil-c-walk-stride.csv"), &hil_columns()).unwrap()
 }
 
 #[test]

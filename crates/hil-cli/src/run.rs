@@ -107,6 +107,34 @@ impl RunReport {
     }
 }
 
+/// The sole geometry and stiffness of a bench foot, as the transfer system knows it.
+pub fn foot_geometry(foot: &virtual_bench::FootConfig) -> FootGeometry {
+    FootGeometry {
+        heel_length_m: foot.heel_length_m,
+        forefoot_length_m: foot.forefoot_length_m,
+        height_m: foot.height_m,
+        axial_stiffness_n_per_m: foot.springs().map(|_| foot.flat_stiffness_n_per_m()),
+    }
+}
+
+/// The HiL loop of `config` on a virtual bench, which `wrap` may wrap (e.g. a test's fault
+/// injector), not yet started.
+pub fn hil_loop<B: transfer::Bench>(
+    config: &RunConfig,
+    wrap: impl FnOnce(VirtualBench) -> B,
+) -> Result<HilLoop<B>, RunError> {
+    let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+    let mounting = virtual_bench_mounting(&bench, config);
+    Ok(HilLoop::new(
+        &config.model,
+        &config.transfer,
+        &config.platform,
+        wrap(bench),
+        mounting,
+        foot_geometry(&config.foot),
+    )?)
+}
+
 /// Runs the HiL test of `config` until `stop`; every model tick goes to `sink`.
 pub fn run_hil(
     config: &RunConfig,
@@ -124,24 +152,7 @@ pub fn run_hil_profiled(
     profile: bool,
     mut sink: impl FnMut(&HilTick),
 ) -> Result<(RunReport, PartTimes), RunError> {
-    let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
-    let mounting = virtual_bench_mounting(&bench, config);
-    let mut hil = HilLoop::new(
-        &config.model,
-        &config.transfer,
-        &config.platform,
-        bench,
-        mounting,
-        FootGeometry {
-            heel_length_m: config.foot.heel_length_m,
-            forefoot_length_m: config.foot.forefoot_length_m,
-            height_m: config.foot.height_m,
-            axial_stiffness_n_per_m: config
-                .foot
-                .springs()
-                .map(|_| config.foot.flat_stiffness_n_per_m()),
-        },
-    )?;
+    let mut hil = hil_loop(config, |b| b)?;
     hil.start()?;
     let max_ticks = (MAX_MODEL_TIME_S / config.model.integration.time_step_s).ceil() as u64;
     let mut samples: Vec<Sample> = Vec::new();

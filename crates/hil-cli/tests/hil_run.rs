@@ -1,11 +1,10 @@
 //! The HiL loop end to end on the virtual bench: the default stride, determinism, and each
 //! safety stop (force, tracking, limiter hold, NaN from the bench) ending with its reason.
 
-use hil_cli::run::{run_hil, virtual_bench_mounting};
+use hil_cli::run::run_hil;
 use hil_cli::run_config::RunConfig;
 use transfer::{
-    Bench, BenchError, FootGeometry, HilLoop, HilOutcome, LegCommands, SensorFrame, StopReason,
-    SupervisorState,
+    Bench, BenchError, HilLoop, HilOutcome, LegCommands, SensorFrame, StopReason, SupervisorState,
 };
 use virtual_bench::VirtualBench;
 use vpp_model::sim::StopRule;
@@ -37,25 +36,7 @@ impl<B: Bench> Bench for NanSensorAfter<B> {
 }
 
 fn hil_loop<B: Bench>(config: &RunConfig, wrap: impl FnOnce(VirtualBench) -> B) -> HilLoop<B> {
-    let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot).unwrap();
-    let mounting = virtual_bench_mounting(&bench, config);
-    HilLoop::new(
-        &config.model,
-        &config.transfer,
-        &config.platform,
-        wrap(bench),
-        mounting,
-        FootGeometry {
-            heel_length_m: config.foot.heel_length_m,
-            forefoot_length_m: config.foot.forefoot_length_m,
-            height_m: config.foot.height_m,
-            axial_stiffness_n_per_m: config
-                .foot
-                .springs()
-                .map(|_| config.foot.flat_stiffness_n_per_m()),
-        },
-    )
-    .unwrap()
+    hil_cli::run::hil_loop(config, wrap).unwrap()
 }
 
 fn run_one_stride<B: Bench>(hil: &mut HilLoop<B>) -> HilOutcome {

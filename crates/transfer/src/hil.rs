@@ -101,6 +101,30 @@ impl LimiterCounts {
     }
 }
 
+/// The running counts of a HiL run.
+#[derive(Debug, Default)]
+struct RunStats {
+    limiter: LimiterCounts,
+    stride: LimiterCounts,
+    per_stride: Vec<LimiterCounts>,
+    max_tracking_error_m: f64,
+    max_force_n: f64,
+}
+
+impl RunStats {
+    fn add_control(&mut self, desired: &Pose, tick: &PlatformTick, error_m: &[f64; LEGS]) {
+        self.limiter.add(desired, tick);
+        self.stride.add(desired, tick);
+        self.max_tracking_error_m = error_m
+            .iter()
+            .fold(self.max_tracking_error_m, |m, e| m.max(e.abs()));
+    }
+
+    fn end_stride(&mut self) {
+        self.per_stride.push(std::mem::take(&mut self.stride));
+    }
+}
+
 /// What one model tick of a HiL run saw and did, handed to the run's sink.
 #[derive(Debug, Clone, Copy)]
 pub struct HilTick<'a> {
@@ -409,71 +433,34 @@ impl<B: Bench> HilLoop<B> {
         mut sink: impl FnMut(&HilTick),
     ) -> HilOutcome {
         let mut tracker = RunTracker::new(stop, self.model.time_step_s());
-        let mut limiter = LimiterCounts::default();
-        let mut stride = LimiterCounts::default();
-        let mut per_stride = Vec::new();
-        let mut max_err = 0.0f64;
-        let mut max_force = 0.0f64;
+        let mut stats = RunStats::default();
         let mut sample = Sample::default();
         let mut limited_foot = self.last_desired;
         while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
             let loop_start = self.platform.is_profiling().then(std::time::Instant::now);
             let target = self.foot_target();
-            let mut desired = self.last_desired;
-            let control = if self.platform.is_control_tick() {
-                desired = self.delay.compensate(&target);
-                self.last_desired = desired;
-                let pose = self.mounting.plate_pose(&desired);
-                let measured = self.platform.frame().leg_length_m;
-                let result = self.platform.step(|| pose);
-                if let Ok(Some(t)) = &result {
-                    limiter.add(&pose, t);
-                    stride.add(&pose, t);
-                    let err: [f64; LEGS] =
-                        std::array::from_fn(|i| t.limited.leg_lengths_m[i] - measured[i]);
-                    max_err = err.iter().fold(max_err, |m, e| m.max(e.abs()));
-                    limited_foot = self.mounting.foot_pose(&t.limited.pose);
-                    self.supervisor
-                        .check_control(self.platform.tick(), &err, t.limited.is_held());
-                }
-                result
-            } else {
-                let mounting = &self.mounting;
-                self.platform.step(|| mounting.plate_pose(&desired))
-            };
-            let control = match control {
-                Ok(c) => c,
-                Err(_) => {
-                    self.supervisor
-                        .stop(Some(StopReason::BenchFault), self.platform.tick());
+            let (desired, control) = match self.drive(&target, &mut stats) {
+                Ok(d) => d,
+                Err(reason) => {
+                    self.supervisor.stop(Some(reason), self.platform.tick());
                     break;
                 }
             };
+            if let Some(t) = &control {
+                limited_foot = self.mounting.foot_pose(&t.limited.pose);
+            }
             let frame = self.platform.frame();
-            let mut adapted = self.adapt.filter(&frame.wrench);
-            self.supervisor.check_frame(&frame, &adapted.wrench.force_n);
-            if !self.supervisor.is_running() {
-                break;
-            }
-            let (actual, correction) = match self.force_correction(&frame, &target, &adapted) {
-                Ok(c) => c,
-                Err(()) => {
-                    self.supervisor
-                        .stop(Some(StopReason::ForwardKinematics), self.platform.tick());
+            let (adapted, actual, correction) = match self.sense(&frame, &target) {
+                Ok(s) => s,
+                Err(reason) => {
+                    self.supervisor.stop(reason, self.platform.tick());
                     break;
                 }
             };
-            adapted.interface.force_parallel_n += correction;
-            // Contact on the load the model takes: measured in swing (a touch-down is a measured
-            // event), corrected in stance (take-off when the commanded pose unloads the foot).
-            adapted.interface.contact = self.adapt.detect(-adapted.interface.force_parallel_n);
-            if !self.model.interface_command().stance {
-                // A touch-down needs the foot at its touch-down pitch.
-                let off = (actual.pitch_rad - target.pitch_rad).abs();
-                adapted.interface.contact &= off <= self.config.swing.touchdown_pitch_tolerance_rad;
-            }
             let f = adapted.wrench.force_n;
-            max_force = max_force.max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
+            stats.max_force_n = stats
+                .max_force_n
+                .max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
             let model_start = loop_start.map(|_| std::time::Instant::now());
             let stepped = self.model.step_into(&adapted.interface, &mut sample);
             if let (Some(l), Some(m)) = (loop_start, model_start) {
@@ -504,7 +491,7 @@ impl<B: Bench> HilLoop<B> {
             let cycles = tracker.outcome().gait_cycles.len();
             let done = tracker.observe(&sample, &events, self.model.tick());
             if tracker.outcome().gait_cycles.len() > cycles {
-                per_stride.push(std::mem::take(&mut stride));
+                stats.end_stride();
             }
             if done {
                 break;
@@ -516,8 +503,8 @@ impl<B: Bench> HilLoop<B> {
                 break;
             }
         }
-        if stride.control_ticks > 0 {
-            per_stride.push(stride);
+        if stats.stride.control_ticks > 0 {
+            stats.end_stride();
         }
         self.supervisor.stop(None, self.platform.tick());
         let part_times = self.platform.part_times();
@@ -526,15 +513,77 @@ impl<B: Bench> HilLoop<B> {
         HilOutcome {
             model: tracker.finish(),
             supervisor: self.supervisor.state(),
-            limiter,
-            limiter_per_stride: per_stride,
+            limiter: stats.limiter,
+            limiter_per_stride: stats.per_stride,
             start_ticks: self.start_ticks,
             park_ticks: self.platform.tick() - park_start,
             tare_bias: self.tare_bias,
-            max_tracking_error_m: max_err,
-            max_interface_force_n: max_force,
+            max_tracking_error_m: stats.max_tracking_error_m,
+            max_interface_force_n: stats.max_force_n,
             part_times,
         }
+    }
+
+    /// One base tick of the platform: on a control tick the foot target is delay-compensated
+    /// and sent through the limiter and the leg loops (the supervisor checks the tracking error
+    /// and holds), then the bench advances. Returns the desired foot pose in force and the
+    /// controller's output.
+    fn drive(
+        &mut self,
+        target: &SagittalPose,
+        stats: &mut RunStats,
+    ) -> Result<(SagittalPose, Option<PlatformTick>), StopReason> {
+        if !self.platform.is_control_tick() {
+            let desired = self.last_desired;
+            let mounting = &self.mounting;
+            self.platform
+                .step(|| mounting.plate_pose(&desired))
+                .map_err(|_| StopReason::BenchFault)?;
+            return Ok((desired, None));
+        }
+        let desired = self.delay.compensate(target);
+        self.last_desired = desired;
+        let pose = self.mounting.plate_pose(&desired);
+        let measured = self.platform.frame().leg_length_m;
+        let control = self
+            .platform
+            .step(|| pose)
+            .map_err(|_| StopReason::BenchFault)?;
+        if let Some(t) = &control {
+            let err: [f64; LEGS] =
+                std::array::from_fn(|i| t.limited.leg_lengths_m[i] - measured[i]);
+            stats.add_control(&pose, t, &err);
+            self.supervisor
+                .check_control(self.platform.tick(), &err, t.limited.is_held());
+        }
+        Ok((desired, control))
+    }
+
+    /// The sensing half of a tick: the supervisor checks the frame; tare, filter, leg frame;
+    /// the force correction; the contact decision (measured load in swing, corrected load in
+    /// stance: take-off when the commanded pose unloads the foot; a touch-down needs the foot
+    /// at its touch-down pitch). Returns the adapted wrench, the measured foot pose and the
+    /// correction; `Err` with the reason to stop (`None` if the supervisor already stopped).
+    fn sense(
+        &mut self,
+        frame: &SensorFrame,
+        target: &SagittalPose,
+    ) -> Result<(Adapted, SagittalPose, f64), Option<StopReason>> {
+        let mut adapted = self.adapt.filter(&frame.wrench);
+        self.supervisor.check_frame(frame, &adapted.wrench.force_n);
+        if !self.supervisor.is_running() {
+            return Err(None);
+        }
+        let (actual, correction) = self
+            .force_correction(frame, target, &adapted)
+            .map_err(|()| Some(StopReason::ForwardKinematics))?;
+        adapted.interface.force_parallel_n += correction;
+        adapted.interface.contact = self.adapt.detect(-adapted.interface.force_parallel_n);
+        if !self.model.interface_command().stance {
+            let off = (actual.pitch_rad - target.pitch_rad).abs();
+            adapted.interface.contact &= off <= self.config.swing.touchdown_pitch_tolerance_rad;
+        }
+        Ok((adapted, actual, correction))
     }
 
     /// Drives the platform to its park pose (through the limiter, so within its limits) until
