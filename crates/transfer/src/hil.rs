@@ -303,7 +303,11 @@ impl<B: Bench> HilLoop<B> {
         }
         if !cmd.stance {
             let s = &self.config.swing;
-            if !self.touchdown_allowed(&cmd) {
+            // Kept clear while the model may not touch down, and while the platform has not
+            // yet turned the foot to its touch-down pitch (a contact would not land it).
+            let pitch_ready = (self.actual_foot.pitch_rad - target.pitch_rad).abs()
+                <= s.touchdown_pitch_tolerance_rad;
+            if !self.touchdown_allowed(&cmd) || !pitch_ready {
                 let clear = self
                     .foot
                     .contact_height_m(target.pitch_rad)
