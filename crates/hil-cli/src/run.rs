@@ -72,6 +72,7 @@ struct HilSummary<'a> {
     tare_bias: [f64; 6],
     max_tracking_error_m: f64,
     max_interface_force_n: f64,
+    estimated_delay_s: Option<f64>,
 }
 
 impl RunReport {
@@ -101,6 +102,7 @@ impl RunReport {
             tare_bias: self.hil.tare_bias,
             max_tracking_error_m: self.hil.max_tracking_error_m,
             max_interface_force_n: self.hil.max_interface_force_n,
+            estimated_delay_s: self.hil.estimated_delay_s,
         })
         .expect("the summary serialises");
         v

@@ -326,3 +326,20 @@ fn each_shipped_foot_completes_or_stops_safely() {
     let (cwalk, soft) = (&peaks[0], &peaks[1]);
     assert!(soft.1[0] < cwalk.1[0] && soft.2 > cwalk.2, "{peaks:?}");
 }
+
+/// With `delay.kind = "estimated"` the delay is measured on the way to the start pose and
+/// reported; the platform follows that slow, smooth move without a tick of lag.
+#[test]
+fn estimated_delay_is_measured_and_reported() {
+    let mut config = default_config();
+    config.transfer.delay = transfer::DelayConfig::Estimated { order: 2 };
+    let mut hil = hil_loop(&config, |b| b);
+    let out = run_one_stride(&mut hil);
+    assert!(out.model.completed);
+    let d = out.estimated_delay_s.expect("the delay was estimated");
+    assert!((0.0..=0.05).contains(&d), "{d}");
+    assert_eq!(
+        run_one_stride(&mut hil_loop(&default_config(), |b| b)).estimated_delay_s,
+        None
+    );
+}

@@ -159,13 +159,21 @@ impl TransferConfig {
             self.ground_origin_x_m,
             R::closed(-0.3, 0.3, "m"),
         )?;
-        if let DelayConfig::Polynomial { order, delay_s } = self.delay {
-            check(
+        match self.delay {
+            DelayConfig::None => {}
+            DelayConfig::Polynomial { order, delay_s } => {
+                check(
+                    "transfer.delay.order",
+                    order as f64,
+                    R::closed(0.0, 3.0, "(polynomial order)"),
+                )?;
+                check("transfer.delay.delay_s", delay_s, R::closed(0.0, 0.05, "s"))?;
+            }
+            DelayConfig::Estimated { order } => check(
                 "transfer.delay.order",
                 order as f64,
                 R::closed(0.0, 3.0, "(polynomial order)"),
-            )?;
-            check("transfer.delay.delay_s", delay_s, R::closed(0.0, 0.05, "s"))?;
+            )?,
         }
         if let FilterConfig::Butterworth2 { cutoff_hz } = self.filter {
             // Below a tenth of the 5 kHz sampling rate the bilinear warping stays small.

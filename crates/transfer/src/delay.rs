@@ -23,6 +23,34 @@ pub enum DelayConfig {
         /// Delay to compensate, s (0..=0.05).
         delay_s: f64,
     },
+    /// Polynomial extrapolation over the delay measured while the platform moves to the start
+    /// pose ([`estimate_delay_ticks`]: the lag that best aligns the measured foot position
+    /// with the commanded one).
+    Estimated {
+        /// Polynomial order, 0..=3.
+        order: usize,
+    },
+}
+
+/// The lag, in samples (0..=`max_lag`), that best aligns `actual` with `command` delayed:
+/// `argmin_j sum_k |actual[k] - command[k - j]|^2` over the samples both cover. Both series
+/// are sampled alike (e.g. every base tick); the first of equally good lags wins.
+pub fn estimate_delay_ticks(command: &[[f64; 2]], actual: &[[f64; 2]], max_lag: usize) -> usize {
+    let n = command.len().min(actual.len());
+    let mut best = (f64::INFINITY, 0);
+    for lag in 0..=max_lag.min(n.saturating_sub(1)) {
+        let cost: f64 = (lag..n)
+            .map(|k| {
+                let (a, c) = (actual[k], command[k - lag]);
+                (a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2)
+            })
+            .sum::<f64>()
+            / (n - lag) as f64;
+        if cost < best.0 {
+            best = (cost, lag);
+        }
+    }
+    best.1
 }
 
 /// Extrapolates the sagittal pose command over a fixed delay.
@@ -38,7 +66,8 @@ impl DelayCompensator {
     /// For commands every `period_s` (the control period).
     pub fn new(config: &DelayConfig, period_s: f64) -> Self {
         let (order, s) = match *config {
-            DelayConfig::None => (0, 0.0),
+            // Until the delay is estimated, the estimated kind passes the command on.
+            DelayConfig::None | DelayConfig::Estimated { .. } => (0, 0.0),
             DelayConfig::Polynomial { order, delay_s } => (order.min(3), delay_s / period_s),
         };
         let mut weights = [0.0; 4];
@@ -170,6 +199,20 @@ mod tests {
         assert!(order2 < 1e-6, "order 2: {order2}");
         assert!(order3 < order2, "order 3 {order3} vs order 2 {order2}");
         assert!(none / order2 > 500.0);
+    }
+
+    #[test]
+    fn estimates_a_known_lag() {
+        let command: Vec<[f64; 2]> = (0..400)
+            .map(|k| {
+                let t = k as f64 * 2e-4;
+                [0.01 * (20.0 * t).sin(), 0.2 - 0.016 * t]
+            })
+            .collect();
+        for lag in [0, 3, 17] {
+            let actual: Vec<[f64; 2]> = (0..400).map(|k| command[k.saturating_sub(lag)]).collect();
+            assert_eq!(estimate_delay_ticks(&command, &actual, 50), lag);
+        }
     }
 
     #[test]

@@ -23,7 +23,7 @@ use crate::adapt::{Adapted, ForceAdaptation};
 use crate::bench::{Bench, BenchError, SensorFrame};
 use crate::config::{ForceCorrection, Rollover, TransferConfig};
 use crate::contact::ContactDetector;
-use crate::delay::DelayCompensator;
+use crate::delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
 use crate::platform_loop::{PartTimes, PlatformLoop};
 use crate::supervisor::{StopReason, Supervisor, SupervisorState};
@@ -40,6 +40,11 @@ pub enum HilError {
     /// The bench failed during start-up.
     #[error("bench: {0}")]
     Bench(#[from] BenchError),
+    /// The forward kinematics failed while the platform moved to the start pose.
+    #[error(
+        "forward kinematics of the measured leg lengths failed while moving to the start pose"
+    )]
+    StartKinematics,
     /// The start pose puts the foot on the ground (or the sensor reads a load at rest).
     #[error(
         "the foot is loaded at the start pose ({load_n:.1} N along the pylon): the model's start \
@@ -175,6 +180,8 @@ pub struct HilOutcome {
     pub max_interface_force_n: f64,
     /// Wall time per part of the run phase (zero unless the platform loop was profiling).
     pub part_times: PartTimes,
+    /// The transfer delay measured during the start (with `delay.kind = "estimated"`), s.
+    pub estimated_delay_s: Option<f64>,
 }
 
 /// The swing shaping's memory: where and when the foot left the ground.
@@ -202,6 +209,7 @@ pub struct HilLoop<B: Bench> {
     take_off: Option<TakeOff>,
     fk_guess: Pose,
     actual_foot: SagittalPose,
+    estimated_delay_s: Option<f64>,
     start_ticks: u64,
     tare_bias: [f64; 6],
 }
@@ -248,6 +256,7 @@ impl<B: Bench> HilLoop<B> {
             last_stance: false,
             take_off: None,
             fk_guess: park_pose,
+            estimated_delay_s: None,
             actual_foot: mounting.foot_pose(&park_pose),
             start_ticks: 0,
             tare_bias: [0.0; 6],
@@ -404,6 +413,9 @@ impl<B: Bench> HilLoop<B> {
         let approach = (st.approach_time_s / dt).round() as u64;
         let settle = (st.settle_time_s / dt).round() as u64;
         let tare = (st.tare_time_s / dt).round() as u64;
+        let estimate = matches!(self.config.delay, DelayConfig::Estimated { .. });
+        let mut commanded = Vec::new();
+        let mut measured = Vec::new();
         for k in 0..approach + settle {
             let b = min_jerk(k as f64 / approach as f64);
             let (f, t) = (from.to_array(), to.to_array());
@@ -413,6 +425,29 @@ impl<B: Bench> HilLoop<B> {
             if k >= approach + settle - tare {
                 self.adapt.accumulate_tare(&self.platform.frame().wrench);
             }
+            if estimate && k < approach {
+                let legs = self.platform.frame().leg_length_m;
+                let fk = self
+                    .platform
+                    .controller()
+                    .geometry()
+                    .forward_kinematics(&legs, &self.fk_guess, &FkSettings::default())
+                    .map_err(|_| HilError::StartKinematics)?;
+                self.fk_guess = fk.pose;
+                let a = self.mounting.foot_pose(&fk.pose);
+                commanded.push([p.x_m, p.z_m]);
+                measured.push([a.x_m, a.z_m]);
+            }
+        }
+        if let DelayConfig::Estimated { order } = self.config.delay {
+            // Up to 50 ms of lag, sampled every base tick.
+            let lag = estimate_delay_ticks(&commanded, &measured, 250);
+            let delay_s = lag as f64 * dt;
+            self.estimated_delay_s = Some(delay_s);
+            self.delay = DelayCompensator::new(
+                &DelayConfig::Polynomial { order, delay_s },
+                self.platform.control_period_s(),
+            );
         }
         self.tare_bias = self.adapt.finish_tare();
         self.start_ticks = self.platform.tick();
@@ -525,6 +560,7 @@ impl<B: Bench> HilLoop<B> {
             max_tracking_error_m: stats.max_tracking_error_m,
             max_interface_force_n: stats.max_force_n,
             part_times,
+            estimated_delay_s: self.estimated_delay_s,
         }
     }
 

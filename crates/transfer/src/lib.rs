@@ -48,7 +48,7 @@ pub use bench::{
 };
 pub use config::{ForceCorrection, Rollover, StartConfig, SwingConfig, TransferConfig};
 pub use contact::{ContactConfig, ContactDetector};
-pub use delay::{DelayCompensator, DelayConfig};
+pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
 pub use hil::{HilError, HilLoop, HilOutcome, HilTick, LimiterCounts};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
