@@ -210,7 +210,9 @@ mod tests {
             })
             .collect();
         for lag in [0, 3, 17] {
-            let actual: Vec<[f64; 2]> = (0..400).map(|k| command[k.saturating_sub(lag)]).collect();
+            let actual: Vec<[f64; 2]> = (0..400usize)
+                .map(|k| command[k.saturating_sub(lag)])
+                .collect();
             assert_eq!(estimate_delay_ticks(&command, &actual, 50), lag);
         }
     }
