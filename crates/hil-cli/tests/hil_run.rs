@@ -297,6 +297,8 @@ fn each_shipped_foot_completes_or_stops_safely() {
         let mut config = default_config();
         config.foot = hil_cli::run_config::foot_from_arg(foot).unwrap();
         let r = run_hil(&config, StopRule::Strides(1), |_| {}).unwrap();
+        // Every foot lands (a foot the platform never brought down would let the model fall).
+        assert!(r.sim.outcome.steps >= 1, "{foot}: no touch-down");
         match r.hil.supervisor {
             SupervisorState::Safe { reason: None, .. } => {
                 assert!(r.sim.outcome.completed, "{foot}");

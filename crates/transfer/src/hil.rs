@@ -147,8 +147,7 @@ pub struct HilTick<'a> {
     pub foot_desired: SagittalPose,
     /// The foot pose the platform has, from the commanded (limited) plate pose, bench frame.
     pub foot_limited: SagittalPose,
-    /// The foot pose measured (forward kinematics of the encoders), bench frame; the
-    /// commanded one where the force correction is off.
+    /// The foot pose measured (forward kinematics of the encoders), bench frame.
     pub foot_actual: SagittalPose,
     /// What the force correction added to `F_int,par`, N.
     pub force_correction_n: f64,
@@ -350,7 +349,7 @@ impl<B: Bench> HilLoop<B> {
         target
     }
 
-    /// The measured foot pose and the force correction for the tracking error
+    /// The measured foot pose (always) and the force correction for the tracking error
     /// ([`ForceCorrection`]): `-k_hat ((p_actual - p_target) . e_up)`, applied in contact, never
     /// turning the foot's push into a pull. Err if the forward kinematics fail.
     fn force_correction(
@@ -366,9 +365,7 @@ impl<B: Bench> HilLoop<B> {
                 stiffness_n_per_m.or(self.foot.axial_stiffness_n_per_m)
             }
         };
-        let Some(stiffness_n_per_m) = stiffness_n_per_m else {
-            return Ok((*target, 0.0));
-        };
+        // The measured pose is needed without the correction too (the swing's pitch rules).
         let fk = self
             .platform
             .controller()
@@ -378,6 +375,9 @@ impl<B: Bench> HilLoop<B> {
         self.fk_guess = fk.pose;
         let actual = self.mounting.foot_pose(&fk.pose);
         self.actual_foot = actual;
+        let Some(stiffness_n_per_m) = stiffness_n_per_m else {
+            return Ok((actual, 0.0));
+        };
         let (s, c) = target.pitch_rad.sin_cos();
         let along_up = (actual.x_m - target.x_m) * s + (actual.z_m - target.z_m) * c;
         // Only where the model takes the force: in its stance, with the foot in contact.
