@@ -36,6 +36,7 @@
 //! assert!(frame.leg_length_m.iter().all(|l| l.is_finite()));
 //! ```
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod bench;
 pub mod config;
