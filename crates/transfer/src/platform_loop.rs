@@ -88,11 +88,22 @@ impl<B: Bench> PlatformLoop<B> {
         &mut self,
         desired: impl FnOnce() -> Pose,
     ) -> Result<Option<PlatformTick>, BenchError> {
+        self.step_with(desired, |tick, _| tick.leg_commands.map(|c| c.force_n))
+    }
+
+    /// [`PlatformLoop::step`] with the leg forces of a control tick chosen by `forces` from the
+    /// controller's output and the legs it measured (e.g. to try another force law behind the
+    /// same limiter in an example); [`PlatformLoop::step`] is this with the controller's forces.
+    pub fn step_with(
+        &mut self,
+        desired: impl FnOnce() -> Pose,
+        forces: impl FnOnce(&PlatformTick, &[LegMeasurement; LEGS]) -> [f64; LEGS],
+    ) -> Result<Option<PlatformTick>, BenchError> {
         let t0 = self.profile.map(|_| Instant::now());
         let control = if self.is_control_tick() {
             let measured = measured_legs(&self.bench.read_frame());
             let tick = self.controller.tick(&desired(), &measured);
-            let force_n = tick.leg_commands.map(|c| c.force_n);
+            let force_n = forces(&tick, &measured);
             self.bench.apply_leg_commands(&LegCommands { force_n })?;
             Some(tick)
         } else {
