@@ -10,8 +10,8 @@
 //! `cargo run --release -p virtual-bench --example step_response -- AXIS [CSV [SUBSTEPS PGS [SECONDS]]]`
 
 use nalgebra::Vector3;
-use stewart::{LegMeasurement, PlatformController, Pose, StewartConfig, LEGS};
-use transfer::{Bench, LegCommands, SensorFrame, BASE_TICK_S, TICKS_PER_CONTROL_PERIOD};
+use stewart::{PlatformController, Pose, StewartConfig, LEGS};
+use transfer::{Bench, PlatformLoop, SensorFrame, BASE_TICK_S, TICKS_PER_CONTROL_PERIOD};
 use virtual_bench::{BenchConfig, FootConfig, VirtualBench};
 
 /// One base tick of the trace.
@@ -94,9 +94,9 @@ fn main() {
         cfg.physics.pgs_iterations = n.parse().unwrap();
     }
     let duration_s: f64 = args.get(5).map(|s| s.parse().unwrap()).unwrap_or(1.5);
-    let mut bench = VirtualBench::new(&stewart, &cfg, &FootConfig::c_walk()).unwrap();
+    let bench = VirtualBench::new(&stewart, &cfg, &FootConfig::c_walk()).unwrap();
     let home = bench.neutral_pose();
-    let mut ctl = PlatformController::new(&stewart, &home).unwrap();
+    let ctl = PlatformController::new(&stewart, &home).unwrap();
     let step = match axis {
         "x" => Vector3::new(0.01, 0.0, 0.0),
         "y" => Vector3::new(0.0, 0.01, 0.0),
@@ -115,30 +115,21 @@ fn main() {
     let mut prev = bench.plate_pose();
     let mut cmd = home;
     let mut rows = Vec::new();
-    for k in 0..(duration_s / BASE_TICK_S) as u64 {
-        if k % TICKS_PER_CONTROL_PERIOD == 0 {
-            let f = bench.read_frame();
-            let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                position_m: f.leg_length_m[i],
-                velocity_mps: f.leg_speed_mps[i],
-            });
-            let t = k as f64 * BASE_TICK_S;
-            let d = if t >= t_step { step } else { Vector3::zeros() };
-            let tick = ctl.tick(&Pose::from_translation_m(home.translation_m + d), &meas);
+    let mut platform = PlatformLoop::new(bench, ctl, TICKS_PER_CONTROL_PERIOD);
+    for _ in 0..(duration_s / BASE_TICK_S) as u64 {
+        let t = platform.tick() as f64 * BASE_TICK_S;
+        let d = if t >= t_step { step } else { Vector3::zeros() };
+        let desired = Pose::from_translation_m(home.translation_m + d);
+        if let Some(tick) = platform.step(|| desired).unwrap() {
             cmd = tick.limited.pose;
-            bench
-                .apply_leg_commands(&LegCommands {
-                    force_n: tick.leg_commands.map(|c| c.force_n),
-                })
-                .unwrap();
         }
-        bench.step().unwrap();
+        let bench = platform.bench();
         let p = bench.plate_pose();
         let v_b = (p.translation_m - prev.translation_m) / BASE_TICK_S;
         let w = (p.rotation * prev.rotation.inverse()).scaled_axis() / BASE_TICK_S;
         prev = p;
         let row = Row {
-            t_s: (k + 1) as f64 * BASE_TICK_S,
+            t_s: platform.tick() as f64 * BASE_TICK_S,
             plate_m: p.translation_m - home.translation_m,
             plate_mps: t_wb.rotation * v_b,
             plate_radps: w,

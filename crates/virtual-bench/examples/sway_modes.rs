@@ -17,7 +17,10 @@
 
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, UnitQuaternion, Vector3, Vector6};
 use stewart::{Geometry, LegMeasurement, PlatformController, Pose, StewartConfig, LEGS};
-use transfer::{Bench, LegCommands, BASE_TICK_S, TICKS_PER_CONTROL_PERIOD};
+use transfer::{
+    Bench, BenchError, LegCommands, PlatformLoop, SensorFrame, BASE_TICK_S,
+    TICKS_PER_CONTROL_PERIOD,
+};
 use virtual_bench::{BenchConfig, FootConfig, VirtualBench};
 
 fn skew(r: &Vector3<f64>) -> Matrix3<f64> {
@@ -129,55 +132,103 @@ fn modes(g: &Geometry, legs: bool) {
     }
 }
 
-/// Ideal plant: constant mass matrix, exact leg kinematics, ZOH leg forces
-/// minus the drives' viscous friction (100 N s/m), gravity (+z_B is down).
+/// Ideal plant: constant mass matrix `m`, exact leg kinematics, ZOH leg forces
+/// minus the drives' viscous friction (100 N s/m), gravity (+z_B is down);
+/// encoders: leg lengths rounded to 1 um, exact leg speeds. A [`Bench`], so
+/// stewart's controller drives it through the same `PlatformLoop` as the
+/// rapier bench.
+struct IdealPlant<'a> {
+    g: &'a Geometry,
+    m_inv: Matrix6<f64>,
+    grav: Vector6<f64>,
+    pose: Pose,
+    twist: Vector6<f64>,
+    force: [f64; LEGS],
+    tick: u64,
+}
+
+impl<'a> IdealPlant<'a> {
+    /// At rest at the neutral pose.
+    fn new(g: &'a Geometry, m: &Matrix6<f64>) -> Self {
+        let total_mass = m[(0, 0)];
+        Self {
+            g,
+            m_inv: m.try_inverse().unwrap(),
+            grav: Vector6::new(0.0, 0.0, total_mass * 9.81, 0.0, 0.0, 0.0),
+            pose: g.neutral_pose(),
+            twist: Vector6::zeros(),
+            force: [0.0; LEGS],
+            tick: 0,
+        }
+    }
+
+    /// Leg speeds at the current state, m/s.
+    fn leg_rates_mps(&self) -> Vector6<f64> {
+        self.g.inverse_kinematics(&self.pose).unwrap().jacobian * self.twist
+    }
+}
+
+impl Bench for IdealPlant<'_> {
+    fn apply_leg_commands(&mut self, commands: &LegCommands) -> Result<(), BenchError> {
+        self.force = commands.force_n;
+        Ok(())
+    }
+
+    /// Ten explicit Euler substeps.
+    fn step(&mut self) -> Result<(), BenchError> {
+        let sub = 10;
+        let h = BASE_TICK_S / sub as f64;
+        for _ in 0..sub {
+            let ik = self.g.inverse_kinematics(&self.pose).unwrap();
+            let rates = ik.jacobian * self.twist;
+            let f = Vector6::from_fn(|i, _| self.force[i] - 100.0 * rates[i]);
+            let acc = self.m_inv * (ik.jacobian.transpose() * f + self.grav);
+            self.twist += acc * h;
+            let dp = Vector3::new(self.twist[0], self.twist[1], self.twist[2]) * h;
+            let dth = Vector3::new(self.twist[3], self.twist[4], self.twist[5]) * h;
+            self.pose = Pose::new(
+                self.pose.translation_m + dp,
+                UnitQuaternion::from_scaled_axis(dth) * self.pose.rotation,
+            );
+        }
+        self.tick += 1;
+        Ok(())
+    }
+
+    fn read_frame(&self) -> SensorFrame {
+        let ik = self.g.inverse_kinematics(&self.pose).unwrap();
+        let rates = ik.jacobian * self.twist;
+        SensorFrame {
+            tick: self.tick,
+            leg_length_m: ik.lengths_m.map(|l| (l * 1e6).round() * 1e-6),
+            leg_speed_mps: std::array::from_fn(|i| rates[i]),
+            drive_force_n: self.force,
+            ..SensorFrame::default()
+        }
+    }
+}
+
+/// A step on the ideal plant with `scale_inertia` times the mass matrix.
 fn ideal_step(stewart: &StewartConfig, g: &Geometry, step: Vector3<f64>, scale_inertia: f64) {
     let mut m = mass_matrix(g, true);
     m *= scale_inertia;
-    let m_inv = m.try_inverse().unwrap();
     let home = g.neutral_pose();
-    let mut pose = home;
-    let mut twist = Vector6::<f64>::zeros();
-    let mut ctl = PlatformController::new(stewart, &home).unwrap();
-    let mut force = [0.0; LEGS];
-    let total_mass = m[(0, 0)];
-    let grav = Vector6::new(0.0, 0.0, total_mass * 9.81, 0.0, 0.0, 0.0);
-    let sub = 10;
-    let h = BASE_TICK_S / sub as f64;
+    let ctl = PlatformController::new(stewart, &home).unwrap();
+    let mut platform = PlatformLoop::new(IdealPlant::new(g, &m), ctl, TICKS_PER_CONTROL_PERIOD);
     let (mut peak_v, mut peak_leg, mut peak_x, mut min_x): (f64, f64, f64, f64) =
         (0.0, 0.0, f64::MIN, f64::MAX);
     let (mut tail_min, mut tail_max) = (f64::MAX, f64::MIN);
     let t_step = 0.2;
     let comp = if step.x != 0.0 { 0 } else { 2 };
-    for k in 0..(1.5 / BASE_TICK_S) as u64 {
-        let t = k as f64 * BASE_TICK_S;
-        let ik = g.inverse_kinematics(&pose).unwrap();
-        let rates = ik.jacobian * twist;
-        if k % TICKS_PER_CONTROL_PERIOD == 0 {
-            let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                position_m: (ik.lengths_m[i] * 1e6).round() * 1e-6,
-                velocity_mps: rates[i],
-            });
-            let d = if t >= t_step { step } else { Vector3::zeros() };
-            let tick = ctl.tick(&Pose::from_translation_m(home.translation_m + d), &meas);
-            force = tick.leg_commands.map(|c| c.force_n);
-        }
-        for _ in 0..sub {
-            let ik = g.inverse_kinematics(&pose).unwrap();
-            let rates = ik.jacobian * twist;
-            let f = Vector6::from_fn(|i, _| force[i] - 100.0 * rates[i]);
-            let acc = m_inv * (ik.jacobian.transpose() * f + grav);
-            twist += acc * h;
-            let dp = Vector3::new(twist[0], twist[1], twist[2]) * h;
-            let dth = Vector3::new(twist[3], twist[4], twist[5]) * h;
-            pose = Pose::new(
-                pose.translation_m + dp,
-                UnitQuaternion::from_scaled_axis(dth) * pose.rotation,
-            );
-        }
+    for _ in 0..(1.5 / BASE_TICK_S) as u64 {
+        let t = platform.tick() as f64 * BASE_TICK_S;
+        let d = if t >= t_step { step } else { Vector3::zeros() };
+        platform
+            .step(|| Pose::from_translation_m(home.translation_m + d))
+            .unwrap();
+        let (pose, twist) = (platform.bench().pose, platform.bench().twist);
         if t >= t_step {
-            let ik = g.inverse_kinematics(&pose).unwrap();
-            let rates = ik.jacobian * twist;
+            let rates = platform.bench().leg_rates_mps();
             peak_leg = rates.iter().fold(peak_leg, |a, r| a.max(r.abs()));
             peak_v = peak_v.max((twist[0].powi(2) + twist[1].powi(2)).sqrt());
             let x = pose.translation_m[comp] - home.translation_m[comp];
@@ -240,9 +291,10 @@ impl Decoupled {
 fn bench_step(stewart: &StewartConfig, g: &Geometry, step: Vector3<f64>, decoupled: bool) {
     let mut cfg = BenchConfig::default_config();
     cfg.sensor = cfg.sensor.ideal();
-    let mut bench = VirtualBench::new(stewart, &cfg, &FootConfig::c_walk()).unwrap();
+    let bench = VirtualBench::new(stewart, &cfg, &FootConfig::c_walk()).unwrap();
     let home = bench.neutral_pose();
-    let mut ctl = PlatformController::new(stewart, &home).unwrap();
+    let ctl = PlatformController::new(stewart, &home).unwrap();
+    let mut platform = PlatformLoop::new(bench, ctl, TICKS_PER_CONTROL_PERIOD);
     let mut dec = Decoupled {
         m_x: mass_matrix(g, true),
         integral: Vector6::zeros(),
@@ -251,24 +303,18 @@ fn bench_step(stewart: &StewartConfig, g: &Geometry, step: Vector3<f64>, decoupl
     let (mut peak_v, mut lo, mut hi, mut tail_lo, mut tail_hi): (f64, f64, f64, f64, f64) =
         (0.0, f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     let t_step = 0.2;
-    for k in 0..(2.0 / BASE_TICK_S) as u64 {
-        let t = k as f64 * BASE_TICK_S;
-        if k % TICKS_PER_CONTROL_PERIOD == 0 {
-            let f = bench.read_frame();
-            let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                position_m: f.leg_length_m[i],
-                velocity_mps: f.leg_speed_mps[i],
-            });
-            let d = if t >= t_step { step } else { Vector3::zeros() };
-            let tick = ctl.tick(&Pose::from_translation_m(home.translation_m + d), &meas);
-            let force_n = if decoupled {
-                dec.forces(g, &tick.limited, &meas)
-            } else {
-                tick.leg_commands.map(|c| c.force_n)
-            };
-            bench.apply_leg_commands(&LegCommands { force_n }).unwrap();
+    for _ in 0..(2.0 / BASE_TICK_S) as u64 {
+        let t = platform.tick() as f64 * BASE_TICK_S;
+        let d = if t >= t_step { step } else { Vector3::zeros() };
+        let desired = || Pose::from_translation_m(home.translation_m + d);
+        if decoupled {
+            // Stewart's limiter, the decoupled force law.
+            platform.step_with(desired, |tick, meas| dec.forces(g, &tick.limited, meas))
+        } else {
+            platform.step(desired)
         }
-        bench.step().unwrap();
+        .unwrap();
+        let bench = platform.bench();
         if t >= t_step {
             let v = bench.foot_interface_velocity_mps();
             peak_v = peak_v.max(v.x.hypot(v.y));

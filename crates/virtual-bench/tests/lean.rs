@@ -14,8 +14,8 @@
 use std::f64::consts::PI;
 
 use nalgebra::{UnitQuaternion, Vector3};
-use stewart::{LegMeasurement, PlatformController, Pose, StewartConfig, LEGS};
-use transfer::{Bench, LegCommands, Wrench, BASE_TICK_S, TICKS_PER_CONTROL_PERIOD};
+use stewart::{PlatformController, Pose, StewartConfig, LEGS};
+use transfer::{Bench, LegCommands, PlatformLoop, Wrench, BASE_TICK_S, TICKS_PER_CONTROL_PERIOD};
 use virtual_bench::{BenchConfig, Fidelity, FootConfig, VirtualBench};
 
 /// The walking model's body weight, N.
@@ -37,37 +37,15 @@ fn config(fidelity: Fidelity) -> BenchConfig {
     b
 }
 
-/// A bench driven by stewart's controller at 1 kHz.
-struct Driven {
-    bench: VirtualBench,
-    ctl: PlatformController,
-}
-
-impl Driven {
-    fn new(stewart: &StewartConfig, cfg: &BenchConfig, foot: &FootConfig) -> Self {
-        let bench = VirtualBench::new(stewart, cfg, foot).unwrap();
-        let ctl = PlatformController::new(stewart, &bench.neutral_pose()).unwrap();
-        Self { bench, ctl }
-    }
-
-    /// Tick `k`: the controller (every `TICKS_PER_CONTROL_PERIOD` ticks) toward
-    /// `desired`, then one bench tick.
-    fn tick(&mut self, k: u64, desired: &Pose) {
-        if k % TICKS_PER_CONTROL_PERIOD == 0 {
-            let f = self.bench.read_frame();
-            let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                position_m: f.leg_length_m[i],
-                velocity_mps: f.leg_speed_mps[i],
-            });
-            let tick = self.ctl.tick(desired, &meas);
-            self.bench
-                .apply_leg_commands(&LegCommands {
-                    force_n: tick.leg_commands.map(|c| c.force_n),
-                })
-                .unwrap();
-        }
-        self.bench.step().unwrap();
-    }
+/// A bench driven by stewart's controller at 1 kHz, at rest at the neutral pose.
+fn driven(
+    stewart: &StewartConfig,
+    cfg: &BenchConfig,
+    foot: &FootConfig,
+) -> PlatformLoop<VirtualBench> {
+    let bench = VirtualBench::new(stewart, cfg, foot).unwrap();
+    let ctl = PlatformController::new(stewart, &bench.neutral_pose()).unwrap();
+    PlatformLoop::new(bench, ctl, TICKS_PER_CONTROL_PERIOD)
 }
 
 /// Largest differences lean vs full over the compared ticks.
@@ -146,17 +124,17 @@ fn compare(cfg: &BenchConfig, ticks: u64, desired: impl Fn(f64) -> Pose) -> Diff
     let with = |fidelity| {
         let mut c = cfg.clone();
         c.physics.fidelity = fidelity;
-        Driven::new(&stewart, &c, &foot)
+        driven(&stewart, &c, &foot)
     };
     let (mut full, mut lean) = (with(Fidelity::Full), with(Fidelity::Lean));
-    assert_eq!(lean.bench.fidelity(), Fidelity::Lean);
+    assert_eq!(lean.bench().fidelity(), Fidelity::Lean);
     let mut diff = Diff::default();
     for k in 0..ticks {
         let pose = desired(k as f64 * BASE_TICK_S);
-        full.tick(k, &pose);
-        lean.tick(k, &pose);
+        full.step(|| pose).unwrap();
+        lean.step(|| pose).unwrap();
         if k >= SETTLE_TICKS {
-            diff.add(k as f64 * BASE_TICK_S, &full.bench, &lean.bench);
+            diff.add(k as f64 * BASE_TICK_S, full.bench(), lean.bench());
         }
     }
     diff
@@ -299,16 +277,16 @@ fn lean_holds_the_foot_in_the_air_with_the_drive_forces_of_the_statics() {
     let mut out = Vec::new();
     for fidelity in [Fidelity::Full, Fidelity::Lean] {
         let cfg = config(fidelity);
-        let mut d = Driven::new(&stewart, &cfg, &foot);
+        let mut d = driven(&stewart, &cfg, &foot);
         let (mut sum_f, mut sum_w, mut n) = ([0.0; LEGS], [0.0; 6], 0.0);
         for k in 0..7500u64 {
-            d.tick(k, &home);
+            d.step(|| home).unwrap();
             if k >= 6250 {
-                let fr = d.bench.read_frame();
+                let fr = d.frame();
                 for (s, f) in sum_f.iter_mut().zip(fr.drive_force_n) {
                     *s += f;
                 }
-                for (s, w) in sum_w.iter_mut().zip(d.bench.true_wrench().to_array()) {
+                for (s, w) in sum_w.iter_mut().zip(d.bench().true_wrench().to_array()) {
                     *s += w;
                 }
                 n += 1.0;
@@ -316,12 +294,12 @@ fn lean_holds_the_foot_in_the_air_with_the_drive_forces_of_the_statics() {
         }
         let mean_f = sum_f.map(|s| s / n);
         let mean_w = Wrench::from_array(sum_w.map(|s| s / n));
-        let pose = d.bench.plate_pose();
-        let pred = static_leg_forces_n(&d.bench, &cfg, &pose, &mean_w);
+        let pose = d.bench().plate_pose();
+        let pred = static_leg_forces_n(d.bench(), &cfg, &pose, &mean_w);
         let err = (0..LEGS)
             .map(|i| (mean_f[i] - pred[i]).abs())
             .fold(0.0, f64::max);
-        let weight_n = d.bench.load_mass_kg() * cfg.physics.gravity_mps2;
+        let weight_n = d.bench().load_mass_kg() * cfg.physics.gravity_mps2;
         let (dp, _) = pose.distance_to(&home);
         eprintln!(
             "{fidelity:?}, held: drive forces {:.3?} N, statics {:.3?} N, largest error {err:.4} N; \
@@ -357,22 +335,20 @@ fn lean_two_runs_are_bitwise_identical() {
     cfg.physics.fidelity = Fidelity::Lean;
     let home = neutral();
     let trace = || {
-        let mut d = Driven::new(&stewart, &cfg, &FootConfig::c_walk());
+        let mut d = driven(&stewart, &cfg, &FootConfig::c_walk());
         let mut bits = Vec::new();
         for k in 0..3000u64 {
             let z = 0.03 + 0.02 * (2.0 * PI * 2.0 * k as f64 * BASE_TICK_S).sin();
-            d.tick(
-                k,
-                &Pose::from_translation_m(home.translation_m + Vector3::new(0.0, 0.0, z)),
-            );
-            let f = d.bench.read_frame();
+            d.step(|| Pose::from_translation_m(home.translation_m + Vector3::new(0.0, 0.0, z)))
+                .unwrap();
+            let f = d.frame();
             bits.extend(
                 f.leg_length_m
                     .iter()
                     .chain(&f.leg_speed_mps)
                     .chain(&f.drive_force_n)
                     .chain(&f.wrench.to_array())
-                    .chain(&d.bench.true_wrench().to_array())
+                    .chain(&d.bench().true_wrench().to_array())
                     .map(|x| x.to_bits()),
             );
             bits.push(f.tick);
@@ -474,17 +450,17 @@ fn lean_settles_a_10mm_horizontal_step_like_the_full_scene() {
     let foot = FootConfig::c_walk();
     let home = neutral();
     let target = Pose::from_translation_m(home.translation_m + Vector3::new(0.01, 0.0, 0.0));
-    let mut full = Driven::new(&stewart, &config(Fidelity::Full), &foot);
-    let mut lean = Driven::new(&stewart, &config(Fidelity::Lean), &foot);
+    let mut full = driven(&stewart, &config(Fidelity::Full), &foot);
+    let mut lean = driven(&stewart, &config(Fidelity::Lean), &foot);
     let (mut overshoot, mut residual, mut diff_m) = (0.0f64, 0.0f64, 0.0f64);
     let (mut lo, mut hi) = (f64::MAX, f64::MIN);
     for k in 0..(T_END_S / BASE_TICK_S).round() as u64 {
         let t = k as f64 * BASE_TICK_S;
         let desired = if t >= T_STEP_S { target } else { home };
-        full.tick(k, &desired);
-        lean.tick(k, &desired);
-        let p = lean.bench.plate_pose();
-        diff_m = diff_m.max(p.distance_to(&full.bench.plate_pose()).0);
+        full.step(|| desired).unwrap();
+        lean.step(|| desired).unwrap();
+        let p = lean.bench().plate_pose();
+        diff_m = diff_m.max(p.distance_to(&full.bench().plate_pose()).0);
         if t < T_STEP_S {
             continue;
         }

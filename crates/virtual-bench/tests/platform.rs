@@ -5,8 +5,8 @@
 use std::f64::consts::PI;
 
 use nalgebra::Vector3;
-use stewart::{LegMeasurement, LimiterStatus, PlatformController, Pose, StewartConfig, LEGS};
-use transfer::{Bench, LegCommands, SensorFrame, Wrench, BASE_TICK_S, TICKS_PER_CONTROL_PERIOD};
+use stewart::{LimiterStatus, PlatformController, Pose, StewartConfig, LEGS};
+use transfer::{PlatformLoop, SensorFrame, Wrench, BASE_TICK_S, TICKS_PER_CONTROL_PERIOD};
 use virtual_bench::{BenchConfig, FootConfig, VirtualBench};
 
 /// One control period of a run.
@@ -19,12 +19,50 @@ struct Period {
     limited_m: [f64; LEGS],
     /// The limiter passed the desired pose on unchanged.
     unlimited: bool,
-    /// Sensor frame read at `t_s` (state at that instant).
+    /// Leg force commands of the controller, N.
+    commanded_n: [f64; LEGS],
+    /// Sensor frame read at `t_s` (state at that instant): what the controller measured.
     frame: SensorFrame,
     /// True (unclamped, noiseless) sensor wrench at `t_s`.
     true_wrench: Wrench,
     /// Ground truth: top-plate pose (P in B) at `t_s`.
     plate_pose: Pose,
+}
+
+/// `bench` under stewart's controller (1 kHz), at rest at the neutral pose.
+fn controlled(stewart: &StewartConfig, bench: VirtualBench) -> PlatformLoop<VirtualBench> {
+    let ctl = PlatformController::new(stewart, &bench.neutral_pose()).unwrap();
+    PlatformLoop::new(bench, ctl, TICKS_PER_CONTROL_PERIOD)
+}
+
+/// One base tick of `platform` toward `desired(t)` (top-plate pose in the base
+/// frame); on a control tick, that period's log entry.
+fn logged_step(
+    platform: &mut PlatformLoop<VirtualBench>,
+    desired: impl Fn(f64) -> Pose,
+) -> Option<Period> {
+    let t_s = platform.tick() as f64 * BASE_TICK_S;
+    if !platform.is_control_tick() {
+        platform.step(|| desired(t_s)).unwrap();
+        return None;
+    }
+    // The state at `t_s`, read before the tick, as the controller reads it.
+    let frame = platform.frame();
+    let bench = platform.bench();
+    let (true_wrench, plate_pose) = (bench.true_wrench(), bench.plate_pose());
+    let pose = desired(t_s);
+    let desired_m = bench.geometry().leg_lengths_m(&pose);
+    let tick = platform.step(|| pose).unwrap().expect("a control tick");
+    Some(Period {
+        t_s,
+        desired_m,
+        limited_m: tick.limited.leg_lengths_m,
+        unlimited: tick.limited.status == LimiterStatus::Unchanged,
+        commanded_n: tick.leg_commands.map(|c| c.force_n),
+        frame,
+        true_wrench,
+        plate_pose,
+    })
 }
 
 /// Runs the bench for `ticks` base ticks; the controller (1 kHz) follows
@@ -36,35 +74,15 @@ fn run(
     ticks: u64,
     desired: impl Fn(f64) -> Pose,
 ) -> (VirtualBench, Vec<Period>) {
-    let mut bench = VirtualBench::new(stewart, bench_cfg, foot).unwrap();
-    let home = bench.neutral_pose();
-    let mut ctl = PlatformController::new(stewart, &home).unwrap();
+    let mut platform = controlled(
+        stewart,
+        VirtualBench::new(stewart, bench_cfg, foot).unwrap(),
+    );
     let mut log = Vec::new();
-    for k in 0..ticks {
-        if k % TICKS_PER_CONTROL_PERIOD == 0 {
-            let f = bench.read_frame();
-            let t = k as f64 * BASE_TICK_S;
-            let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                position_m: f.leg_length_m[i],
-                velocity_mps: f.leg_speed_mps[i],
-            });
-            let pose = desired(t);
-            let tick = ctl.tick(&pose, &meas);
-            let force_n = tick.leg_commands.map(|c| c.force_n);
-            bench.apply_leg_commands(&LegCommands { force_n }).unwrap();
-            log.push(Period {
-                t_s: t,
-                desired_m: bench.geometry().leg_lengths_m(&pose),
-                limited_m: tick.limited.leg_lengths_m,
-                unlimited: tick.limited.status == LimiterStatus::Unchanged,
-                frame: f,
-                true_wrench: bench.true_wrench(),
-                plate_pose: bench.plate_pose(),
-            });
-        }
-        bench.step().unwrap();
+    for _ in 0..ticks {
+        log.extend(logged_step(&mut platform, &desired));
     }
-    (bench, log)
+    (platform.into_parts().0, log)
 }
 
 /// Vertical sine of the top plate: `offset + amp sin(2 pi f t)` along +z_B
@@ -202,37 +220,14 @@ fn load_beyond_the_drives_makes_the_platform_lag_and_the_force_plateau() {
     let desired = sine(home, -0.06, SINE_AMP_M, SINE_HZ);
     let mut bench = VirtualBench::new(&stewart, &cfg, &foot).unwrap();
     let load_kg = bench.add_payload(PAYLOAD_KG, [0.0, 0.0, -0.08]).unwrap();
-    let mut ctl = PlatformController::new(&stewart, &home).unwrap();
+    let mut platform = controlled(&stewart, bench);
     let mut log = Vec::new();
-    for k in 0..12_500u64 {
-        if k % TICKS_PER_CONTROL_PERIOD == 0 {
-            let f = bench.read_frame();
-            let t = k as f64 * BASE_TICK_S;
-            let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                position_m: f.leg_length_m[i],
-                velocity_mps: f.leg_speed_mps[i],
-            });
-            let pose = desired(t);
-            let tick = ctl.tick(&pose, &meas);
-            bench
-                .apply_leg_commands(&LegCommands {
-                    force_n: tick.leg_commands.map(|c| c.force_n),
-                })
-                .unwrap();
-            log.push(Period {
-                t_s: t,
-                desired_m: bench.geometry().leg_lengths_m(&pose),
-                limited_m: tick.limited.leg_lengths_m,
-                unlimited: tick.limited.status == LimiterStatus::Unchanged,
-                frame: f,
-                true_wrench: bench.true_wrench(),
-                plate_pose: bench.plate_pose(),
-            });
-        }
-        bench.step().unwrap();
-        let (g, _) = bench.ground_contact();
+    for _ in 0..12_500u64 {
+        log.extend(logged_step(&mut platform, &desired));
+        let (g, _) = platform.bench().ground_contact();
         assert_eq!(g.z, 0.0, "the foot must stay in the air");
     }
+    let bench = platform.bench();
     let after: Vec<&Period> = log.iter().filter(|p| p.t_s >= 1.0).collect();
     // 1. The drives saturate: lifting (retracting) at the force they can deliver
     // at their speed, F_max (1 - |v| / v_0) (back-EMF limit), within 1 %.
@@ -323,8 +318,11 @@ fn touch_down_at_the_walking_models_speed_does_not_explode() {
     for foot in FootConfig::shipped() {
         let bench_cfg = ideal();
         let clearance_m = bench_cfg.mount.home_sole_clearance_m;
-        let mut b = VirtualBench::new(&stewart, &bench_cfg, &foot).unwrap();
-        let home = b.neutral_pose();
+        let mut platform = controlled(
+            &stewart,
+            VirtualBench::new(&stewart, &bench_cfg, &foot).unwrap(),
+        );
+        let home = platform.bench().neutral_pose();
         // Desired interface path. (a) 0..0.3 s: straight up by 40 mm (cosine
         // blend, no horizontal motion: the platform's horizontal sway mode, x
         // with tilt about y (and y with x), is unstable under stewart's
@@ -361,26 +359,14 @@ fn touch_down_at_the_walking_models_speed_does_not_explode() {
                 home.translation_m + Vector3::new(v.x * s, 0.0, -lift - v.z * s),
             )
         };
-        let mut ctl = PlatformController::new(&stewart, &home).unwrap();
         let mut max_f: f64 = 0.0;
         let mut max_depth: f64 = 0.0;
         let mut v_contact: Option<Vector3<f64>> = None;
-        for k in 0..5000u64 {
-            if k % TICKS_PER_CONTROL_PERIOD == 0 {
-                let f = b.read_frame();
-                let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                    position_m: f.leg_length_m[i],
-                    velocity_mps: f.leg_speed_mps[i],
-                });
-                let tick = ctl.tick(&desired(k as f64 * BASE_TICK_S), &meas);
-                b.apply_leg_commands(&LegCommands {
-                    force_n: tick.leg_commands.map(|c| c.force_n),
-                })
-                .unwrap();
-            }
-            let v_before = b.foot_interface_velocity_mps();
-            b.step().expect("no divergence");
-            let f = b.read_frame();
+        for _ in 0..5000u64 {
+            let t = platform.tick() as f64 * BASE_TICK_S;
+            let v_before = platform.bench().foot_interface_velocity_mps();
+            platform.step(|| desired(t)).expect("no divergence");
+            let (b, f) = (platform.bench(), platform.frame());
             assert!(f.wrench.is_finite() && f.leg_length_m.iter().all(|l| l.is_finite()));
             let w = b.true_wrench();
             assert!(w.is_finite());
@@ -393,8 +379,9 @@ fn touch_down_at_the_walking_models_speed_does_not_explode() {
             max_depth = max_depth.max(depth);
         }
         let vc = v_contact.unwrap_or_else(|| panic!("{}: never touched down", foot.name));
+        let b = platform.bench();
         let pose = b.plate_pose();
-        let cap_n = press_capacity_n(&b, &pose, b.drive_max_force_n(), moving_mass_kg(&stewart));
+        let cap_n = press_capacity_n(b, &pose, b.drive_max_force_n(), moving_mass_kg(&stewart));
         eprintln!(
             "{}: velocity at first contact ({:.3}, {:.3}, {:.3}) m/s vs nominal ({:.2}, 0, {:.2}) \
              (error {:.1} % of |v|); max true |F| {max_f:.0} N (capacity {cap_n:.0} N); \
@@ -591,48 +578,27 @@ fn unloading_faster_than_the_drives_keeps_the_foot_loaded_and_the_force_above_th
             cfg.drives.no_load_speed_mps = Some(WEAK_NO_LOAD_SPEED_MPS);
         }
         let clearance_m = cfg.mount.home_sole_clearance_m;
-        let mut bench = VirtualBench::new(&stewart, &cfg, &foot).unwrap();
-        let home = bench.neutral_pose();
-        let mut ctl = PlatformController::new(&stewart, &home).unwrap();
+        let mut platform = controlled(&stewart, VirtualBench::new(&stewart, &cfg, &foot).unwrap());
+        let home = platform.bench().neutral_pose();
+        let desired = |t: f64| {
+            let x = compression_m(t, clearance_m);
+            Pose::from_translation_m(home.translation_m + Vector3::new(0.0, 0.0, clearance_m + x))
+        };
         let mut log = Vec::new();
-        for k in 0..10_000u64 {
-            let control = k % TICKS_PER_CONTROL_PERIOD == 0;
-            let t = k as f64 * BASE_TICK_S;
-            let mut entry = None;
-            if control {
-                let f = bench.read_frame();
-                let meas: [LegMeasurement; LEGS] = std::array::from_fn(|i| LegMeasurement {
-                    position_m: f.leg_length_m[i],
-                    velocity_mps: f.leg_speed_mps[i],
+        for _ in 0..10_000u64 {
+            if let Some(p) = logged_step(&mut platform, desired) {
+                let bench = platform.bench();
+                log.push(UnloadPeriod {
+                    t_s: p.t_s,
+                    commanded_compression_m: compression_m(p.t_s, clearance_m),
+                    desired_m: p.desired_m,
+                    unlimited: p.unlimited,
+                    commanded_n: p.commanded_n,
+                    frame: p.frame,
+                    ground_fz_n: bench.ground_contact().0.z,
+                    sensor_fz_n: bench.true_wrench().force_n[2],
+                    plate_dz_m: p.plate_pose.translation_m.z - home.translation_m.z,
                 });
-                let x = compression_m(t, clearance_m);
-                let pose = Pose::from_translation_m(
-                    home.translation_m + Vector3::new(0.0, 0.0, clearance_m + x),
-                );
-                let tick = ctl.tick(&pose, &meas);
-                let commanded_n = tick.leg_commands.map(|c| c.force_n);
-                bench
-                    .apply_leg_commands(&LegCommands {
-                        force_n: commanded_n,
-                    })
-                    .unwrap();
-                entry = Some(UnloadPeriod {
-                    t_s: t,
-                    commanded_compression_m: x,
-                    desired_m: bench.geometry().leg_lengths_m(&pose),
-                    unlimited: tick.limited.status == LimiterStatus::Unchanged,
-                    commanded_n,
-                    frame: f,
-                    ground_fz_n: 0.0,
-                    sensor_fz_n: 0.0,
-                    plate_dz_m: bench.plate_pose().translation_m.z - home.translation_m.z,
-                });
-            }
-            bench.step().unwrap();
-            if let Some(mut e) = entry {
-                e.ground_fz_n = bench.ground_contact().0.z;
-                e.sensor_fz_n = bench.true_wrench().force_n[2];
-                log.push(e);
             }
         }
         (cfg, log)
