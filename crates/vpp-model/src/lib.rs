@@ -13,6 +13,7 @@
 //! let out = sim::run(&config, ModelKind::Vpp, sim::StopRule::Steps(4), 100_000, |_, _| {}).unwrap();
 //! assert!(!out.fell && out.steps == 4);
 //! ```
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod foot;
