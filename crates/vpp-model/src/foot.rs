@@ -5,7 +5,7 @@ use crate::params::ModelConfig;
 
 /// A massless spring-damper between the interface point and the ground, along the leg axis,
 /// with rest length h_f. It pushes only (no adhesion); its ground contact point is the foot
-/// point of the model, and its centre of pressure is the one the model prescribes (Eq. 9), so it
+/// point of the model, and its centre of pressure is the one the model prescribes (Eq. (9)), so it
 /// produces no perpendicular force and no moment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AnalyticFoot {

@@ -1,7 +1,7 @@
 //! Gait metrics of one gait cycle, the same for a pure simulation and a HiL run.
 //!
 //! Input: the samples of a run and the gait cycle to report. Everything the paper reports in
-//! Section 4 is here (see the table in NOTES.md).
+//! Section 4 is here (see the table in the README, "Results against the paper").
 
 use crate::model::Sample;
 use serde::Serialize;

@@ -72,7 +72,7 @@ pub struct LegConfig {
     pub min_swing_time_s: f64,
 }
 
-/// The right leg of the amputee model (Section 3.1.1, Eq. 8).
+/// The right leg of the amputee model (Section 3.1.1, Eq. (8)).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AmputatedLegConfig {

@@ -17,7 +17,8 @@ pub enum StopRule {
     Ticks(u64),
 }
 
-/// One gait cycle: from a left midstance to the next (NOTES 7).
+/// One gait cycle: from a left midstance to the next (README, "How the paper's gaps are
+/// resolved", item 7).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GaitCycle {
     /// Tick of the starting left midstance.

@@ -110,10 +110,11 @@ fn spring_mass_conserves_energy_with_first_order_drift() {
     );
 }
 
-/// The GRF of every stance leg points from its CoP to the VPP (NOTES 1), with the CoP shift on
-/// and off, in both models; its component along the leg axis is the axial leg force (Eq. 2), and
-/// for an intact leg that is k (l_0 - l) (Eq. 1). Hip, VPP and CoP are recomputed here from the
-/// CoM, the pitch and the foot point (Appendix A, Eq. 9), independently of the model.
+/// The GRF of every stance leg points from its CoP to the VPP (README, "How the paper's gaps are
+/// resolved", item 1), with the CoP shift on and off, in both models; its component along the
+/// leg axis is the axial leg force (Eq. (2)), and for an intact leg that is k (l_0 - l)
+/// (Eq. (1)). Hip, VPP and CoP are recomputed here from the CoM, the pitch and the foot point
+/// (Appendix A, Eq. (9)), independently of the model.
 #[test]
 fn grf_points_from_cop_to_vpp() {
     for (kind, cop) in [
@@ -140,7 +141,7 @@ fn grf_points_from_cop_to_vpp() {
                 let cop_x = if cop { cop_eq9(&c, fp, alpha) } else { fp };
                 assert!(
                     (cop_x - leg.cop_x_m).abs() < 1e-12,
-                    "CoP {} vs Eq. 9 {cop_x}",
+                    "CoP {} vs Eq. (9) {cop_x}",
                     leg.cop_x_m
                 );
                 let to_vpp = [vpp[0] - cop_x, vpp[1]];
@@ -190,9 +191,10 @@ fn grf_points_from_cop_to_vpp() {
     }
 }
 
-/// Eq. (8) and (13)-(15): the amputee model's trunk and interface mass move under the residual
-/// leg's spring-damper force along the leg axis, the redirected perpendicular force and the left
-/// GRF, recovered from consecutive samples (explicit Euler) with the hip recomputed here.
+/// Eq. (8), Eq. (13), Eq. (14), Eq. (15): the amputee model's trunk and interface mass move
+/// under the residual leg's spring-damper force along the leg axis, the redirected
+/// perpendicular force and the left GRF, recovered from consecutive samples (explicit Euler)
+/// with the hip recomputed here.
 #[test]
 fn amputee_equations_of_motion_hold_along_the_trace() {
     let c = default_config();
@@ -229,16 +231,16 @@ fn amputee_equations_of_motion_hold_along_the_trace() {
             let e_up = [(hip[0] - fp) / l, hip[1] / l];
             let e_perp = [-e_up[1], e_up[0]];
             let perp = x.right.grf_n[0] * e_perp[0] + x.right.grf_n[1] * e_perp[1];
-            // Eq. (13)-(14): -F_u along the axis (a compressed leg pushes the hip up) and the
-            // perpendicular force of the redirected GRF (Eq. 12: F_int,perp + F_tau,R).
+            // Eq. (13), Eq. (14): -F_u along the axis (a compressed leg pushes the hip up) and the
+            // perpendicular force of the redirected GRF (Eq. (12): F_int,perp + F_tau,R).
             let f_r = [
                 -f_u * e_up[0] + perp * e_perp[0],
                 -f_u * e_up[1] + perp * e_perp[1],
             ];
             f[0] += f_r[0];
             f[1] += f_r[1];
-            // Eq. (15): the forces at the hip plus the total hip torque (Eq. 10-11), the moment
-            // of the redirected GRF about the hip.
+            // Eq. (15): the forces at the hip plus the total hip torque (Eq. (10), Eq. (11)), the
+            // moment of the redirected GRF about the hip.
             let cop = [x.right.cop_x_m, 0.0];
             tau += cross([hip[0] - com[0], hip[1] - com[1]], f_r)
                 + cross([cop[0] - hip[0], cop[1] - hip[1]], x.right.grf_n);
@@ -264,8 +266,8 @@ fn amputee_equations_of_motion_hold_along_the_trace() {
     );
 }
 
-/// The reported GRFs are the forces that move the VPP model: Eq. (5)-(7) recovered from
-/// consecutive samples (explicit Euler: v_{k+1} = v_k + dT a_k).
+/// The reported GRFs are the forces that move the VPP model: Eq. (5), Eq. (6), Eq. (7)
+/// recovered from consecutive samples (explicit Euler: v_{k+1} = v_k + dT a_k).
 #[test]
 fn reported_grfs_drive_the_vpp_model() {
     let mut c = default_config();
