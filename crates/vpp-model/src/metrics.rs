@@ -131,22 +131,8 @@ pub fn gait_metrics(
     let n = body.len() as f64;
     let pct = |f: &dyn Fn(&Sample) -> bool| 100.0 * body.iter().filter(|s| f(s)).count() as f64 / n;
     let duration = gc[gc.len() - 1].time_s - gc[0].time_s;
-    let (y_min, y_max) = gc
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
-            (lo.min(s.com_m[1]), hi.max(s.com_m[1]))
-        });
-    // The right stance phase inside the GC: with the GC from left midstance to left midstance,
-    // right touch-down and take-off both fall inside it (the first right stance is taken).
-    let rs = body
-        .iter()
-        .position(|s| s.right.stance)
-        .ok_or(MetricsError::NoRightStance)?;
-    let re = body[rs..]
-        .iter()
-        .position(|s| !s.right.stance)
-        .map_or(body.len(), |k| rs + k);
-    let stance = &body[rs..re];
+    let (y_min, y_max) = min_max(gc.iter().map(|s| s.com_m[1]));
+    let stance = right_stance(body)?;
     let grf_y: Vec<f64> = stance
         .iter()
         .map(|s| 100.0 * s.right.grf_n[1] / body_weight_n)
@@ -155,11 +141,7 @@ pub fn gait_metrics(
         .into_iter()
         .map(|i| grf_y[i])
         .collect();
-    let (x_min, x_max) = stance
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
-            (lo.min(s.right.grf_n[0]), hi.max(s.right.grf_n[0]))
-        });
+    let (x_min, x_max) = min_max(stance.iter().map(|s| s.right.grf_n[0]));
     let x_min_at = stance.iter().position(|s| s.right.grf_n[0] == x_min);
     let x_max_at = stance.iter().position(|s| s.right.grf_n[0] == x_max);
     let half = stance.len() / 2;
@@ -196,6 +178,27 @@ pub fn gait_metrics(
         damper_energy_pct: 100.0 * (e1.damper_dissipated_j - e0.damper_dissipated_j)
             / e0.mechanical_j(),
         trunk_pitch_change_rad: gc[gc.len() - 1].pitch_rad - gc[0].pitch_rad,
+    })
+}
+
+/// The right stance phase inside the GC: with the GC from left midstance to left midstance,
+/// right touch-down and take-off both fall inside it (the first right stance is taken).
+fn right_stance(body: &[Sample]) -> Result<&[Sample], MetricsError> {
+    let rs = body
+        .iter()
+        .position(|s| s.right.stance)
+        .ok_or(MetricsError::NoRightStance)?;
+    let re = body[rs..]
+        .iter()
+        .position(|s| !s.right.stance)
+        .map_or(body.len(), |k| rs + k);
+    Ok(&body[rs..re])
+}
+
+/// Smallest and largest value (infinities for none).
+fn min_max(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
     })
 }
 
