@@ -1,4 +1,4 @@
-//! Contact detection from the measured load (NOTES 4: the prosthetic leg's touch-down and
+//! Contact detection from the measured load (README, "How the paper's gaps are resolved", item 4: the prosthetic leg's touch-down and
 //! take-off follow the measured contact): a force threshold with hysteresis and a debounce.
 
 use serde::{Deserialize, Serialize};

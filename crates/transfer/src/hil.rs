@@ -389,7 +389,7 @@ impl<B: Bench> HilLoop<B> {
         Ok((actual, corrected - f))
     }
 
-    /// The model's touch-down guard (NOTES 4), seen from outside: the hip descends and the
+    /// The model's touch-down guard (README, "How the paper's gaps are resolved", item 4), seen from outside: the hip descends and the
     /// left foot is behind the hip (or in the air). Until then the swing foot is kept clear of
     /// the ground, so a contact cannot come before the model may take it.
     fn touchdown_allowed(&self, cmd: &vpp_model::InterfaceCommand) -> bool {
