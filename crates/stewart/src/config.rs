@@ -5,7 +5,8 @@
 //! `_deg`, `_s`, `_hz`). All structs use `#[serde(deny_unknown_fields)]`, so a
 //! misspelt key is refused by the parser. Parsing does not validate; validation
 //! happens in [`crate::Geometry::new`], [`crate::LegController::new`] and
-//! [`crate::WorkspaceLimiter::new`] (each error names the offending key).
+//! [`crate::WorkspaceLimiter::new`] (each error names the key, the value and
+//! the valid range).
 //!
 //! The shipped default (`configs/stewart-default.toml`, equal to
 //! [`StewartConfig::default`]) describes a laboratory hexapod sized for the stance

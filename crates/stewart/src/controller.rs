@@ -42,6 +42,7 @@
 
 use crate::config::LegControllerConfig;
 use crate::geometry::LegLimits;
+use crate::range::Range;
 
 /// Position, velocity and acceleration reference of one leg.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -85,14 +86,14 @@ pub struct LegDemand {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerError {
     /// A key is non-finite or out of range.
-    #[error("`controller.{key}` = {value} is invalid: must be {valid}")]
+    #[error("`controller.{key}` = {value} is out of range; valid: {valid}")]
     Invalid {
         /// Key inside `[controller]`.
         key: &'static str,
         /// Offending value.
         value: f64,
-        /// What is valid.
-        valid: &'static str,
+        /// The valid range, in words with its unit.
+        valid: String,
     },
     /// The effective mass is not positive/finite.
     #[error("effective leg mass {mass_kg} kg must be finite and > 0")]
@@ -119,17 +120,23 @@ pub struct LegController {
     integral_n: f64,
 }
 
-fn check(
+/// `value` if it is finite and `ok(value)` holds; else the error names the
+/// key, the value and the valid `range`.
+fn check_with(
     key: &'static str,
     value: f64,
+    range: Range,
     ok: impl Fn(f64) -> bool,
-    valid: &'static str,
 ) -> Result<f64, ControllerError> {
-    if value.is_finite() && ok(value) {
-        Ok(value)
-    } else {
-        Err(ControllerError::Invalid { key, value, valid })
-    }
+    range
+        .check_with(value, ok)
+        .map_err(|valid| ControllerError::Invalid { key, value, valid })
+}
+
+/// `value` if `range` contains it; else the error names the key, the value and
+/// the range.
+fn check(key: &'static str, value: f64, range: Range) -> Result<f64, ControllerError> {
+    check_with(key, value, range, |v| range.contains(v))
 }
 
 impl LegController {
@@ -147,44 +154,41 @@ impl LegController {
         let dt = check(
             "sample_time_s",
             config.sample_time_s,
-            |v| v > 0.0 && v <= 0.1,
-            "in (0, 0.1] s",
+            Range::open_closed(0.0, 0.1, "s"),
         )?;
-        let fv = check(
+        // the check as it always was; the range's end is the same bound solved for f
+        let fv = check_with(
             "velocity_bandwidth_hz",
             config.velocity_bandwidth_hz,
+            Range::open(0.0, 0.5 / (2.0 * std::f64::consts::PI * dt), "Hz").note("2 pi f dT < 0.5"),
             |v| v > 0.0 && 2.0 * std::f64::consts::PI * v * dt < 0.5,
-            "> 0 and 2 pi f dT < 0.5",
         )?;
         let fp = check(
             "position_bandwidth_hz",
             config.position_bandwidth_hz,
-            |v| v > 0.0 && v <= fv / 2.0,
-            "> 0 and <= velocity_bandwidth_hz / 2",
+            Range::open_closed(0.0, fv / 2.0, "Hz")
+                .note("at most half of `controller.velocity_bandwidth_hz`"),
         )?;
         let ti = check(
             "velocity_integral_time_s",
             config.velocity_integral_time_s,
-            |v| v >= 4.0 * dt,
-            ">= 4 sample times",
+            Range::at_least(4.0 * dt, "s").note("4 x `controller.sample_time_s`"),
         )?;
         let tt = check(
             "anti_windup_tracking_time_s",
             config.anti_windup_tracking_time_s,
-            |v| v >= dt,
-            ">= 1 sample time",
+            Range::at_least(dt, "s").note("1 x `controller.sample_time_s`"),
         )?;
+        let gain = Range::closed(0.0, 1.5, "(dimensionless)");
         let kff_v = check(
             "velocity_feedforward_gain",
             config.velocity_feedforward_gain,
-            |v| (0.0..=1.5).contains(&v),
-            "in [0, 1.5]",
+            gain,
         )?;
         let kff_a = check(
             "acceleration_feedforward_gain",
             config.acceleration_feedforward_gain,
-            |v| (0.0..=1.5).contains(&v),
-            "in [0, 1.5]",
+            gain,
         )?;
         let two_pi = 2.0 * std::f64::consts::PI;
         let kv = mass_kg * two_pi * fv;

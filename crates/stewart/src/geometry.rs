@@ -1,12 +1,18 @@
-//! Validated hexapod geometry and leg limits.
+//! Validated hexapod geometry, leg limits and moving masses: what the config
+//! describes, checked once (every refusal names its key), so that the control
+//! path can rely on it. The kinematics proper lives in [`crate::kinematics`];
+//! [`Geometry`] lends it its anchors.
 
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use crate::config::{GeometryConfig, LegLimitsConfig};
-use crate::kinematics::Pose;
+use crate::kinematics::{
+    condition_number, Anchors, FkSettings, FkSolution, ForwardKinematicsError,
+    InverseKinematicsError, LegKinematics, Pose, MAX_CONDITION_NUMBER,
+};
+use crate::range::Range;
 
-/// Number of legs.
-pub const LEGS: usize = 6;
+pub use crate::kinematics::LEGS;
 
 /// Limits of one leg (identical for all six), SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,22 +65,32 @@ pub struct Geometry {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GeometryError {
     /// A value is NaN or infinite.
-    #[error("`{key}` = {value} is not finite")]
+    #[error("`{key}` = {value} is not a finite number; valid: {valid}")]
     NonFinite {
         /// Config key, e.g. `geometry.base_radius_m`.
         key: String,
         /// Offending value.
         value: f64,
+        /// The valid range, in words with its unit.
+        valid: String,
     },
     /// A value is outside its valid range.
-    #[error("`{key}` = {value} is out of range: must be {valid}")]
+    #[error("`{key}` = {value} is out of range; valid: {valid}")]
     OutOfRange {
         /// Config key.
         key: String,
         /// Offending value.
         value: f64,
-        /// Human-readable valid range.
-        valid: &'static str,
+        /// The valid range, in words with its unit.
+        valid: String,
+    },
+    /// Values that are each valid but not together.
+    #[error("`{keys}` are inconsistent: {reason}")]
+    Inconsistent {
+        /// The keys involved.
+        keys: &'static str,
+        /// What is wrong and what would be valid.
+        reason: String,
     },
     /// Two anchors of the same plate coincide (closer than 1 mm).
     #[error("`{key}`: anchors {first} and {second} coincide (distance {distance_m} m < 1e-3 m)")]
@@ -90,7 +106,10 @@ pub enum GeometryError {
         distance_m: f64,
     },
     /// `stroke_min_length_m >= stroke_max_length_m`.
-    #[error("`legs.stroke_min_length_m` = {min_m} must be < `legs.stroke_max_length_m` = {max_m}")]
+    #[error(
+        "`legs.stroke_min_length_m` = {min_m} is out of range; valid: a number in (0, {max_m}) m \
+         (below `legs.stroke_max_length_m` = {max_m})"
+    )]
     StrokeOrder {
         /// Minimum length, m.
         min_m: f64,
@@ -106,7 +125,10 @@ pub enum GeometryError {
         problem: &'static str,
     },
     /// The neutral pose is not inside the stroke or is singular.
-    #[error("`geometry.neutral_height_m` = {neutral_height_m}: {problem}")]
+    #[error(
+        "`geometry.neutral_height_m` = {neutral_height_m} is out of range; valid: a height in m \
+         at which every leg is inside the stroke and the Jacobian is regular ({problem})"
+    )]
     BadNeutralPose {
         /// Neutral height, m.
         neutral_height_m: f64,
@@ -132,6 +154,45 @@ impl Geometry {
     /// `(0, 0, neutral_height_m)`.
     pub fn neutral_pose(&self) -> Pose {
         Pose::from_translation_m(Vector3::new(0.0, 0.0, self.neutral_height_m))
+    }
+
+    /// The anchors, for the kinematics.
+    fn kinematic_anchors(&self) -> Anchors<'_> {
+        Anchors {
+            base_m: &self.base_anchors_m,
+            top_m: &self.top_anchors_m,
+        }
+    }
+
+    /// Leg lengths at `pose`, m (no Jacobian; the cheapest form of the IK).
+    #[inline]
+    pub fn leg_lengths_m(&self, pose: &Pose) -> [f64; LEGS] {
+        self.kinematic_anchors().leg_lengths_m(pose)
+    }
+
+    /// Inverse kinematics: leg lengths, unit vectors and the Jacobian at `pose`.
+    #[inline]
+    pub fn inverse_kinematics(&self, pose: &Pose) -> Result<LegKinematics, InverseKinematicsError> {
+        self.kinematic_anchors().inverse(pose)
+    }
+
+    /// Forward kinematics by Newton iteration (Merlet 2006, ch. 4) from
+    /// `initial_guess` (use the last known pose, or [`Geometry::neutral_pose`]).
+    ///
+    /// Each step solves `J dx = l_target - l(x)` and moves the pose by
+    /// [`Pose::retract`]. Converged when every leg residual is below
+    /// `settings.tolerance_m`; then the Jacobian's condition number must be below
+    /// [`MAX_CONDITION_NUMBER`] and the plate above the base (z > 0). Otherwise an
+    /// error is returned, never a pose.
+    #[inline]
+    pub fn forward_kinematics(
+        &self,
+        leg_lengths_m: &[f64; LEGS],
+        initial_guess: &Pose,
+        settings: &FkSettings,
+    ) -> Result<FkSolution, ForwardKinematicsError> {
+        self.kinematic_anchors()
+            .forward(leg_lengths_m, initial_guess, settings)
     }
 
     /// Effective moving mass seen by one leg, kg: `leg_moving_mass_kg +
@@ -206,41 +267,26 @@ impl Geometry {
     }
 }
 
-fn finite(key: &str, value: f64) -> Result<f64, GeometryError> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(GeometryError::NonFinite {
-            key: key.to_string(),
-            value,
-        })
-    }
+/// `value` if `range` contains it; else the error names the key, the value and
+/// the range.
+fn checked(key: &str, value: f64, range: Range) -> Result<f64, GeometryError> {
+    range.check(value).map_err(|valid| {
+        let key = key.to_string();
+        if value.is_finite() {
+            GeometryError::OutOfRange { key, value, valid }
+        } else {
+            GeometryError::NonFinite { key, value, valid }
+        }
+    })
 }
 
-fn positive(key: &str, value: f64) -> Result<f64, GeometryError> {
-    finite(key, value)?;
-    if value > 0.0 {
-        Ok(value)
-    } else {
-        Err(GeometryError::OutOfRange {
-            key: key.to_string(),
-            value,
-            valid: "> 0",
-        })
-    }
+fn positive(key: &str, value: f64, unit: &'static str) -> Result<f64, GeometryError> {
+    checked(key, value, Range::positive(unit))
 }
 
 fn half_angle_rad(key: &str, value_deg: f64) -> Result<f64, GeometryError> {
-    finite(key, value_deg)?;
-    if value_deg > 0.0 && value_deg < 60.0 {
-        Ok(value_deg.to_radians())
-    } else {
-        Err(GeometryError::OutOfRange {
-            key: key.to_string(),
-            value: value_deg,
-            valid: "in (0, 60) deg (0 and 60 make joints coincide)",
-        })
-    }
+    let range = Range::open(0.0, 60.0, "deg").note("0 and 60 make joints coincide");
+    Ok(checked(key, value_deg, range)?.to_radians())
 }
 
 fn explicit_points(
@@ -250,7 +296,7 @@ fn explicit_points(
     let mut out = [Vector3::zeros(); LEGS];
     for (i, p) in points.iter().enumerate() {
         for (c, &v) in p.iter().enumerate() {
-            finite(&format!("{key}[{i}][{c}]"), v)?;
+            checked(&format!("{key}[{i}][{c}]"), v, Range::finite("m"))?;
         }
         out[i] = Vector3::new(p[0], p[1], p[2]);
     }
@@ -307,7 +353,7 @@ fn anchors(
     let (points, key_given) = match (radius, half_deg, explicit) {
         (None, None, Some(p)) => (explicit_points(key_e, p)?, key_e),
         (Some(r), Some(a), None) => {
-            let r = positive(key_r, r)?;
+            let r = positive(key_r, r, "m")?;
             let a = half_angle_rad(key_a, a)?;
             let points = if top {
                 parametric_top(r, a)
@@ -359,16 +405,18 @@ fn add_body(out: &mut Matrix6<f64>, m: f64, c: &Vector3<f64>, i_o: &Matrix3<f64>
     d += i_o;
 }
 
-fn vector3(key: &str, v: [f64; 3], max_norm: f64) -> Result<Vector3<f64>, GeometryError> {
+fn vector3(key: &str, v: [f64; 3], max_norm_m: f64) -> Result<Vector3<f64>, GeometryError> {
     for (i, x) in v.iter().enumerate() {
-        finite(&format!("{key}[{i}]"), *x)?;
+        checked(&format!("{key}[{i}]"), *x, Range::finite("m"))?;
     }
     let out = Vector3::from(v);
-    if !(out.norm() <= max_norm) {
+    if !(out.norm() <= max_norm_m) {
+        let range =
+            Range::closed(0.0, max_norm_m, "m").note("its distance from the top-plate origin");
         return Err(GeometryError::OutOfRange {
             key: key.into(),
             value: out.norm(),
-            valid: "within 1 m of the top-plate origin",
+            valid: range.describe(),
         });
     }
     Ok(out)
@@ -379,6 +427,9 @@ fn vector3(key: &str, v: [f64; 3], max_norm: f64) -> Result<Vector3<f64>, Geomet
 /// hold it, so anything heavier is a typo (e.g. grams) rather than a payload.
 pub const MAX_PAYLOAD_MASS_KG: f64 = 200.0;
 
+/// The keys of the two checks of the platform inertia against its CoM.
+const KEYS_INERTIA_COM: &str = "legs.platform_inertia_kg_m2, legs.platform_com_m";
+
 fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryError> {
     let base = anchors(
         g.base_radius_m,
@@ -387,68 +438,21 @@ fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryEr
         false,
     )?;
     let top = anchors(g.top_radius_m, g.top_half_angle_deg, &g.top_anchors_m, true)?;
-    let neutral_height_m = positive("geometry.neutral_height_m", g.neutral_height_m)?;
-    let min_m = positive("legs.stroke_min_length_m", l.stroke_min_length_m)?;
-    let max_m = positive("legs.stroke_max_length_m", l.stroke_max_length_m)?;
-    if min_m >= max_m {
-        return Err(GeometryError::StrokeOrder { min_m, max_m });
-    }
-    let limits = LegLimits {
-        stroke_min_length_m: min_m,
-        stroke_max_length_m: max_m,
-        max_speed_mps: positive("legs.max_speed_mps", l.max_speed_mps)?,
-        max_accel_mps2: positive("legs.max_accel_mps2", l.max_accel_mps2)?,
-        max_force_n: positive("legs.max_force_n", l.max_force_n)?,
-    };
-    let platform_mass_kg = positive("legs.platform_mass_kg", l.platform_mass_kg)?;
-    let leg_moving_mass_kg = finite("legs.leg_moving_mass_kg", l.leg_moving_mass_kg)?;
-    if leg_moving_mass_kg < 0.0 {
-        return Err(GeometryError::OutOfRange {
-            key: "legs.leg_moving_mass_kg".into(),
-            value: leg_moving_mass_kg,
-            valid: ">= 0",
-        });
-    }
-    let key_i = "legs.platform_inertia_kg_m2";
-    let mut inertia = [0.0; 3];
-    for (k, v) in l.platform_inertia_kg_m2.iter().enumerate() {
-        inertia[k] = positive(&format!("{key_i}[{k}]"), *v)?;
-    }
-    for k in 0..3 {
-        let (a, b) = (inertia[(k + 1) % 3], inertia[(k + 2) % 3]);
-        if !(a + b >= inertia[k] * (1.0 - 1e-12)) {
-            return Err(GeometryError::OutOfRange {
-                key: format!("{key_i}[{k}]"),
-                value: inertia[k],
-                valid: "<= the sum of the other two moments (triangle inequality)",
-            });
-        }
-    }
+    let neutral_height_m = positive("geometry.neutral_height_m", g.neutral_height_m, "m")?;
+    let limits = leg_limits(l)?;
+    let platform_mass_kg = positive("legs.platform_mass_kg", l.platform_mass_kg, "kg")?;
+    let leg_moving_mass_kg = checked(
+        "legs.leg_moving_mass_kg",
+        l.leg_moving_mass_kg,
+        Range::at_least(0.0, "kg"),
+    )?;
+    let inertia = principal_moments(&l.platform_inertia_kg_m2)?;
     let platform_com_m = vector3("legs.platform_com_m", l.platform_com_m, 1.0)?;
-    // A physical body about its CoM: the inertia there, I_C = I_O + m [c]x^2,
-    // has principal moments meeting the triangle inequality, i.e. the second
-    // moment S = tr(I_C) / 2 I - I_C = sum m_j r_j r_j^T is positive
-    // semidefinite (which also makes I_C so). Rounding allowance 1e-12 tr(I_C)
-    // (a flat disk, like the default plate, is on the boundary).
-    let i_c = Matrix3::from_diagonal(&Vector3::from(inertia))
-        + platform_com_m.cross_matrix() * platform_com_m.cross_matrix() * platform_mass_kg;
-    let second = Matrix3::identity() * (0.5 * i_c.trace()) - i_c;
-    let s_min = second.symmetric_eigenvalues().min();
-    if !(s_min >= -1e-12 * i_c.trace()) {
-        return Err(GeometryError::OutOfRange {
-            key: key_i.into(),
-            value: s_min,
-            valid: "a physical body with `legs.platform_com_m`: the principal moments about the CoM (the inertia less the CoM's parallel-axis share) must meet the triangle inequality (value: the smallest principal second moment there, kg m^2)",
-        });
-    }
-    let payload_mass_kg = finite("legs.payload_mass_kg", l.payload_mass_kg)?;
-    if !(0.0..=MAX_PAYLOAD_MASS_KG).contains(&payload_mass_kg) {
-        return Err(GeometryError::OutOfRange {
-            key: "legs.payload_mass_kg".into(),
-            value: payload_mass_kg,
-            valid: "0 ..= 200 kg (a test weight or a person's share on the plate; far above the 4 kN legs' useful load)",
-        });
-    }
+    check_physical_body(&inertia, &platform_com_m, platform_mass_kg)?;
+    let payload_range = Range::closed(0.0, MAX_PAYLOAD_MASS_KG, "kg").note(
+        "a test weight or a person's share on the plate; far above the 4 kN legs' useful load",
+    );
+    let payload_mass_kg = checked("legs.payload_mass_kg", l.payload_mass_kg, payload_range)?;
     let payload_com_m = vector3("legs.payload_com_m", l.payload_com_m, 1.0)?;
     let geometry = Geometry {
         base_anchors_m: base,
@@ -457,33 +461,120 @@ fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryEr
         limits,
         platform_mass_kg,
         leg_moving_mass_kg,
-        platform_inertia_kg_m2: Vector3::from(inertia),
+        platform_inertia_kg_m2: inertia,
         platform_com_m,
         payload_mass_kg,
         payload_com_m,
     };
-    // The CoM offset must leave the rigid-body mass matrix positive definite
-    // (an inertia about the origin smaller than the offset's parallel-axis share
-    // is not a physical body).
+    check_mass_matrix(&geometry)?;
+    check_neutral_pose(&geometry)?;
+    Ok(geometry)
+}
+
+fn leg_limits(l: &LegLimitsConfig) -> Result<LegLimits, GeometryError> {
+    let min_m = positive("legs.stroke_min_length_m", l.stroke_min_length_m, "m")?;
+    let max_m = positive("legs.stroke_max_length_m", l.stroke_max_length_m, "m")?;
+    if min_m >= max_m {
+        return Err(GeometryError::StrokeOrder { min_m, max_m });
+    }
+    Ok(LegLimits {
+        stroke_min_length_m: min_m,
+        stroke_max_length_m: max_m,
+        max_speed_mps: positive("legs.max_speed_mps", l.max_speed_mps, "m/s")?,
+        max_accel_mps2: positive("legs.max_accel_mps2", l.max_accel_mps2, "m/s^2")?,
+        max_force_n: positive("legs.max_force_n", l.max_force_n, "N")?,
+    })
+}
+
+/// `legs.platform_inertia_kg_m2`: each moment positive and at most the sum of
+/// the other two (triangle inequality).
+fn principal_moments(config: &[f64; 3]) -> Result<Vector3<f64>, GeometryError> {
+    let key_i = "legs.platform_inertia_kg_m2";
+    let mut inertia = [0.0; 3];
+    for (k, v) in config.iter().enumerate() {
+        inertia[k] = positive(&format!("{key_i}[{k}]"), *v, "kg m^2")?;
+    }
+    for k in 0..3 {
+        let (a, b) = (inertia[(k + 1) % 3], inertia[(k + 2) % 3]);
+        if !(a + b >= inertia[k] * (1.0 - 1e-12)) {
+            let range = Range::open_closed(0.0, a + b, "kg m^2")
+                .note("at most the sum of the other two moments: triangle inequality");
+            return Err(GeometryError::OutOfRange {
+                key: format!("{key_i}[{k}]"),
+                value: inertia[k],
+                valid: range.describe(),
+            });
+        }
+    }
+    Ok(Vector3::from(inertia))
+}
+
+/// A physical body about its CoM: the inertia there, I_C = I_O + m [c]x^2,
+/// has principal moments meeting the triangle inequality, i.e. the second
+/// moment S = tr(I_C) / 2 I - I_C = sum m_j r_j r_j^T is positive
+/// semidefinite (which also makes I_C so). Rounding allowance 1e-12 tr(I_C)
+/// (a flat disk, like the default plate, is on the boundary).
+fn check_physical_body(
+    inertia: &Vector3<f64>,
+    com_m: &Vector3<f64>,
+    mass_kg: f64,
+) -> Result<(), GeometryError> {
+    let i_c =
+        Matrix3::from_diagonal(inertia) + com_m.cross_matrix() * com_m.cross_matrix() * mass_kg;
+    let second = Matrix3::identity() * (0.5 * i_c.trace()) - i_c;
+    let s_min = second.symmetric_eigenvalues().min();
+    if !(s_min >= -1e-12 * i_c.trace()) {
+        return Err(GeometryError::Inconsistent {
+            keys: KEYS_INERTIA_COM,
+            reason: format!(
+                "the moments {:?} kg m^2 about the origin, less the parallel-axis share of the \
+                 CoM at {:?} m ({mass_kg} kg), are no physical body's: about the CoM the \
+                 smallest principal second moment is {s_min} kg m^2; valid: >= 0 kg m^2 (the \
+                 principal moments there meet the triangle inequality)",
+                <[f64; 3]>::from(*inertia),
+                <[f64; 3]>::from(*com_m),
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The CoM offset must leave the rigid-body mass matrix positive definite (an
+/// inertia about the origin smaller than the offset's parallel-axis share is
+/// not a physical body).
+fn check_mass_matrix(geometry: &Geometry) -> Result<(), GeometryError> {
     if geometry
         .platform_mass_matrix(&geometry.neutral_pose())
         .cholesky()
         .is_none()
     {
-        return Err(GeometryError::OutOfRange {
-            key: key_i.into(),
-            value: inertia[0].min(inertia[1]).min(inertia[2]),
-            valid: "large enough for `legs.platform_com_m` (the inertia about the origin includes the CoM's parallel-axis share)",
+        return Err(GeometryError::Inconsistent {
+            keys: KEYS_INERTIA_COM,
+            reason: format!(
+                "the moments {:?} kg m^2 about the origin must include the parallel-axis share \
+                 of the CoM at {:?} m (the rigid-body mass matrix is not positive definite)",
+                <[f64; 3]>::from(geometry.platform_inertia_kg_m2),
+                <[f64; 3]>::from(geometry.platform_com_m),
+            ),
         });
     }
-    let neutral = geometry.neutral_pose();
+    Ok(())
+}
+
+/// The neutral pose must be inside the stroke and not singular.
+fn check_neutral_pose(geometry: &Geometry) -> Result<(), GeometryError> {
+    let neutral_height_m = geometry.neutral_height_m;
     let ik = geometry
-        .inverse_kinematics(&neutral)
+        .inverse_kinematics(&geometry.neutral_pose())
         .map_err(|e| GeometryError::BadNeutralPose {
             neutral_height_m,
             problem: e.to_string(),
         })?;
     if !geometry.lengths_within_stroke(&ik.lengths_m) {
+        let (min_m, max_m) = (
+            geometry.limits.stroke_min_length_m,
+            geometry.limits.stroke_max_length_m,
+        );
         return Err(GeometryError::BadNeutralPose {
             neutral_height_m,
             problem: format!(
@@ -492,12 +583,12 @@ fn build(g: &GeometryConfig, l: &LegLimitsConfig) -> Result<Geometry, GeometryEr
             ),
         });
     }
-    let cond = crate::kinematics::condition_number(&ik.jacobian);
-    if !(cond < crate::kinematics::MAX_CONDITION_NUMBER) {
+    let cond = condition_number(&ik.jacobian);
+    if !(cond < MAX_CONDITION_NUMBER) {
         return Err(GeometryError::BadNeutralPose {
             neutral_height_m,
             problem: format!("the Jacobian is singular there (condition number {cond:e})"),
         });
     }
-    Ok(geometry)
+    Ok(())
 }

@@ -1,5 +1,7 @@
 //! Inverse kinematics, Jacobian, statics and forward kinematics of the 6-6
-//! hexapod.
+//! hexapod: the pure geometry of six legs between two sets of anchors, with no
+//! knowledge of configs or limits ([`crate::Geometry`] builds on it, not the
+//! other way round).
 //!
 //! References: J.-P. Merlet, *Parallel Robots*, 2nd ed., Springer 2006 (ch. 3
 //! inverse kinematics, ch. 4 Newton forward kinematics, ch. 5 Jacobian and
@@ -20,7 +22,8 @@
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::{Geometry, LEGS};
+/// Number of legs.
+pub const LEGS: usize = 6;
 
 /// Platform twist `[v (m/s); w (rad/s)]` in the base frame.
 pub type Twist = Vector6<f64>;
@@ -259,19 +262,31 @@ pub enum ForwardKinematicsError {
     },
 }
 
-impl Geometry {
+/// The joint centres the kinematics works on: leg `i` runs from `base_m[i]`
+/// (base frame) to `top_m[i]` (top-plate frame). [`crate::Geometry`] lends its
+/// validated anchors ([`crate::Geometry::inverse_kinematics`] and friends are
+/// these functions).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Anchors<'a> {
+    /// Base joint centres in the base frame, m.
+    pub base_m: &'a [Vector3<f64>; LEGS],
+    /// Top joint centres in the top-plate frame, m.
+    pub top_m: &'a [Vector3<f64>; LEGS],
+}
+
+impl Anchors<'_> {
     /// Leg lengths at `pose`, m (no Jacobian; the cheapest form of the IK).
     pub fn leg_lengths_m(&self, pose: &Pose) -> [f64; LEGS] {
         let r = pose.rotation.to_rotation_matrix();
         let mut out = [0.0; LEGS];
         for (i, o) in out.iter_mut().enumerate() {
-            *o = (pose.translation_m + r * self.top_anchors_m[i] - self.base_anchors_m[i]).norm();
+            *o = (pose.translation_m + r * self.top_m[i] - self.base_m[i]).norm();
         }
         out
     }
 
     /// Inverse kinematics: leg lengths, unit vectors and the Jacobian at `pose`.
-    pub fn inverse_kinematics(&self, pose: &Pose) -> Result<LegKinematics, InverseKinematicsError> {
+    pub fn inverse(&self, pose: &Pose) -> Result<LegKinematics, InverseKinematicsError> {
         if !pose.is_finite() {
             return Err(InverseKinematicsError::NonFinitePose);
         }
@@ -283,8 +298,8 @@ impl Geometry {
             jacobian: Matrix6::zeros(),
         };
         for i in 0..LEGS {
-            let ra = r * self.top_anchors_m[i];
-            let s = pose.translation_m + ra - self.base_anchors_m[i];
+            let ra = r * self.top_m[i];
+            let s = pose.translation_m + ra - self.base_m[i];
             let l = s.norm();
             if !(l > 1e-9) {
                 return Err(InverseKinematicsError::ZeroLengthLeg {
@@ -305,41 +320,35 @@ impl Geometry {
         Ok(out)
     }
 
-    /// Forward kinematics by Newton iteration (Merlet 2006, ch. 4) from
-    /// `initial_guess` (use the last known pose, or [`Geometry::neutral_pose`]).
-    ///
-    /// Each step solves `J dx = l_target - l(x)` and moves the pose by
-    /// [`Pose::retract`]. Converged when every leg residual is below
-    /// `settings.tolerance_m`; then the Jacobian's condition number must be below
-    /// [`MAX_CONDITION_NUMBER`] and the plate above the base (z > 0). Otherwise an
-    /// error is returned, never a pose.
-    pub fn forward_kinematics(
+    /// Forward kinematics by Newton iteration from `initial_guess`
+    /// ([`crate::Geometry::forward_kinematics`]).
+    pub fn forward(
         &self,
-        leg_lengths_m: &[f64; LEGS],
-        initial_guess: &Pose,
+        lengths_m: &[f64; LEGS],
+        guess: &Pose,
         settings: &FkSettings,
     ) -> Result<FkSolution, ForwardKinematicsError> {
-        if !leg_lengths_m.iter().all(|l| l.is_finite() && *l > 0.0) {
+        if !lengths_m.iter().all(|l| l.is_finite() && *l > 0.0) {
             return Err(ForwardKinematicsError::InvalidInput {
                 what: "leg lengths must be finite and > 0",
             });
         }
-        if !initial_guess.is_finite() {
+        if !guess.is_finite() {
             return Err(ForwardKinematicsError::InvalidInput {
                 what: "initial guess is not finite",
             });
         }
-        let mut pose = *initial_guess;
+        let mut pose = *guess;
         let mut residual_m = f64::INFINITY;
         for it in 0..=settings.max_iterations {
-            let ik =
-                self.inverse_kinematics(&pose)
-                    .map_err(|_| ForwardKinematicsError::Singular {
-                        condition_number: f64::INFINITY,
-                    })?;
+            let ik = self
+                .inverse(&pose)
+                .map_err(|_| ForwardKinematicsError::Singular {
+                    condition_number: f64::INFINITY,
+                })?;
             let mut res = Vector6::zeros();
             for i in 0..LEGS {
-                res[i] = leg_lengths_m[i] - ik.lengths_m[i];
+                res[i] = lengths_m[i] - ik.lengths_m[i];
             }
             residual_m = res.amax();
             if residual_m <= settings.tolerance_m {

@@ -52,6 +52,7 @@
 //!     assert!(c.force_n.abs() <= config.legs.max_force_n);
 //! }
 //! ```
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 // `!(a < b)` is deliberate: it is also true for NaN (refuse non-finite values).
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -65,6 +66,7 @@ pub mod kinematics;
 pub mod limiter;
 pub mod platform;
 mod qp;
+mod range;
 
 pub use config::{
     ConfigError, GeometryConfig, LegControllerConfig, LegLimitsConfig, LimiterConfig, StewartConfig,
@@ -78,7 +80,7 @@ pub use kinematics::{
     SingularJacobian, Twist, Wrench,
 };
 pub use limiter::{
-    ActiveLimit, HoldReason, LimiterError, LimiterOutput, LimiterStatus, QpFailure,
+    ActiveLimit, HoldReason, LegBounds, LimiterError, LimiterOutput, LimiterStatus, QpFailure,
     WorkspaceLimiter,
 };
 pub use platform::{PlatformController, PlatformError, PlatformTick};

@@ -1,4 +1,6 @@
-//! A reusable clarabel solver for the limiter's 6-variable QP
+//! A reusable clarabel solver for the limiter's 6-variable QP: built once and
+//! updated in place every solve, so the control tick neither allocates a
+//! solver nor re-analyses the sparsity pattern.
 //!
 //! ```text
 //! min 1/2 z^T P z + q^T z   s.t.   lo <= G z <= hi
@@ -20,7 +22,22 @@ use clarabel::solver::{
 };
 use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
 
-use crate::limiter::QpFailure;
+/// Clarabel's status when it did not solve the QP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpFailure {
+    /// `max_iter` reached.
+    MaxIterations,
+    /// `time_limit` reached.
+    MaxTime,
+    /// Reported primal infeasible.
+    PrimalInfeasible,
+    /// Reported dual infeasible.
+    DualInfeasible,
+    /// Numerical error or insufficient progress.
+    Numerical,
+    /// Any other non-`Solved` status (including "almost solved" whose polish failed).
+    Other,
+}
 
 pub(crate) struct BoxQp {
     solver: DefaultSolver<f64>,
@@ -30,6 +47,8 @@ pub(crate) struct BoxQp {
     a_values: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    /// Solves since construction, failed ones included.
+    solves: u64,
 }
 
 pub(crate) struct QpSolution {
@@ -147,7 +166,13 @@ impl BoxQp {
             a_values,
             q,
             b,
+            solves: 0,
         })
+    }
+
+    /// Solves since construction, failed ones included.
+    pub fn solves(&self) -> u64 {
+        self.solves
     }
 
     pub fn set_max_iter(&mut self, max_iter: u32) {
@@ -165,6 +190,7 @@ impl BoxQp {
         lo: &Vector6<f64>,
         hi: &Vector6<f64>,
     ) -> Result<QpSolution, QpFailure> {
+        self.solves += 1;
         for c in 0..6 {
             for r in 0..6 {
                 self.a_values[c * 12 + r] = g[(r, c)];
@@ -184,58 +210,57 @@ impl BoxQp {
         }
         self.solver.solve();
         let sol = &self.solver.solution;
-        match sol.status {
+        let z = match sol.status {
             SolverStatus::Solved => {
-                let mut z = Vector6::from_column_slice(&sol.x);
-                if let Some(zp) = polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s) {
-                    z = zp;
+                let z = polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s)
+                    .unwrap_or_else(|| Vector6::from_column_slice(&sol.x));
+                if !z.iter().all(|v| v.is_finite()) {
+                    return Err(QpFailure::Numerical);
                 }
-                if z.iter().all(|v| v.is_finite()) {
-                    Ok(QpSolution {
-                        z,
-                        iterations: sol.iterations,
-                    })
-                } else {
-                    Err(QpFailure::Numerical)
-                }
+                z
             }
-            // "Almost solved" (reduced accuracy): the active-set polish when it
-            // verifiably meets the KKT conditions, else the interior-point point
-            // itself if it satisfies the linearised bounds (slightly suboptimal,
-            // never infeasible: the limiter's exact IK check follows in any case).
-            SolverStatus::AlmostSolved => {
-                match polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s) {
-                    Some(z) => Ok(QpSolution {
-                        z,
-                        iterations: sol.iterations,
-                    }),
-                    None => {
-                        let z = Vector6::from_column_slice(&sol.x);
-                        let gz = g * z;
-                        let inside = (0..6).all(|i| gz[i] >= lo[i] && gz[i] <= hi[i]);
-                        if inside && z.iter().all(|v| v.is_finite()) {
-                            Ok(QpSolution {
-                                z,
-                                iterations: sol.iterations,
-                            })
-                        } else {
-                            Err(QpFailure::Other)
-                        }
-                    }
-                }
-            }
-            SolverStatus::MaxIterations => Err(QpFailure::MaxIterations),
-            SolverStatus::MaxTime => Err(QpFailure::MaxTime),
+            SolverStatus::AlmostSolved => self.almost_solved(q, g, lo, hi)?,
+            SolverStatus::MaxIterations => return Err(QpFailure::MaxIterations),
+            SolverStatus::MaxTime => return Err(QpFailure::MaxTime),
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                Err(QpFailure::PrimalInfeasible)
+                return Err(QpFailure::PrimalInfeasible)
             }
             SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
-                Err(QpFailure::DualInfeasible)
+                return Err(QpFailure::DualInfeasible)
             }
             SolverStatus::NumericalError | SolverStatus::InsufficientProgress => {
-                Err(QpFailure::Numerical)
+                return Err(QpFailure::Numerical)
             }
-            _ => Err(QpFailure::Other),
+            _ => return Err(QpFailure::Other),
+        };
+        Ok(QpSolution {
+            z,
+            iterations: sol.iterations,
+        })
+    }
+
+    /// "Almost solved" (reduced accuracy): the active-set polish when it
+    /// verifiably meets the KKT conditions, else the interior-point point itself
+    /// if it satisfies the linearised bounds (slightly suboptimal, never
+    /// infeasible: the limiter's exact IK check follows in any case).
+    fn almost_solved(
+        &self,
+        q: &Vector6<f64>,
+        g: &Matrix6<f64>,
+        lo: &Vector6<f64>,
+        hi: &Vector6<f64>,
+    ) -> Result<Vector6<f64>, QpFailure> {
+        let sol = &self.solver.solution;
+        if let Some(z) = polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s) {
+            return Ok(z);
+        }
+        let z = Vector6::from_column_slice(&sol.x);
+        let gz = g * z;
+        let inside = (0..6).all(|i| gz[i] >= lo[i] && gz[i] <= hi[i]);
+        if inside && z.iter().all(|v| v.is_finite()) {
+            Ok(z)
+        } else {
+            Err(QpFailure::Other)
         }
     }
 }

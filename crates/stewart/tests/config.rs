@@ -1,8 +1,9 @@
-//! Config parsing and geometry validation.
+//! Config parsing, validation and the wording of its errors.
 
 #![allow(clippy::needless_range_loop)]
 
-use stewart::{Geometry, GeometryError, StewartConfig};
+use nalgebra::Vector3;
+use stewart::{Geometry, GeometryError, PlatformController, Pose, StewartConfig};
 
 const DEFAULT_TOML: &str = include_str!("../../../configs/stewart-default.toml");
 
@@ -327,4 +328,65 @@ fn absent_platform_inertia_takes_the_documented_default() {
         stewart::config::DEFAULT_PLATFORM_INERTIA_KG_M2
     );
     assert_eq!(parsed, StewartConfig::default());
+}
+
+/// `[section] key = value` in the shipped default, and the start of the valid
+/// range the refusal must give.
+#[rustfmt::skip]
+const OUT_OF_RANGE: &[(&str, &str, f64, &str)] = &[
+    // GeometryConfig
+    ("geometry", "top_half_angle_deg", 75.0, "a number in (0, 60) deg"),
+    ("geometry", "base_radius_m", -0.5, "a number > 0 m"),
+    ("geometry", "neutral_height_m", 0.0, "a number > 0 m"),
+    ("geometry", "neutral_height_m", 1.5, "a height in m at which every leg is inside the stroke"),
+    // LegLimitsConfig
+    ("legs", "max_speed_mps", -0.5, "a number > 0 m/s"),
+    ("legs", "max_accel_mps2", 0.0, "a number > 0 m/s^2"),
+    ("legs", "stroke_min_length_m", 0.95, "a number in (0, 0.92) m"),
+    ("legs", "leg_moving_mass_kg", -0.1, "a number >= 0 kg"),
+    ("legs", "payload_mass_kg", 250.0, "a number in [0, 200] kg"),
+    // LegControllerConfig
+    ("controller", "sample_time_s", 0.5, "a number in (0, 0.1] s"),
+    ("controller", "velocity_bandwidth_hz", 500.0, "a number in (0, 79.57"),
+    ("controller", "position_bandwidth_hz", 30.0, "a number in (0, 20] Hz"),
+    ("controller", "velocity_integral_time_s", 0.001, "a number >= 0.004 s"),
+    ("controller", "anti_windup_tracking_time_s", f64::NAN, "a number >= 0.001 s"),
+    ("controller", "acceleration_feedforward_gain", 2.0, "a number in [0, 1.5] (dimensionless)"),
+    // LimiterConfig (margin: at most 1e-3 x 0.5 m/s x 1 ms)
+    ("limiter", "translation_weight_per_m2", 0.0, "a number > 0 1/m^2"),
+    ("limiter", "rotation_weight_per_rad2", f64::NAN, "a number > 0 1/rad^2"),
+    ("limiter", "margin_m", 1.0, "a number in [0, 0.0000005] m"),
+    ("limiter", "time_limit_s", -1.0, "a number >= 0 s"),
+];
+
+/// The error building a platform from the default with `[section] key = value`.
+fn refusal(section: &str, key: &str, value: toml::Value) -> String {
+    let mut t: toml::Table = toml::from_str(DEFAULT_TOML).unwrap();
+    t[section].as_table_mut().unwrap().insert(key.into(), value);
+    let c = StewartConfig::from_toml_str(&toml::to_string(&t).unwrap()).unwrap();
+    let home = Pose::from_translation_m(Vector3::new(0.0, 0.0, 0.7));
+    PlatformController::new(&c, &home).unwrap_err().to_string()
+}
+
+/// Every config type's invalid values are reported in the workspace's form:
+/// the key, the value and the valid range in words with the unit.
+#[test]
+fn out_of_range_errors_give_key_value_and_valid_range() {
+    for &(section, key, value, valid) in OUT_OF_RANGE {
+        let msg = refusal(section, key, value.into());
+        let want = format!("`{section}.{key}` = {value} is out of range; valid: {valid}");
+        assert!(msg.contains(&want), "`{msg}` is not `{want}`");
+    }
+    let msg = refusal("limiter", "max_iterations", 0.into());
+    let want = "`limiter.max_iterations` = 0 is out of range; valid: an integer >= 1";
+    assert!(msg.contains(want), "{msg}");
+    let inertia = toml::Value::try_from([0.1, 0.1, 1.0]).unwrap();
+    let msg = refusal("legs", "platform_inertia_kg_m2", inertia);
+    let want =
+        "`legs.platform_inertia_kg_m2[2]` = 1 is out of range; valid: a number in (0, 0.2] kg m^2";
+    assert!(msg.contains(want), "{msg}");
+    // non-finite geometry values: the same, as "not a finite number"
+    let msg = refusal("geometry", "base_radius_m", f64::NAN.into());
+    let want = "`geometry.base_radius_m` = NaN is not a finite number; valid: a number > 0 m";
+    assert!(msg.contains(want), "{msg}");
 }

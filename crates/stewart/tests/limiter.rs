@@ -102,7 +102,7 @@ proptest! {
         let l_last = lim.last_output().leg_lengths_m;
         let infeasible = (0..6).any(|i| {
             let inc = l_target[i] - l_last[i];
-            inc < bounds[i].0 || inc > bounds[i].2
+            inc < bounds[i].lo_m || inc > bounds[i].hi_m
         });
         prop_assume!(infeasible);
 
@@ -114,14 +114,14 @@ proptest! {
         // primal feasibility (exact IK) and at least one active constraint
         let mut active = Vec::new();
         for i in 0..6 {
-            prop_assert!(inc[i] >= bounds[i].0 && inc[i] <= bounds[i].2);
+            prop_assert!(inc[i] >= bounds[i].lo_m && inc[i] <= bounds[i].hi_m);
             let tol = 1e-8;
-            if inc[i] >= bounds[i].2 - tol {
+            if inc[i] >= bounds[i].hi_m - tol {
                 active.push((i, 1.0));
-                prop_assert_eq!(out.active[i], bounds[i].3);
-            } else if inc[i] <= bounds[i].0 + tol {
+                prop_assert_eq!(out.active[i], bounds[i].hi_limit);
+            } else if inc[i] <= bounds[i].lo_m + tol {
                 active.push((i, -1.0));
-                prop_assert_eq!(out.active[i], bounds[i].1);
+                prop_assert_eq!(out.active[i], bounds[i].lo_limit);
             } else {
                 prop_assert_eq!(out.active[i], ActiveLimit::None);
             }
@@ -167,7 +167,7 @@ proptest! {
             }
             let xc = x + dx;
             let ic = exact_increments(&g, &last, &xc);
-            if (0..6).all(|i| ic[i] >= bounds[i].0 && ic[i] <= bounds[i].2) {
+            if (0..6).all(|i| ic[i] >= bounds[i].lo_m && ic[i] <= bounds[i].hi_m) {
                 prop_assert!(objective(&c, &xc, &d) >= f_star - 1e-12 * (1.0 + f_star));
             }
         }
@@ -200,8 +200,8 @@ proptest! {
                     prop_assert!((inc - prev_inc[i]).abs() <= lim_l.max_accel_mps2 * DT * DT + ROUNDING_M,
                         "{:?}: leg {i} accel {}", out.status, (inc - prev_inc[i]) / (DT * DT));
                     // and the tick's stroke bound with braking distance
-                    prop_assert!(inc >= bounds[i].0 - ROUNDING_M && inc <= bounds[i].2 + ROUNDING_M,
-                        "{:?}: leg {i} increment {inc} outside [{}, {}]", out.status, bounds[i].0, bounds[i].2);
+                    prop_assert!(inc >= bounds[i].lo_m - ROUNDING_M && inc <= bounds[i].hi_m + ROUNDING_M,
+                        "{:?}: leg {i} increment {inc} outside [{}, {}]", out.status, bounds[i].lo_m, bounds[i].hi_m);
                     prev_inc[i] = inc;
                 }
                 prop_assert!(out.is_feasible(), "{:?} violates a bound by {:e} m", out.status, out.limit_violation_m);
@@ -316,13 +316,13 @@ fn check_braking(
                 out.leg_accels_mps2[i]
             );
             assert!(
-                inc[i] >= bounds[i].0 - ROUNDING_M && inc[i] <= bounds[i].2 + ROUNDING_M,
+                inc[i] >= bounds[i].lo_m - ROUNDING_M && inc[i] <= bounds[i].hi_m + ROUNDING_M,
                 "tick {k} leg {i}: increment {} m outside [{}, {}] m ({:?} / {:?})",
                 inc[i],
-                bounds[i].0,
-                bounds[i].2,
-                bounds[i].1,
-                bounds[i].3
+                bounds[i].lo_m,
+                bounds[i].hi_m,
+                bounds[i].lo_limit,
+                bounds[i].hi_limit
             );
             // monotonic: no leg speeds up (to the margin over dT) nor reverses
             assert!(
@@ -704,8 +704,8 @@ proptest! {
                 let hard = lim.increment_bounds_m();
                 let tight = lim.increment_bounds_toward_m(t);
                 for i in 0..LEGS {
-                    let (hl, _, hh, _) = hard[i];
-                    let (tl, _, th, _) = tight[i];
+                    let (hl, hh) = (hard[i].lo_m, hard[i].hi_m);
+                    let (tl, th) = (tight[i].lo_m, tight[i].hi_m);
                     prop_assert!(hl < hh, "leg {i}: hard {hl:e} .. {hh:e}");
                     prop_assert!(tl < th, "leg {i}: tightened {tl:e} .. {th:e}");
                     prop_assert!(tl >= hl && th <= hh,
