@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod config;
 pub mod output;
+pub mod record;
 pub mod run;
 pub mod run_config;
 pub mod sim;

@@ -8,7 +8,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use hil_cli::config::HilConfig;
 use hil_cli::output::AtomicFile;
-use hil_cli::sim::{simulate, SimError};
+use hil_cli::record::{Overflow, RecordError, Recorder, RunInfo};
+use hil_cli::sim::{simulate, simulate_with, SimError};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -94,6 +95,12 @@ enum Command {
         /// Write the summary here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
+        /// Record the run to this MCAP file (default: runs/<command>-<foot>-<config hash>.mcap).
+        #[arg(long, conflicts_with = "no_record")]
+        out: Option<PathBuf>,
+        /// Do not record the run.
+        #[arg(long)]
+        no_record: bool,
     },
     /// Simulate the walking model alone (no bench).
     Sim {
@@ -115,6 +122,12 @@ enum Command {
         /// Write the summary here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
+        /// Record the run to this MCAP file (default: runs/<command>-<foot>-<config hash>.mcap).
+        #[arg(long, conflicts_with = "no_record")]
+        out: Option<PathBuf>,
+        /// Do not record the run.
+        #[arg(long)]
+        no_record: bool,
     },
 }
 
@@ -129,8 +142,10 @@ fn main() -> ExitCode {
             in_process: _,
             csv,
             summary_json,
+            out,
+            no_record,
         } => match load_run_config(config, foot, fidelity) {
-            Ok(c) => run_command(&c, strides, csv, summary_json),
+            Ok(c) => run_command(&c, strides, csv, summary_json, (!no_record).then_some(out)),
             Err(code) => code,
         },
         Command::Bench {
@@ -150,6 +165,8 @@ fn main() -> ExitCode {
             steps,
             csv,
             summary_json,
+            out,
+            no_record,
         } => {
             let config = match HilConfig::load(config.as_deref()) {
                 Ok(c) => c,
@@ -179,13 +196,31 @@ fn main() -> ExitCode {
                     return ExitCode::from(1);
                 }
             };
-            let report = match simulate(
+            let mut recorder = if no_record {
+                None
+            } else {
+                match start_recorder(
+                    hil_cli::record::for_sim(&config, kind, stop),
+                    None,
+                    out,
+                    hil_cli::record::Overflow::Wait,
+                ) {
+                    Ok(r) => Some(r),
+                    Err(code) => return code,
+                }
+            };
+            let report = match simulate_with(
                 &config,
                 kind,
                 stop,
                 csv_file
                     .as_mut()
                     .map(|f| f.writer() as &mut dyn std::io::Write),
+                |s, e| {
+                    if let Some(r) = recorder.as_mut() {
+                        r.model_tick(s, e);
+                    }
+                },
             ) {
                 Ok(r) => r,
                 Err(e @ SimError::Config(_)) => {
@@ -226,11 +261,15 @@ fn main() -> ExitCode {
                 eprintln!("error: {e:#}");
                 return ExitCode::from(1);
             }
+            let mut text = report.human_summary();
+            if let Some(r) = recorder {
+                match finish_recorder(r, None, &report.summary_json()) {
+                    Ok(line) => text.push_str(&line),
+                    Err(code) => return code,
+                }
+            }
             let mut out = std::io::stdout().lock();
-            if let Err(e) = out
-                .write_all(report.human_summary().as_bytes())
-                .and_then(|_| out.flush())
-            {
+            if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
                 eprintln!("error: cannot write to standard output: {e}");
                 return ExitCode::from(1);
             }
@@ -296,7 +335,21 @@ fn run_command(
     strides: u32,
     csv: Option<PathBuf>,
     summary_json: Option<PathBuf>,
+    record: Option<Option<PathBuf>>,
 ) -> ExitCode {
+    let mut recorder = match record {
+        None => None,
+        Some(out) => {
+            let (info, scene) = match hil_cli::record::for_run(config, strides) {
+                Ok((i, s)) => (Ok(i), Some(s)),
+                Err(e) => (Err(e), None),
+            };
+            match start_recorder(info, scene, out, Overflow::Drop) {
+                Ok(r) => Some(r),
+                Err(code) => return code,
+            }
+        }
+    };
     // The trace is streamed to a temporary file, renamed only when the run is complete.
     let mut csv_file = match csv.as_deref().map(AtomicFile::create).transpose() {
         Ok(f) => f,
@@ -314,6 +367,9 @@ fn run_command(
     let started = std::time::Instant::now();
     let mut last_progress = started;
     let report = hil_cli::run::run_hil(config, StopRule::Strides(strides), |t| {
+        if let Some(r) = recorder.as_mut() {
+            r.hil_tick(t);
+        }
         if let (Some(f), None) = (csv_file.as_mut(), write_error.as_ref()) {
             if let Err(e) = hil_cli::trace::write_hil_row(f.writer(), t) {
                 write_error = Some(e);
@@ -370,6 +426,12 @@ fn run_command(
         Ok(t) => text.push_str(&hil_cli::run::comparison_table(&report, t)),
         Err(e) => text.push_str(&format!("(no twin to compare: {e})\n")),
     }
+    if let Some(r) = recorder {
+        match finish_recorder(r, Some(&report.hil.supervisor), &report.summary_json()) {
+            Ok(line) => text.push_str(&line),
+            Err(code) => return code,
+        }
+    }
     let mut out = std::io::stdout().lock();
     if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
         eprintln!("error: cannot write to standard output: {e}");
@@ -382,4 +444,56 @@ fn run_command(
         return ExitCode::from(4);
     }
     ExitCode::SUCCESS
+}
+
+/// Starts the recorder at `out` or the default path; errors are I/O (exit 1).
+fn start_recorder(
+    info: Result<RunInfo, RecordError>,
+    scene: Option<hil_cli::record::BenchScene>,
+    out: Option<PathBuf>,
+    overflow: Overflow,
+) -> Result<Recorder, ExitCode> {
+    let info = info.map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })?;
+    let path = out.unwrap_or_else(|| hil_cli::record::default_path(&info));
+    Recorder::start(&path, &info, scene, overflow).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })
+}
+
+/// Closes the recording; the line to print, or exit 1.
+fn finish_recorder(
+    r: Recorder,
+    supervisor: Option<&transfer::SupervisorState>,
+    summary: &serde_json::Value,
+) -> Result<String, ExitCode> {
+    let path = r.path().to_path_buf();
+    let stats = r.finish(supervisor, summary).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })?;
+    let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let mut line = format!(
+        "recorded {} ({} ticks, {} messages, {:.2} MB)\n",
+        path.display(),
+        stats.ticks,
+        stats.messages,
+        size as f64 / 1e6
+    );
+    if stats.dropped_ticks > 0 {
+        line.push_str(&format!(
+            "WARNING: the recorder's queue overflowed: {} of {} ticks were dropped (not recorded)\n",
+            stats.dropped_ticks, stats.ticks
+        ));
+    }
+    if stats.waited_ticks > 0 {
+        line.push_str(&format!(
+            "(the simulation waited for the recorder on {} ticks)\n",
+            stats.waited_ticks
+        ));
+    }
+    Ok(line)
 }

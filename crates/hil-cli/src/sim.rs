@@ -6,7 +6,7 @@ use serde_json::json;
 use std::io::Write;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
 use vpp_model::sim::{run, MidstanceDetector, RunOutcome, StopRule};
-use vpp_model::{EventKind, Leg, ModelKind, ParamError, Sample};
+use vpp_model::{EventKind, GaitEvent, Leg, ModelKind, ParamError, Sample};
 
 /// Upper bound on a simulation's length, s of model time (a safety net, not a stop rule).
 pub const MAX_MODEL_TIME_S: f64 = 600.0;
@@ -39,7 +39,18 @@ pub fn simulate(
     config: &HilConfig,
     kind: ModelKind,
     stop: StopRule,
+    csv: Option<&mut dyn Write>,
+) -> Result<SimReport, SimError> {
+    simulate_with(config, kind, stop, csv, |_, _| {})
+}
+
+/// [`simulate`], with every sample and its events also handed to `tap` (the recorder).
+pub fn simulate_with(
+    config: &HilConfig,
+    kind: ModelKind,
+    stop: StopRule,
     mut csv: Option<&mut dyn Write>,
+    mut tap: impl FnMut(&Sample, &[Option<GaitEvent>; 4]),
 ) -> Result<SimReport, SimError> {
     let m = &config.model;
     let max_ticks = (MAX_MODEL_TIME_S / m.integration.time_step_s).ceil() as u64;
@@ -51,6 +62,7 @@ pub fn simulate(
     let mut midstances = 0;
     let mut write_error: Option<std::io::Error> = None;
     let outcome = run(m, kind, stop, max_ticks, |s, e| {
+        tap(s, e);
         if midstances < 2 {
             first_cycle.push(*s);
             if midstance.update(s) {

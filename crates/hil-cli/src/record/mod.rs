@@ -1,0 +1,827 @@
+//! Recording a run to MCAP, for Foxglove and for `hil-cli report` / `replay`.
+//!
+//! The loop copies each tick into a bounded lock-free SPSC ring buffer (`rtrb`); a writer
+//! thread encodes the messages (JSON for the numeric channels, protobuf for Foxglove's
+//! `foxglove.FrameTransform` / `foxglove.SceneUpdate`) and writes them with the `mcap` crate.
+//! The loop never waits on the writer in [`Overflow::Drop`] mode (`hil-cli run`): a tick that
+//! finds the queue full is dropped and counted. `hil-cli sim` (no real-time bench) uses
+//! [`Overflow::Wait`]: it spins until there is room, and counts the waits.
+//!
+//! Times: `log_time = publish_time = tick * dT` in ns (0.2 ms: `tick * 200_000`), the model
+//! tick. Chunks are closed at least every [`CHUNK_PERIOD_S`] of simulated time, so a killed
+//! run leaves a file readable up to its last closed chunk. The file is written as
+//! `<out>.tmp` and renamed to `<out>` when complete.
+//!
+//! The file explains itself: metadata `hil-cli.run` holds the command, the model kind, the
+//! stop rule and the run's full resolved config (TOML); metadata `hil-cli.summary`, written at
+//! the end, the run's summary JSON and the recorder's counts.
+
+pub mod messages;
+pub mod read;
+pub mod scene;
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{WriteOptions, Writer};
+use rtrb::{Consumer, Producer, RingBuffer};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::thread::JoinHandle;
+use transfer::{Adapted, HilTick, SagittalPose, SensorFrame, SupervisorState};
+use vpp_model::{GaitEvent, Sample};
+
+use messages::{Scales, SupervisorMsg};
+pub use scene::BenchScene;
+
+/// Chunks close at least this often, s of simulated time.
+pub const CHUNK_PERIOD_S: f64 = 0.1;
+/// The 3D scene is published every this many model ticks (4 ms at 0.2 ms).
+pub const SCENE_EVERY_TICKS: u64 = 20;
+/// Ticks the queue holds (about 1.6 s of simulated time at 0.2 ms).
+pub const QUEUE_TICKS: usize = 8192;
+/// The metadata record with the run's description and config.
+pub const RUN_METADATA: &str = "hil-cli.run";
+/// The metadata record with the run's summary (written at the end).
+pub const SUMMARY_METADATA: &str = "hil-cli.summary";
+/// The format version in [`RUN_METADATA`].
+pub const FORMAT_VERSION: &str = "1";
+
+/// Topics.
+pub mod topic {
+    /// The trunk, the energies.
+    pub const MODEL_STATE: &str = "/model/state";
+    /// The left leg.
+    pub const LEG_LEFT: &str = "/model/leg/left";
+    /// The right leg.
+    pub const LEG_RIGHT: &str = "/model/leg/right";
+    /// The interface wrench the model took.
+    pub const INTERFACE_WRENCH: &str = "/model/interface_wrench";
+    /// The interface command.
+    pub const INTERFACE_COMMAND: &str = "/model/interface_command";
+    /// Gait events.
+    pub const EVENTS: &str = "/model/events";
+    /// Raw sensor wrench.
+    pub const SENSOR_RAW: &str = "/bench/sensor/raw";
+    /// Tared, filtered sensor wrench.
+    pub const SENSOR_ADAPTED: &str = "/bench/sensor/adapted";
+    /// Leg lengths, speeds, drive forces.
+    pub const LEGS: &str = "/bench/legs";
+    /// Foot pose command / desired / limited / actual.
+    pub const FOOT_POSE: &str = "/transfer/foot_pose";
+    /// Limiter result, active limits, leg setpoints and commands.
+    pub const CONTROL: &str = "/platform/control";
+    /// Supervisor state and stop reason.
+    pub const SUPERVISOR: &str = "/supervisor";
+    /// foxglove.FrameTransform.
+    pub const TF: &str = "/tf";
+    /// foxglove.SceneUpdate.
+    pub const SCENE: &str = "/scene";
+}
+
+/// Why a recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file could not be created, written or renamed.
+    #[error("recording {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed.
+    #[error("recording {path}: {source}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The writer's error.
+        source: mcap::McapError,
+    },
+    /// The config could not be serialised.
+    #[error("recording: cannot serialise the config: {0}")]
+    Config(String),
+    /// The writer thread panicked.
+    #[error("recording {0}: the writer thread panicked")]
+    Panicked(PathBuf),
+}
+
+/// What to do when the queue is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Overflow {
+    /// Drop the tick and count it (the real-time loop never waits).
+    Drop,
+    /// Wait for room and count the wait (offline simulation).
+    Wait,
+}
+
+/// What a recording describes.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunInfo {
+    /// `run` or `sim`.
+    pub command: String,
+    /// `amputee` or `vpp`.
+    pub model_kind: String,
+    /// The stop rule, e.g. `strides 1`.
+    pub stop: String,
+    /// The foot (`analytic` for `sim`).
+    pub foot: String,
+    /// `run_config` (a resolved `hil-cli run` config) or `model_config` (`hil-cli sim`).
+    pub config_kind: String,
+    /// The full resolved config, TOML.
+    pub config_toml: String,
+    /// The model's time step, s.
+    pub time_step_s: f64,
+    /// m g, N.
+    pub body_weight_n: f64,
+    /// m g l_0, N m.
+    pub torque_scale_n_m: f64,
+}
+
+impl RunInfo {
+    /// The metadata record's map.
+    pub fn to_metadata(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        m.insert("format_version".into(), FORMAT_VERSION.into());
+        m.insert(
+            "writer".into(),
+            format!("hil-cli {}", env!("CARGO_PKG_VERSION")),
+        );
+        m.insert("command".into(), self.command.clone());
+        m.insert("model_kind".into(), self.model_kind.clone());
+        m.insert("stop".into(), self.stop.clone());
+        m.insert("foot".into(), self.foot.clone());
+        m.insert("config_kind".into(), self.config_kind.clone());
+        m.insert("config_format".into(), "toml".into());
+        m.insert("config".into(), self.config_toml.clone());
+        m.insert("time_step_s".into(), format!("{:?}", self.time_step_s));
+        m.insert("body_weight_n".into(), format!("{:?}", self.body_weight_n));
+        m.insert(
+            "torque_scale_n_m".into(),
+            format!("{:?}", self.torque_scale_n_m),
+        );
+        m
+    }
+}
+
+/// One bench tick's copy (what a [`HilTick`] refers to).
+#[derive(Debug, Clone, Copy)]
+struct BenchPart {
+    frame: SensorFrame,
+    adapted: Adapted,
+    poses: [SagittalPose; 4],
+    correction_n: f64,
+    control: Option<stewart::PlatformTick>,
+}
+
+/// One tick in the queue.
+#[derive(Debug, Clone, Copy)]
+struct Item {
+    sample: Sample,
+    events: [Option<GaitEvent>; 4],
+    bench: Option<BenchPart>,
+}
+
+/// The recorder's counts.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq, Eq)]
+pub struct RecordStats {
+    /// Ticks handed to the recorder.
+    pub ticks: u64,
+    /// Ticks dropped because the queue was full ([`Overflow::Drop`]).
+    pub dropped_ticks: u64,
+    /// Ticks that waited for room ([`Overflow::Wait`]).
+    pub waited_ticks: u64,
+    /// Messages written.
+    pub messages: u64,
+    /// Chunks closed by the 100 ms rule.
+    pub chunks_closed: u64,
+}
+
+/// The writer side, in its thread.
+struct Sink {
+    writer: Writer<BufWriter<File>>,
+    path: PathBuf,
+    ch: BTreeMap<&'static str, u16>,
+    seq: BTreeMap<u16, u32>,
+    buf: Vec<u8>,
+    ns_per_tick: u64,
+    ticks_per_chunk: u64,
+    last_chunk_tick: u64,
+    scales: Scales,
+    bench: Option<BenchScene>,
+    messages: u64,
+    chunks: u64,
+}
+
+impl Sink {
+    fn err(&self, source: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    fn write_raw(&mut self, topic: &'static str, tick: u64) -> Result<(), RecordError> {
+        let id = self.ch[topic];
+        let seq = self.seq.entry(id).or_insert(0);
+        *seq += 1;
+        let ns = tick * self.ns_per_tick;
+        let header = MessageHeader {
+            channel_id: id,
+            sequence: *seq,
+            log_time: ns,
+            publish_time: ns,
+        };
+        self.messages += 1;
+        let buf = std::mem::take(&mut self.buf);
+        let r = self.writer.write_to_known_channel(&header, &buf);
+        self.buf = buf;
+        r.map_err(|e| self.err(e))
+    }
+
+    fn json<T: Serialize>(
+        &mut self,
+        topic: &'static str,
+        tick: u64,
+        m: &T,
+    ) -> Result<(), RecordError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, m).expect("messages serialise");
+        self.write_raw(topic, tick)
+    }
+
+    fn proto<T: prost::Message>(
+        &mut self,
+        topic: &'static str,
+        tick: u64,
+        m: &T,
+    ) -> Result<(), RecordError> {
+        self.buf.clear();
+        m.encode(&mut self.buf).expect("a Vec grows");
+        self.write_raw(topic, tick)
+    }
+
+    fn item(&mut self, it: &Item) -> Result<(), RecordError> {
+        let s = &it.sample;
+        let k = self.scales;
+        let t = s.tick;
+        self.json(topic::MODEL_STATE, t, &messages::model_state(s, &k))?;
+        self.json(topic::LEG_LEFT, t, &messages::leg(s, &s.left, &k))?;
+        self.json(topic::LEG_RIGHT, t, &messages::leg(s, &s.right, &k))?;
+        self.json(topic::INTERFACE_WRENCH, t, &messages::interface_wrench(s))?;
+        self.json(topic::INTERFACE_COMMAND, t, &messages::interface_command(s))?;
+        if let Some(e) = messages::events(s, &it.events) {
+            self.json(topic::EVENTS, t, &e)?;
+        }
+        let scene_tick = t % SCENE_EVERY_TICKS == 0;
+        let ns = t * self.ns_per_tick;
+        if let Some(b) = &it.bench {
+            let ts = s.time_s;
+            self.json(topic::SENSOR_RAW, t, &messages::raw_wrench(t, ts, &b.frame))?;
+            self.json(
+                topic::SENSOR_ADAPTED,
+                t,
+                &messages::adapted_wrench(t, ts, &b.frame, &b.adapted),
+            )?;
+            self.json(topic::LEGS, t, &messages::legs(t, ts, &b.frame))?;
+            let [command, desired, limited, actual] = b.poses.map(messages::SagittalMsg::from);
+            self.json(
+                topic::FOOT_POSE,
+                t,
+                &messages::FootPoseMsg {
+                    tick: t,
+                    time_s: messages::N(ts),
+                    command,
+                    desired,
+                    limited,
+                    actual,
+                    force_correction_n: messages::N(b.correction_n),
+                },
+            )?;
+            if let Some(c) = &b.control {
+                self.json(topic::CONTROL, t, &messages::control(t, ts, c))?;
+            }
+        }
+        if scene_tick {
+            let mut tfs = scene::model_transforms(ns, s);
+            let mut entities = scene::model_entities(ns, s, k.body_weight_n);
+            if let (Some(geom), Some(b)) = (self.bench, &it.bench) {
+                tfs.extend(scene::bench_transforms(ns, &geom, &b.poses[3]));
+                entities.extend(scene::bench_entities(
+                    ns,
+                    &geom,
+                    &b.poses[3],
+                    b.adapted.wrench.force_n,
+                    k.body_weight_n,
+                ));
+            }
+            for tf in &tfs {
+                self.proto(topic::TF, t, tf)?;
+            }
+            self.proto(topic::SCENE, t, &scene::update(entities))?;
+        }
+        if t >= self.last_chunk_tick + self.ticks_per_chunk {
+            self.writer.flush().map_err(|e| self.err(e))?;
+            self.last_chunk_tick = t;
+            self.chunks += 1;
+        }
+        Ok(())
+    }
+}
+
+/// Records one run. Create with [`Recorder::start`], feed every tick, close with
+/// [`Recorder::finish`].
+pub struct Recorder {
+    producer: Producer<Item>,
+    handle: Option<JoinHandle<(Sink, Result<(), RecordError>)>>,
+    overflow: Overflow,
+    stats: RecordStats,
+    path: PathBuf,
+    tmp: PathBuf,
+    ns_per_tick: u64,
+    last_tick: u64,
+}
+
+/// The temporary name a recording is written under.
+pub fn tmp_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".tmp");
+    PathBuf::from(s)
+}
+
+fn schema_id(
+    w: &mut Writer<BufWriter<File>>,
+    name: &str,
+    encoding: &str,
+    data: &[u8],
+) -> mcap::McapResult<u16> {
+    w.add_schema(name, encoding, data)
+}
+
+impl Recorder {
+    /// Creates `path` (as `<path>.tmp`), writes the header, the schemas, the channels and the
+    /// run's metadata, and starts the writer thread. `bench` is the bench's fixed geometry for
+    /// the 3D scene (`None`: the model alone).
+    pub fn start(
+        path: &Path,
+        info: &RunInfo,
+        bench: Option<BenchScene>,
+        overflow: Overflow,
+    ) -> Result<Recorder, RecordError> {
+        let tmp = tmp_path(path);
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| RecordError::Io {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+        }
+        let file = File::create(&tmp).map_err(|source| RecordError::Io {
+            path: tmp.clone(),
+            source,
+        })?;
+        let mcap_err = |source| RecordError::Mcap {
+            path: tmp.clone(),
+            source,
+        };
+        let mut writer = WriteOptions::new()
+            .profile("")
+            .library(format!("hil-cli {}", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(4 << 20))
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(mcap_err)?;
+        // The run's description first, outside any chunk: a truncated file still has it.
+        writer
+            .write_metadata(&Metadata {
+                name: RUN_METADATA.to_string(),
+                metadata: info.to_metadata(),
+            })
+            .map_err(mcap_err)?;
+        let mut ch = BTreeMap::new();
+        let json_channels: Vec<(&'static str, &str, serde_json::Value)> = {
+            use messages::*;
+            let mut v = vec![
+                (
+                    topic::MODEL_STATE,
+                    "hil.ModelState",
+                    example_value(&ModelStateMsg::default()),
+                ),
+                (
+                    topic::LEG_LEFT,
+                    "hil.Leg",
+                    example_value(&LegMsg::default()),
+                ),
+                (
+                    topic::LEG_RIGHT,
+                    "hil.Leg",
+                    example_value(&LegMsg::default()),
+                ),
+                (
+                    topic::INTERFACE_WRENCH,
+                    "hil.InterfaceWrench",
+                    example_value(&InterfaceWrenchMsg::default()),
+                ),
+                (
+                    topic::INTERFACE_COMMAND,
+                    "hil.InterfaceCommand",
+                    example_value(&InterfaceCommandMsg::default()),
+                ),
+                (
+                    topic::EVENTS,
+                    "hil.GaitEvents",
+                    example_value(&EventsMsg {
+                        events: vec![EventMsg {
+                            leg: "right".into(),
+                            kind: "touch_down".into(),
+                        }],
+                        ..Default::default()
+                    }),
+                ),
+                (
+                    topic::SUPERVISOR,
+                    "hil.Supervisor",
+                    example_value(&SupervisorMsg::default()),
+                ),
+            ];
+            if bench.is_some() {
+                v.extend([
+                    (
+                        topic::SENSOR_RAW,
+                        "hil.SensorWrench",
+                        example_value(&WrenchMsg::default()),
+                    ),
+                    (
+                        topic::SENSOR_ADAPTED,
+                        "hil.SensorWrench",
+                        example_value(&WrenchMsg::default()),
+                    ),
+                    (
+                        topic::LEGS,
+                        "hil.BenchLegs",
+                        example_value(&LegsMsg::default()),
+                    ),
+                    (
+                        topic::FOOT_POSE,
+                        "hil.FootPose",
+                        example_value(&FootPoseMsg::default()),
+                    ),
+                    (
+                        topic::CONTROL,
+                        "hil.PlatformControl",
+                        example_value(&ControlMsg {
+                            active: vec!["none".into(); 6],
+                            ..Default::default()
+                        }),
+                    ),
+                ]);
+            }
+            v
+        };
+        for (t, name, example) in json_channels {
+            let schema = messages::json_schema_of(name, &example);
+            let data = serde_json::to_vec(&schema).expect("schemas serialise");
+            let sid = schema_id(&mut writer, name, "jsonschema", &data).map_err(mcap_err)?;
+            let id = writer
+                .add_channel(sid, t, "json", &BTreeMap::new())
+                .map_err(mcap_err)?;
+            ch.insert(t, id);
+        }
+        for (t, schema) in [
+            (
+                topic::TF,
+                <foxglove::messages::FrameTransform as foxglove::Encode>::get_schema(),
+            ),
+            (
+                topic::SCENE,
+                <foxglove::messages::SceneUpdate as foxglove::Encode>::get_schema(),
+            ),
+        ] {
+            let schema = schema.expect("foxglove's well-known schemas");
+            let sid = schema_id(&mut writer, &schema.name, &schema.encoding, &schema.data)
+                .map_err(mcap_err)?;
+            let id = writer
+                .add_channel(sid, t, "protobuf", &BTreeMap::new())
+                .map_err(mcap_err)?;
+            ch.insert(t, id);
+        }
+        let ns_per_tick = (info.time_step_s * 1e9).round() as u64;
+        let ticks_per_chunk = ((CHUNK_PERIOD_S / info.time_step_s).round() as u64).max(1);
+        let mut sink = Sink {
+            writer,
+            path: tmp.clone(),
+            ch,
+            seq: BTreeMap::new(),
+            buf: Vec::with_capacity(4096),
+            ns_per_tick,
+            ticks_per_chunk,
+            last_chunk_tick: 0,
+            scales: Scales {
+                body_weight_n: info.body_weight_n,
+                torque_scale_n_m: info.torque_scale_n_m,
+            },
+            bench,
+            messages: 0,
+            chunks: 0,
+        };
+        let running = SupervisorMsg::from_state(0, 0.0, &SupervisorState::Running);
+        sink.json(topic::SUPERVISOR, 0, &running)?;
+        let (producer, consumer) = RingBuffer::<Item>::new(QUEUE_TICKS);
+        let handle = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || {
+                let r = drain(&mut sink, consumer);
+                (sink, r)
+            })
+            .map_err(|source| RecordError::Io {
+                path: tmp.clone(),
+                source,
+            })?;
+        Ok(Recorder {
+            producer,
+            handle: Some(handle),
+            overflow,
+            stats: RecordStats::default(),
+            path: path.to_path_buf(),
+            tmp,
+            ns_per_tick,
+            last_tick: 0,
+        })
+    }
+
+    /// The file the recording ends in.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn push(&mut self, item: Item) {
+        self.stats.ticks += 1;
+        self.last_tick = item.sample.tick;
+        match self.producer.push(item) {
+            Ok(()) => {}
+            Err(rtrb::PushError::Full(item)) => match self.overflow {
+                Overflow::Drop => self.stats.dropped_ticks += 1,
+                Overflow::Wait => {
+                    self.stats.waited_ticks += 1;
+                    let mut item = item;
+                    loop {
+                        std::thread::yield_now();
+                        match self.producer.push(item) {
+                            Ok(()) => break,
+                            Err(rtrb::PushError::Full(i)) => {
+                                if self.producer.is_abandoned() {
+                                    self.stats.dropped_ticks += 1;
+                                    break;
+                                }
+                                item = i;
+                            }
+                        }
+                    }
+                }
+            },
+        }
+    }
+
+    /// Hands one HiL tick to the writer (copies it; never blocks in [`Overflow::Drop`]).
+    #[inline]
+    pub fn hil_tick(&mut self, t: &HilTick) {
+        self.push(Item {
+            sample: *t.sample,
+            events: *t.events,
+            bench: Some(BenchPart {
+                frame: *t.frame,
+                adapted: *t.adapted,
+                poses: [
+                    t.foot_command,
+                    t.foot_desired,
+                    t.foot_limited,
+                    t.foot_actual,
+                ],
+                correction_n: t.force_correction_n,
+                control: t.control.copied(),
+            }),
+        });
+    }
+
+    /// Hands one model tick (no bench) to the writer.
+    #[inline]
+    pub fn model_tick(&mut self, sample: &Sample, events: &[Option<GaitEvent>; 4]) {
+        self.push(Item {
+            sample: *sample,
+            events: *events,
+            bench: None,
+        });
+    }
+
+    /// Ends the recording: waits for the writer, writes the supervisor's end state (a HiL
+    /// run) and the summary, closes the file and renames it into place.
+    pub fn finish(
+        mut self,
+        supervisor: Option<&SupervisorState>,
+        summary: &serde_json::Value,
+    ) -> Result<RecordStats, RecordError> {
+        let handle = self.handle.take().expect("finish once");
+        let (dummy, _) = RingBuffer::<Item>::new(1);
+        drop(std::mem::replace(&mut self.producer, dummy));
+        let mut stats = self.stats;
+        let path = self.path.clone();
+        let tmp = self.tmp.clone();
+        let ns_per_tick = self.ns_per_tick;
+        let last_tick = self.last_tick;
+        let (mut sink, result) = handle
+            .join()
+            .map_err(|_| RecordError::Panicked(tmp.clone()))?;
+        result?;
+        if let Some(s) = supervisor {
+            let m = SupervisorMsg::from_state(
+                last_tick,
+                last_tick as f64 * ns_per_tick as f64 * 1e-9,
+                s,
+            );
+            sink.json(topic::SUPERVISOR, last_tick, &m)?;
+        }
+        stats.messages = sink.messages;
+        stats.chunks_closed = sink.chunks;
+        let mut meta = BTreeMap::new();
+        meta.insert(
+            "recorder".to_string(),
+            serde_json::to_string(&stats).expect("stats serialise"),
+        );
+        meta.insert("summary".to_string(), summary.to_string());
+        sink.writer
+            .write_metadata(&Metadata {
+                name: SUMMARY_METADATA.to_string(),
+                metadata: meta,
+            })
+            .map_err(|e| sink.err(e))?;
+        sink.writer.finish().map_err(|e| sink.err(e))?;
+        let Sink { writer, .. } = sink;
+        let buf = writer.into_inner();
+        buf.into_inner()
+            .map_err(|e| RecordError::Io {
+                path: tmp.clone(),
+                source: e.into_error(),
+            })?
+            .sync_all()
+            .map_err(|source| RecordError::Io {
+                path: tmp.clone(),
+                source,
+            })?;
+        std::fs::rename(&tmp, &path).map_err(|source| RecordError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        Ok(stats)
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // Not finished (an error path): let the writer thread end; the .tmp file stays as a
+        // readable prefix.
+        if let Some(h) = self.handle.take() {
+            let (p, _) = RingBuffer::<Item>::new(1);
+            drop(std::mem::replace(&mut self.producer, p));
+            let _ = h.join();
+        }
+    }
+}
+
+fn drain(sink: &mut Sink, mut consumer: Consumer<Item>) -> Result<(), RecordError> {
+    loop {
+        match consumer.pop() {
+            Ok(item) => sink.item(&item)?,
+            Err(_) => {
+                if consumer.is_abandoned() {
+                    // The producer is gone; take what it left.
+                    while let Ok(item) = consumer.pop() {
+                        sink.item(&item)?;
+                    }
+                    return Ok(());
+                }
+                std::thread::sleep(std::time::Duration::from_micros(500));
+            }
+        }
+    }
+}
+
+/// A deterministic 64-bit FNV-1a hash (the default file name's tag).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// The default recording path: `runs/<command>-<foot>-<hash of config and stop rule>.mcap`.
+pub fn default_path(info: &RunInfo) -> PathBuf {
+    let mut key = info.config_toml.clone();
+    key.push_str(&info.stop);
+    key.push_str(&info.model_kind);
+    let foot: String = info
+        .foot
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    PathBuf::from("runs").join(format!(
+        "{}-{}-{:08x}.mcap",
+        info.command,
+        foot,
+        fnv1a64(key.as_bytes()) as u32
+    ))
+}
+
+/// The description and the 3D geometry of a `hil-cli run` recording.
+pub fn for_run(
+    config: &crate::run_config::RunConfig,
+    strides: u32,
+) -> Result<(RunInfo, BenchScene), RecordError> {
+    let config_toml = toml::to_string(config).map_err(|e| RecordError::Config(e.to_string()))?;
+    let bench = virtual_bench::VirtualBench::new(&config.platform, &config.bench, &config.foot)
+        .map_err(|e| RecordError::Config(e.to_string()))?;
+    let mounting = crate::run::virtual_bench_mounting(&bench, config);
+    let geometry = stewart::Geometry::new(&config.platform.geometry, &config.platform.legs)
+        .map_err(|e| RecordError::Config(e.to_string()))?;
+    let m = &config.model;
+    let bw = m.body.mass_kg * m.body.gravity_mps2;
+    Ok((
+        RunInfo {
+            command: "run".into(),
+            model_kind: "amputee".into(),
+            stop: format!("strides {strides}"),
+            foot: config.foot.name.clone(),
+            config_kind: "run_config".into(),
+            config_toml,
+            time_step_s: m.integration.time_step_s,
+            body_weight_n: bw,
+            torque_scale_n_m: bw * m.leg.rest_length_m,
+        },
+        BenchScene {
+            mounting,
+            base_anchors_m: geometry.base_anchors_m,
+            top_anchors_m: geometry.top_anchors_m,
+            heel_length_m: config.foot.heel_length_m,
+            forefoot_length_m: config.foot.forefoot_length_m,
+            foot_height_m: config.foot.height_m,
+        },
+    ))
+}
+
+/// The description of a `hil-cli sim` recording.
+pub fn for_sim(
+    config: &crate::config::HilConfig,
+    kind: vpp_model::ModelKind,
+    stop: vpp_model::sim::StopRule,
+) -> Result<RunInfo, RecordError> {
+    let config_toml = toml::to_string(config).map_err(|e| RecordError::Config(e.to_string()))?;
+    let m = &config.model;
+    let bw = m.body.mass_kg * m.body.gravity_mps2;
+    Ok(RunInfo {
+        command: "sim".into(),
+        model_kind: match kind {
+            vpp_model::ModelKind::Vpp => "vpp",
+            vpp_model::ModelKind::Amputee => "amputee",
+        }
+        .into(),
+        stop: stop_text(stop),
+        foot: match kind {
+            vpp_model::ModelKind::Vpp => "point",
+            vpp_model::ModelKind::Amputee => "analytic",
+        }
+        .into(),
+        config_kind: "model_config".into(),
+        config_toml,
+        time_step_s: m.integration.time_step_s,
+        body_weight_n: bw,
+        torque_scale_n_m: bw * m.leg.rest_length_m,
+    })
+}
+
+/// `strides N`, `steps N`, `ticks N`.
+pub fn stop_text(stop: vpp_model::sim::StopRule) -> String {
+    match stop {
+        vpp_model::sim::StopRule::Strides(n) => format!("strides {n}"),
+        vpp_model::sim::StopRule::Steps(n) => format!("steps {n}"),
+        vpp_model::sim::StopRule::Ticks(n) => format!("ticks {n}"),
+    }
+}
+
+/// The stop rule back from [`stop_text`].
+pub fn parse_stop(text: &str) -> Option<vpp_model::sim::StopRule> {
+    let (k, n) = text.split_once(' ')?;
+    match k {
+        "strides" => n.parse().ok().map(vpp_model::sim::StopRule::Strides),
+        "steps" => n.parse().ok().map(vpp_model::sim::StopRule::Steps),
+        "ticks" => n.parse().ok().map(vpp_model::sim::StopRule::Ticks),
+        _ => None,
+    }
+}
