@@ -4,7 +4,9 @@
 pub mod bench;
 pub mod config;
 pub mod output;
+pub mod plots;
 pub mod record;
+pub mod report;
 pub mod run;
 pub mod run_config;
 pub mod sim;

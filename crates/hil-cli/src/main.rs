@@ -102,6 +102,27 @@ enum Command {
         #[arg(long)]
         no_record: bool,
     },
+    /// Read recordings back: the gait-metrics table (side by side for several), CSV, figures.
+    Report {
+        /// The recordings (MCAP files written by `run` or `sim`).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Write the summary here (JSON).
+        #[arg(long)]
+        summary_json: Option<PathBuf>,
+        /// Write one CSV per channel into this folder (a subfolder per file for several).
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Draw the paper's Figures 7-10 into this folder (PNG and SVG).
+        #[arg(long)]
+        plots: Option<PathBuf>,
+    },
+    /// Re-run the model against a recording's interface wrenches; exit 0 if it reproduces
+    /// the recorded model trajectory bit for bit, 5 if not.
+    Replay {
+        /// The recording.
+        file: PathBuf,
+    },
     /// Simulate the walking model alone (no bench).
     Sim {
         /// Which model.
@@ -134,6 +155,13 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Report {
+            files,
+            summary_json,
+            csv,
+            plots,
+        } => report_command(&files, summary_json, csv, plots),
+        Command::Replay { file } => replay_command(&file),
         Command::Run {
             config,
             foot,
@@ -496,4 +524,122 @@ fn finish_recorder(
         ));
     }
     Ok(line)
+}
+
+/// Exit status of a report error: a bad, cut or foreign file is bad input (2), a write 1.
+fn report_error(e: &hil_cli::report::ReportError) -> ExitCode {
+    eprintln!("error: {e}");
+    match e {
+        hil_cli::report::ReportError::Write { .. } | hil_cli::report::ReportError::Plot { .. } => {
+            ExitCode::from(1)
+        }
+        hil_cli::report::ReportError::Read(hil_cli::record::read::ReadError::Io { .. }) => {
+            ExitCode::from(2)
+        }
+        _ => ExitCode::from(2),
+    }
+}
+
+fn report_command(
+    files: &[PathBuf],
+    summary_json: Option<PathBuf>,
+    csv: Option<PathBuf>,
+    plots: Option<PathBuf>,
+) -> ExitCode {
+    let mut runs = Vec::new();
+    for f in files {
+        match hil_cli::report::load(f) {
+            Ok(r) => runs.push(r),
+            Err(e) => return report_error(&e),
+        }
+    }
+    let mut text = hil_cli::report::report_text(&runs);
+    let outputs = (|| -> Result<(), hil_cli::report::ReportError> {
+        if let Some(path) = &summary_json {
+            let v = serde_json::json!({
+                "recordings": runs.iter().map(|r| r.summary_json()).collect::<Vec<_>>()
+            });
+            let werr = |source| hil_cli::report::ReportError::Write {
+                path: path.clone(),
+                source,
+            };
+            let mut f = AtomicFile::create(path).map_err(werr)?;
+            serde_json::to_writer_pretty(f.writer(), &v)
+                .map_err(|e| werr(std::io::Error::other(e)))?;
+            writeln!(f.writer()).map_err(werr)?;
+            f.commit().map_err(werr)?;
+        }
+        if let Some(dir) = &csv {
+            for r in &runs {
+                let d = if runs.len() == 1 {
+                    dir.clone()
+                } else {
+                    dir.join(r.label())
+                };
+                let n = hil_cli::report::write_csvs(r, &d)?.len();
+                text.push_str(&format!("wrote {n} CSV files into {}\n", d.display()));
+            }
+        }
+        if let Some(dir) = &plots {
+            let n = hil_cli::plots::write_plots(&runs, dir)?.len();
+            text.push_str(&format!("wrote {n} figures into {}\n", dir.display()));
+        }
+        Ok(())
+    })();
+    print!("{text}");
+    if let Err(e) = outputs {
+        return report_error(&e);
+    }
+    if let Some(r) = runs.iter().find(|r| r.recording.cut.is_some()) {
+        eprintln!(
+            "error: {} was cut: {}",
+            r.recording.path.display(),
+            r.recording.cut.as_deref().unwrap_or("")
+        );
+        return ExitCode::from(2);
+    }
+    ExitCode::SUCCESS
+}
+
+fn replay_command(file: &std::path::Path) -> ExitCode {
+    let run = match hil_cli::report::load(file) {
+        Ok(r) => r,
+        Err(e) => return report_error(&e),
+    };
+    let r = match hil_cli::report::replay(&run) {
+        Ok(r) => r,
+        Err(e) => return report_error(&e),
+    };
+    if let Some(cut) = &run.recording.cut {
+        println!(
+            "note: {} was cut ({cut}); replaying what could be read",
+            file.display()
+        );
+    }
+    if r.reproduced() {
+        println!(
+            "replay of {}: the model ({} ticks, config from the file) reproduces the recorded model trajectory bit for bit (state, both legs, interface wrench and command, gait events)",
+            file.display(),
+            r.ticks
+        );
+        if run.recording.cut.is_some() {
+            return ExitCode::from(2);
+        }
+        return ExitCode::SUCCESS;
+    }
+    println!(
+        "replay of {}: NOT reproduced: {} of {} ticks differ",
+        file.display(),
+        r.mismatched_ticks,
+        r.ticks
+    );
+    if let Some((tick, topic, field, rec, rep)) = &r.first_mismatch {
+        println!(
+            "first difference at tick {tick}, {topic} {field}: recorded {rec}, replayed {rep}"
+        );
+    }
+    if let Some(why) = &r.stopped {
+        println!("the model stopped: {why}");
+    }
+    ExitCode::from(5)
 }

@@ -209,7 +209,8 @@ fn paper_row(key: &str) -> &'static str {
     }
 }
 
-fn metric_rows(m: &GaitMetrics) -> Vec<(&'static str, String)> {
+/// The rows of the metrics table: label with unit, formatted value.
+pub fn metric_rows(m: &GaitMetrics) -> Vec<(&'static str, String)> {
     let peaks: Vec<String> = m
         .grf_right_y_peaks_bw
         .iter()
