@@ -69,3 +69,98 @@ impl BenchReport {
         out
     }
 }
+
+/// The stride with and without recording, side by side (`hil-cli bench --recording`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RecordingBench {
+    /// The foot.
+    pub foot: String,
+    /// Model ticks of the stride.
+    pub ticks: u64,
+    /// Wall time of the whole run (start, stride, park) without recording, s; best of `repeats`.
+    pub without_s: f64,
+    /// The same with recording to an MCAP file, s; best of `repeats`.
+    pub with_s: f64,
+    /// `with / without - 1`, %.
+    pub overhead_pct: f64,
+    /// The file's size, bytes.
+    pub file_bytes: u64,
+    /// Ticks the recorder dropped (queue full).
+    pub dropped_ticks: u64,
+    /// Runs of each kind (the best is kept).
+    pub repeats: u32,
+}
+
+/// Times `strides` strides of `config` without and with recording (into `dir`), alternating,
+/// `repeats` times each; keeps the best of each.
+pub fn bench_recording(
+    config: &RunConfig,
+    strides: u32,
+    repeats: u32,
+    dir: &std::path::Path,
+) -> Result<RecordingBench, String> {
+    use crate::record::{for_run, Overflow, Recorder};
+    let stop = StopRule::Strides(strides);
+    let mut without = f64::INFINITY;
+    let mut with = f64::INFINITY;
+    let mut bytes = 0;
+    let mut dropped = 0;
+    let mut ticks = 0;
+    let mut foot = String::new();
+    let path = dir.join("bench-recording.mcap");
+    for _ in 0..repeats.max(1) {
+        let t0 = std::time::Instant::now();
+        let r = crate::run::run_hil(config, stop, |_| {}).map_err(|e| e.to_string())?;
+        without = without.min(t0.elapsed().as_secs_f64());
+        ticks = r.sim.outcome.ticks;
+        foot = r.foot.clone();
+        let t0 = std::time::Instant::now();
+        let (info, scene) = for_run(config, strides).map_err(|e| e.to_string())?;
+        let mut rec = Recorder::start(&path, &info, Some(scene), Overflow::Drop)
+            .map_err(|e| e.to_string())?;
+        let r =
+            crate::run::run_hil(config, stop, |t| rec.hil_tick(t)).map_err(|e| e.to_string())?;
+        let stats = rec
+            .finish(Some(&r.hil.supervisor), &r.summary_json())
+            .map_err(|e| e.to_string())?;
+        with = with.min(t0.elapsed().as_secs_f64());
+        dropped = dropped.max(stats.dropped_ticks);
+        bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    }
+    Ok(RecordingBench {
+        foot,
+        ticks,
+        without_s: without,
+        with_s: with,
+        overhead_pct: 100.0 * (with / without - 1.0),
+        file_bytes: bytes,
+        dropped_ticks: dropped,
+        repeats: repeats.max(1),
+    })
+}
+
+impl RecordingBench {
+    /// The side-by-side table.
+    pub fn table(&self) -> String {
+        format!(
+            "HiL stride, foot {}, {} model ticks, best of {} runs each (start, stride, park):\n\
+             {:<34} {:>10}\n{:<34} {:>10.3}\n{:<34} {:>10.3}\n{:<34} {:>9.1}%\n\
+             {:<34} {:>10.2}\n{:<34} {:>10}\n",
+            self.foot,
+            self.ticks,
+            self.repeats,
+            "",
+            "wall [s]",
+            "without recording",
+            self.without_s,
+            "with recording (MCAP, zstd)",
+            self.with_s,
+            "overhead",
+            self.overhead_pct,
+            "file size [MB]",
+            self.file_bytes as f64 / 1e6,
+            "ticks dropped by the recorder",
+            self.dropped_ticks,
+        )
+    }
+}

@@ -71,6 +71,9 @@ enum Command {
         /// Write the figures here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
+        /// Instead: time the stride without and with MCAP recording, side by side (best of 3).
+        #[arg(long)]
+        recording: bool,
     },
     /// The HiL test: the amputee model walking on the virtual bench (platform, sensor, foot).
     Run {
@@ -182,7 +185,9 @@ fn main() -> ExitCode {
             strides,
             fidelity,
             summary_json,
+            recording,
         } => match load_run_config(config, foot, fidelity) {
+            Ok(c) if recording => bench_recording_command(&c, strides, summary_json),
             Ok(c) => bench_command(&c, strides, summary_json),
             Err(code) => code,
         },
@@ -642,4 +647,34 @@ fn replay_command(file: &std::path::Path) -> ExitCode {
         println!("the model stopped: {why}");
     }
     ExitCode::from(5)
+}
+
+fn bench_recording_command(
+    config: &hil_cli::run_config::RunConfig,
+    strides: u32,
+    summary_json: Option<PathBuf>,
+) -> ExitCode {
+    let dir = std::env::temp_dir().join(format!("hil-cli-bench-{}", std::process::id()));
+    let report = hil_cli::bench::bench_recording(config, strides, 3, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Some(path) = summary_json {
+        let written = AtomicFile::create(&path).and_then(|mut f| {
+            serde_json::to_writer_pretty(f.writer(), &report)?;
+            writeln!(f.writer())?;
+            f.commit()
+        });
+        if let Err(e) = written {
+            eprintln!("error: cannot write summary file {}: {e}", path.display());
+            return ExitCode::from(1);
+        }
+    }
+    print!("{}", report.table());
+    ExitCode::SUCCESS
 }

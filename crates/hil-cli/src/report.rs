@@ -122,7 +122,13 @@ pub fn recorded_model(rec: &Recording) -> Result<(ModelKind, ModelConfig), Repor
 
 /// Reads and decodes a recording.
 pub fn load(path: &Path) -> Result<Loaded, ReportError> {
-    let recording = Recording::read(path)?;
+    from_recording(Recording::read(path)?)
+}
+
+/// Decodes a recording read with [`Recording::read`].
+pub fn from_recording(recording: Recording) -> Result<Loaded, ReportError> {
+    let path = recording.path.clone();
+    let path = path.as_path();
     let (kind, model) = recorded_model(&recording)?;
     let states: Vec<msg::ModelStateMsg> = recording.decode(topic::MODEL_STATE)?;
     let left: Vec<msg::LegMsg> = recording.decode(topic::LEG_LEFT)?;

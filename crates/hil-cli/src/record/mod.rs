@@ -389,6 +389,7 @@ impl Recorder {
             .profile("")
             .library(format!("hil-cli {}", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
             .chunk_size(Some(4 << 20))
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(mcap_err)?;
