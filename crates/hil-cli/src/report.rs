@@ -452,6 +452,9 @@ fn first_difference(a: &Value, b: &Value, path: &str) -> Option<(String, String,
     }
 }
 
+/// A topic, the replayed message, the recorded one.
+type Compared<'a> = (&'a str, Vec<u8>, Option<&'a [u8]>);
+
 /// Re-runs the numerical model (kind and config from the file) against the recorded
 /// interface wrenches and compares every model message it produces, byte for byte, with the
 /// recorded one (floats are recorded in shortest round-trip form, so equal bytes are equal
@@ -503,7 +506,7 @@ pub fn replay(run: &Loaded) -> Result<Replay, ReportError> {
             }
         };
         out.ticks += 1;
-        let replayed: [(&str, Vec<u8>, Option<&[u8]>); 6] = [
+        let replayed: [Compared; 6] = [
             (
                 topic::MODEL_STATE,
                 serde_json::to_vec(&msg::model_state(&sample, &k)).expect("serialises"),

@@ -122,7 +122,7 @@ fn times_are_the_tick_and_monotonic() {
         assert_eq!(m.log_time_ns % 200_000, 0);
         last = m.log_time_ns;
     }
-    for (t, ch) in rec.channels.iter().map(|(_, c)| (c.topic.clone(), c)) {
+    for (t, ch) in rec.channels.values().map(|c| (c.topic.clone(), c)) {
         if ch.message_encoding != "json" {
             continue;
         }
@@ -460,4 +460,52 @@ fn sim_records_by_default_deterministically_and_no_record_writes_nothing() {
         .unwrap();
     assert!(out.status.success());
     assert!(!other.path().join("runs").exists());
+}
+
+/// Every message path of the shipped Foxglove layout names a recorded topic and a field of
+/// its messages.
+#[test]
+fn the_foxglove_layout_names_recorded_fields() {
+    let r = recorded();
+    let rec = Recording::read(&r.path).unwrap();
+    let layout: serde_json::Value =
+        serde_json::from_str(include_str!("../../../configs/foxglove/hil-layout.json")).unwrap();
+    let mut paths = Vec::new();
+    for panel in layout["configById"].as_object().unwrap().values() {
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            paths.push(p["value"].as_str().unwrap().to_string());
+        }
+        if let Some(x) = panel["xAxisPath"]["value"].as_str() {
+            paths.push(x.to_string());
+        }
+        if let Some(t) = panel["topicPath"].as_str() {
+            paths.push(t.to_string());
+        }
+    }
+    assert!(paths.len() >= 12);
+    for p in paths {
+        let (topic, field) = p.split_once('.').unwrap_or((&p, ""));
+        let m = rec
+            .messages_on(topic)
+            .next()
+            .unwrap_or_else(|| panic!("{p}: no messages on {topic}"));
+        let mut v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        for part in field.split('.').filter(|s| !s.is_empty()) {
+            let (name, index) = match part.split_once('[') {
+                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().unwrap())),
+                None => (part, None),
+            };
+            v = v
+                .get(name)
+                .unwrap_or_else(|| panic!("{p}: no field {name}"))
+                .clone();
+            if let Some(i) = index {
+                v = v[i].clone();
+            }
+        }
+        assert!(
+            field.is_empty() || v.is_number(),
+            "{p} is not a number: {v}"
+        );
+    }
 }
