@@ -8,7 +8,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use hil_cli::config::HilConfig;
 use hil_cli::output::AtomicFile;
-use hil_cli::sim::{simulate, SimError};
+use hil_cli::record::{Overflow, RecordError, Recorder, RunInfo};
+use hil_cli::sim::{simulate, simulate_with, SimError};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -70,6 +71,9 @@ enum Command {
         /// Write the figures here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
+        /// Instead: time the stride without and with MCAP recording, side by side (best of 3).
+        #[arg(long)]
+        recording: bool,
     },
     /// The HiL test: the amputee model walking on the virtual bench (platform, sensor, foot).
     Run {
@@ -94,6 +98,33 @@ enum Command {
         /// Write the summary here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
+        /// Record the run to this MCAP file (default: runs/<command>-<foot>-<config hash>.mcap).
+        #[arg(long, conflicts_with = "no_record")]
+        out: Option<PathBuf>,
+        /// Do not record the run.
+        #[arg(long)]
+        no_record: bool,
+    },
+    /// Read recordings back: the gait-metrics table (side by side for several), CSV, figures.
+    Report {
+        /// The recordings (MCAP files written by `run` or `sim`).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Write the summary here (JSON).
+        #[arg(long)]
+        summary_json: Option<PathBuf>,
+        /// Write one CSV per channel into this folder (a subfolder per file for several).
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Draw the paper's Figures 7-10 into this folder (PNG and SVG).
+        #[arg(long)]
+        plots: Option<PathBuf>,
+    },
+    /// Re-run the model against a recording's interface wrenches; exit 0 if it reproduces
+    /// the recorded model trajectory bit for bit, 5 if not.
+    Replay {
+        /// The recording.
+        file: PathBuf,
     },
     /// Simulate the walking model alone (no bench).
     Sim {
@@ -115,12 +146,25 @@ enum Command {
         /// Write the summary here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
+        /// Record the run to this MCAP file (default: runs/<command>-<foot>-<config hash>.mcap).
+        #[arg(long, conflicts_with = "no_record")]
+        out: Option<PathBuf>,
+        /// Do not record the run.
+        #[arg(long)]
+        no_record: bool,
     },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Report {
+            files,
+            summary_json,
+            csv,
+            plots,
+        } => report_command(&files, summary_json, csv, plots),
+        Command::Replay { file } => replay_command(&file),
         Command::Run {
             config,
             foot,
@@ -129,8 +173,10 @@ fn main() -> ExitCode {
             in_process: _,
             csv,
             summary_json,
+            out,
+            no_record,
         } => match load_run_config(config, foot, fidelity) {
-            Ok(c) => run_command(&c, strides, csv, summary_json),
+            Ok(c) => run_command(&c, strides, csv, summary_json, (!no_record).then_some(out)),
             Err(code) => code,
         },
         Command::Bench {
@@ -139,7 +185,9 @@ fn main() -> ExitCode {
             strides,
             fidelity,
             summary_json,
+            recording,
         } => match load_run_config(config, foot, fidelity) {
+            Ok(c) if recording => bench_recording_command(&c, strides, summary_json),
             Ok(c) => bench_command(&c, strides, summary_json),
             Err(code) => code,
         },
@@ -150,6 +198,8 @@ fn main() -> ExitCode {
             steps,
             csv,
             summary_json,
+            out,
+            no_record,
         } => {
             let config = match HilConfig::load(config.as_deref()) {
                 Ok(c) => c,
@@ -179,13 +229,31 @@ fn main() -> ExitCode {
                     return ExitCode::from(1);
                 }
             };
-            let report = match simulate(
+            let mut recorder = if no_record {
+                None
+            } else {
+                match start_recorder(
+                    hil_cli::record::for_sim(&config, kind, stop),
+                    None,
+                    out,
+                    hil_cli::record::Overflow::Wait,
+                ) {
+                    Ok(r) => Some(r),
+                    Err(code) => return code,
+                }
+            };
+            let report = match simulate_with(
                 &config,
                 kind,
                 stop,
                 csv_file
                     .as_mut()
                     .map(|f| f.writer() as &mut dyn std::io::Write),
+                |s, e| {
+                    if let Some(r) = recorder.as_mut() {
+                        r.model_tick(s, e);
+                    }
+                },
             ) {
                 Ok(r) => r,
                 Err(e @ SimError::Config(_)) => {
@@ -226,11 +294,15 @@ fn main() -> ExitCode {
                 eprintln!("error: {e:#}");
                 return ExitCode::from(1);
             }
+            let mut text = report.human_summary();
+            if let Some(r) = recorder {
+                match finish_recorder(r, None, &report.summary_json()) {
+                    Ok(line) => text.push_str(&line),
+                    Err(code) => return code,
+                }
+            }
             let mut out = std::io::stdout().lock();
-            if let Err(e) = out
-                .write_all(report.human_summary().as_bytes())
-                .and_then(|_| out.flush())
-            {
+            if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
                 eprintln!("error: cannot write to standard output: {e}");
                 return ExitCode::from(1);
             }
@@ -296,7 +368,21 @@ fn run_command(
     strides: u32,
     csv: Option<PathBuf>,
     summary_json: Option<PathBuf>,
+    record: Option<Option<PathBuf>>,
 ) -> ExitCode {
+    let mut recorder = match record {
+        None => None,
+        Some(out) => {
+            let (info, scene) = match hil_cli::record::for_run(config, strides) {
+                Ok((i, s)) => (Ok(i), Some(s)),
+                Err(e) => (Err(e), None),
+            };
+            match start_recorder(info, scene, out, Overflow::Drop) {
+                Ok(r) => Some(r),
+                Err(code) => return code,
+            }
+        }
+    };
     // The trace is streamed to a temporary file, renamed only when the run is complete.
     let mut csv_file = match csv.as_deref().map(AtomicFile::create).transpose() {
         Ok(f) => f,
@@ -314,6 +400,9 @@ fn run_command(
     let started = std::time::Instant::now();
     let mut last_progress = started;
     let report = hil_cli::run::run_hil(config, StopRule::Strides(strides), |t| {
+        if let Some(r) = recorder.as_mut() {
+            r.hil_tick(t);
+        }
         if let (Some(f), None) = (csv_file.as_mut(), write_error.as_ref()) {
             if let Err(e) = hil_cli::trace::write_hil_row(f.writer(), t) {
                 write_error = Some(e);
@@ -370,6 +459,12 @@ fn run_command(
         Ok(t) => text.push_str(&hil_cli::run::comparison_table(&report, t)),
         Err(e) => text.push_str(&format!("(no twin to compare: {e})\n")),
     }
+    if let Some(r) = recorder {
+        match finish_recorder(r, Some(&report.hil.supervisor), &report.summary_json()) {
+            Ok(line) => text.push_str(&line),
+            Err(code) => return code,
+        }
+    }
     let mut out = std::io::stdout().lock();
     if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
         eprintln!("error: cannot write to standard output: {e}");
@@ -381,5 +476,205 @@ fn run_command(
     if report.safety_stop() {
         return ExitCode::from(4);
     }
+    ExitCode::SUCCESS
+}
+
+/// Starts the recorder at `out` or the default path; errors are I/O (exit 1).
+fn start_recorder(
+    info: Result<RunInfo, RecordError>,
+    scene: Option<hil_cli::record::BenchScene>,
+    out: Option<PathBuf>,
+    overflow: Overflow,
+) -> Result<Recorder, ExitCode> {
+    let info = info.map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })?;
+    let path = out.unwrap_or_else(|| hil_cli::record::default_path(&info));
+    Recorder::start(&path, &info, scene, overflow).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })
+}
+
+/// Closes the recording; the line to print, or exit 1.
+fn finish_recorder(
+    r: Recorder,
+    supervisor: Option<&transfer::SupervisorState>,
+    summary: &serde_json::Value,
+) -> Result<String, ExitCode> {
+    let path = r.path().to_path_buf();
+    let stats = r.finish(supervisor, summary).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })?;
+    let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let mut line = format!(
+        "recorded {} ({} ticks, {} messages, {:.2} MB)\n",
+        path.display(),
+        stats.ticks,
+        stats.messages,
+        size as f64 / 1e6
+    );
+    if stats.dropped_ticks > 0 {
+        line.push_str(&format!(
+            "WARNING: the recorder's queue overflowed: {} of {} ticks were dropped (not recorded)\n",
+            stats.dropped_ticks, stats.ticks
+        ));
+    }
+    if stats.waited_ticks > 0 {
+        line.push_str(&format!(
+            "(the simulation waited for the recorder on {} ticks)\n",
+            stats.waited_ticks
+        ));
+    }
+    Ok(line)
+}
+
+/// Exit status of a report error: a bad, cut or foreign file is bad input (2), a write 1.
+fn report_error(e: &hil_cli::report::ReportError) -> ExitCode {
+    eprintln!("error: {e}");
+    match e {
+        hil_cli::report::ReportError::Write { .. } | hil_cli::report::ReportError::Plot { .. } => {
+            ExitCode::from(1)
+        }
+        hil_cli::report::ReportError::Read(hil_cli::record::read::ReadError::Io { .. }) => {
+            ExitCode::from(2)
+        }
+        _ => ExitCode::from(2),
+    }
+}
+
+fn report_command(
+    files: &[PathBuf],
+    summary_json: Option<PathBuf>,
+    csv: Option<PathBuf>,
+    plots: Option<PathBuf>,
+) -> ExitCode {
+    let mut runs = Vec::new();
+    for f in files {
+        match hil_cli::report::load(f) {
+            Ok(r) => runs.push(r),
+            Err(e) => return report_error(&e),
+        }
+    }
+    let mut text = hil_cli::report::report_text(&runs);
+    let outputs = (|| -> Result<(), hil_cli::report::ReportError> {
+        if let Some(path) = &summary_json {
+            let v = serde_json::json!({
+                "recordings": runs.iter().map(|r| r.summary_json()).collect::<Vec<_>>()
+            });
+            let werr = |source| hil_cli::report::ReportError::Write {
+                path: path.clone(),
+                source,
+            };
+            let mut f = AtomicFile::create(path).map_err(werr)?;
+            serde_json::to_writer_pretty(f.writer(), &v)
+                .map_err(|e| werr(std::io::Error::other(e)))?;
+            writeln!(f.writer()).map_err(werr)?;
+            f.commit().map_err(werr)?;
+        }
+        if let Some(dir) = &csv {
+            for r in &runs {
+                let d = if runs.len() == 1 {
+                    dir.clone()
+                } else {
+                    dir.join(r.label())
+                };
+                let n = hil_cli::report::write_csvs(r, &d)?.len();
+                text.push_str(&format!("wrote {n} CSV files into {}\n", d.display()));
+            }
+        }
+        if let Some(dir) = &plots {
+            let n = hil_cli::plots::write_plots(&runs, dir)?.len();
+            text.push_str(&format!("wrote {n} figures into {}\n", dir.display()));
+        }
+        Ok(())
+    })();
+    print!("{text}");
+    if let Err(e) = outputs {
+        return report_error(&e);
+    }
+    if let Some(r) = runs.iter().find(|r| r.recording.cut.is_some()) {
+        eprintln!(
+            "error: {} was cut: {}",
+            r.recording.path.display(),
+            r.recording.cut.as_deref().unwrap_or("")
+        );
+        return ExitCode::from(2);
+    }
+    ExitCode::SUCCESS
+}
+
+fn replay_command(file: &std::path::Path) -> ExitCode {
+    let run = match hil_cli::report::load(file) {
+        Ok(r) => r,
+        Err(e) => return report_error(&e),
+    };
+    let r = match hil_cli::report::replay(&run) {
+        Ok(r) => r,
+        Err(e) => return report_error(&e),
+    };
+    if let Some(cut) = &run.recording.cut {
+        println!(
+            "note: {} was cut ({cut}); replaying what could be read",
+            file.display()
+        );
+    }
+    if r.reproduced() {
+        println!(
+            "replay of {}: the model ({} ticks, config from the file) reproduces the recorded model trajectory bit for bit (state, both legs, interface wrench and command, gait events)",
+            file.display(),
+            r.ticks
+        );
+        if run.recording.cut.is_some() {
+            return ExitCode::from(2);
+        }
+        return ExitCode::SUCCESS;
+    }
+    println!(
+        "replay of {}: NOT reproduced: {} of {} ticks differ",
+        file.display(),
+        r.mismatched_ticks,
+        r.ticks
+    );
+    if let Some((tick, topic, field, rec, rep)) = &r.first_mismatch {
+        println!(
+            "first difference at tick {tick}, {topic} {field}: recorded {rec}, replayed {rep}"
+        );
+    }
+    if let Some(why) = &r.stopped {
+        println!("the model stopped: {why}");
+    }
+    ExitCode::from(5)
+}
+
+fn bench_recording_command(
+    config: &hil_cli::run_config::RunConfig,
+    strides: u32,
+    summary_json: Option<PathBuf>,
+) -> ExitCode {
+    let dir = std::env::temp_dir().join(format!("hil-cli-bench-{}", std::process::id()));
+    let report = hil_cli::bench::bench_recording(config, strides, 3, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Some(path) = summary_json {
+        let written = AtomicFile::create(&path).and_then(|mut f| {
+            serde_json::to_writer_pretty(f.writer(), &report)?;
+            writeln!(f.writer())?;
+            f.commit()
+        });
+        if let Err(e) = written {
+            eprintln!("error: cannot write summary file {}: {e}", path.display());
+            return ExitCode::from(1);
+        }
+    }
+    print!("{}", report.table());
     ExitCode::SUCCESS
 }
