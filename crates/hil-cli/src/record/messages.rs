@@ -626,6 +626,7 @@ pub fn control(tick: u64, time_s: f64, t: &stewart::PlatformTick) -> ControlMsg 
                 HoldReason::InconsistentBounds { leg } => format!("inconsistent_bounds leg {leg}"),
                 HoldReason::SolverFailed(q) => format!("solver_failed {q:?}"),
                 HoldReason::ExactCheckFailed { leg } => format!("exact_check_failed leg {leg}"),
+                HoldReason::InverseKinematics => "inverse_kinematics".to_string(),
             },
             false,
             0,
