@@ -330,7 +330,10 @@ fn missing_key_is_named() {
 }
 
 fn hil_cli() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+    // Runs record to runs/ under the working directory: keep that out of the source tree.
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hil-cli"));
+    c.current_dir(env!("CARGO_TARGET_TMPDIR"));
+    c
 }
 
 #[test]

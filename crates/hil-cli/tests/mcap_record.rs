@@ -365,7 +365,6 @@ fn bad_files_exit_2_with_a_clear_message() {
 fn a_killed_writer_leaves_a_readable_prefix() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("long.mcap");
-    let tmp = hil_cli::record::tmp_path(&out);
     // A long VPP walk (minutes of model time), killed once some chunks are on disk.
     let mut child = Command::new(BIN)
         .args(["sim", "--model", "vpp", "--steps", "2000", "--out"])
@@ -373,6 +372,7 @@ fn a_killed_writer_leaves_a_readable_prefix() {
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
+    let tmp = hil_cli::record::tmp_path_for(&out, child.id());
     let start = std::time::Instant::now();
     loop {
         let len = std::fs::metadata(&tmp).map(|m| m.len()).unwrap_or(0);
@@ -508,4 +508,27 @@ fn the_foxglove_layout_names_recorded_fields() {
             "{p} is not a number: {v}"
         );
     }
+}
+
+/// A run that fails in-process (the config refused) leaves no recording, not even the `.tmp`.
+#[test]
+fn a_refused_run_leaves_no_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("refused.mcap");
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/insam2021-table1.toml");
+    let status = Command::new(BIN)
+        .args(["sim", "--model", "amputee", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap()
+        .status;
+    assert_eq!(status.code(), Some(2));
+    assert!(!out.exists());
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "a file was left"
+    );
 }

@@ -10,7 +10,7 @@
 //! Times: `log_time = publish_time = tick * dT` in ns (0.2 ms: `tick * 200_000`), the model
 //! tick. Chunks are closed at least every [`CHUNK_PERIOD_S`] of simulated time, so a killed
 //! run leaves a file readable up to its last closed chunk. The file is written as
-//! `<out>.tmp` and renamed to `<out>` when complete.
+//! `<out>.<pid>.tmp` and renamed to `<out>` when complete.
 //!
 //! The file explains itself: metadata `hil-cli.run` holds the command, the model kind, the
 //! stop rule and the run's full resolved config (TOML); metadata `hil-cli.summary`, written at
@@ -344,10 +344,16 @@ pub struct Recorder {
     last_tick: u64,
 }
 
-/// The temporary name a recording is written under.
+/// The temporary name a recording is written under by this process: `<path>.<pid>.tmp`
+/// (two runs writing the same file do not share it).
 pub fn tmp_path(path: &Path) -> PathBuf {
+    tmp_path_for(path, std::process::id())
+}
+
+/// The temporary name a recording is written under by process `pid`.
+pub fn tmp_path_for(path: &Path, pid: u32) -> PathBuf {
     let mut s = path.as_os_str().to_owned();
-    s.push(".tmp");
+    s.push(format!(".{pid}.tmp"));
     PathBuf::from(s)
 }
 
@@ -679,12 +685,15 @@ impl Recorder {
 
 impl Drop for Recorder {
     fn drop(&mut self) {
-        // Not finished (an error path): let the writer thread end; the .tmp file stays as a
-        // readable prefix.
+        // Not finished: the run failed in-process (a refused config, an I/O error). Let the
+        // writer thread end and remove the half-written file, as every output of a failed run
+        // is removed. (A killed process never gets here: its `.tmp` file stays, readable up to
+        // its last closed chunk.)
         if let Some(h) = self.handle.take() {
             let (p, _) = RingBuffer::<Item>::new(1);
             drop(std::mem::replace(&mut self.producer, p));
             let _ = h.join();
+            let _ = std::fs::remove_file(&self.tmp);
         }
     }
 }
