@@ -200,8 +200,7 @@ impl VirtualBench {
     ) -> Result<Self, ConfigError> {
         bench.validate()?;
         foot.validate()?;
-        let geometry = Geometry::new(&stewart.geometry, &stewart.legs)
-            .map_err(|e| ConfigError::Stewart(e.to_string()))?;
+        let geometry = Geometry::new(&stewart.geometry, &stewart.legs)?;
         let d = &bench.drives;
         let drives = Drives {
             max_force_n: d.max_force_n.unwrap_or(geometry.limits.max_force_n),

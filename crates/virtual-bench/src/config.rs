@@ -15,8 +15,9 @@ pub enum ConfigError {
     /// Malformed TOML, an unknown key or a wrong type.
     #[error("invalid config: {0}")]
     Parse(String),
-    /// A value outside its valid range (NaN and infinities included).
-    #[error("`{key}` = {value} is out of range: valid is {valid}")]
+    /// A value outside its valid range (NaN and infinities included). Reads like every
+    /// config error of the workspace: the key, the value, the valid range.
+    #[error("`{key}` = {value} is out of range; valid: {valid}")]
     OutOfRange {
         /// Full key, e.g. `sensor.cutoff_hz`.
         key: String,
@@ -27,7 +28,7 @@ pub enum ConfigError {
     },
     /// The stewart platform configuration was refused.
     #[error("stewart config: {0}")]
-    Stewart(String),
+    Stewart(#[from] stewart::GeometryError),
     /// A key that must be given is absent, or one that must be absent is given.
     #[error("`{key}`: {reason}")]
     Inconsistent {
@@ -45,7 +46,7 @@ pub(crate) fn check(key: &str, value: f64, min: f64, max: f64) -> Result<(), Con
         Err(ConfigError::OutOfRange {
             key: key.to_string(),
             value,
-            valid: format!("[{min}, {max}]"),
+            valid: format!("a number in [{min}, {max}]"),
         })
     }
 }
@@ -57,7 +58,7 @@ pub(crate) fn check_pos(key: &str, value: f64, max: f64) -> Result<(), ConfigErr
         Err(ConfigError::OutOfRange {
             key: key.to_string(),
             value,
-            valid: format!("(0, {max}]"),
+            valid: format!("a number in (0, {max}]"),
         })
     }
 }
@@ -653,6 +654,11 @@ mod tests {
         assert!(
             s.contains("sensor.cutoff_hz") && s.contains("9000") && s.contains("2500"),
             "{s}"
+        );
+        // The workspace's one form: "`key` = value is out of range; valid: a number in ...".
+        assert_eq!(
+            s,
+            "`sensor.cutoff_hz` = 9000 is out of range; valid: a number in [0, 2500]"
         );
         let mut f = FootConfig::c_walk();
         f.heel_stiffness_n_per_m = Some(f64::NAN);
