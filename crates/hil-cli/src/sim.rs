@@ -2,7 +2,7 @@
 
 use crate::config::HilConfig;
 use crate::trace;
-use serde_json::json;
+use serde::Serialize;
 use std::io::Write;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
 use vpp_model::sim::{run, MidstanceDetector, RunOutcome, StopRule};
@@ -10,6 +10,39 @@ use vpp_model::{EventKind, GaitEvent, Leg, ModelKind, ParamError, Sample};
 
 /// Upper bound on a simulation's length, s of model time (a safety net, not a stop rule).
 pub const MAX_MODEL_TIME_S: f64 = 600.0;
+
+/// The summary JSON of a simulation (`--summary-json`); a HiL run adds `hil`.
+#[derive(Debug, Serialize)]
+struct SimSummary<'a> {
+    model: ModelKind,
+    fell: bool,
+    diverged: Option<String>,
+    completed: bool,
+    steps: u32,
+    ticks: u64,
+    time_step_s: f64,
+    duration_s: f64,
+    events: Vec<EventSummary>,
+    gait_cycles: Vec<CycleSummary>,
+    metrics: Option<&'a GaitMetrics>,
+    metrics_missing: Option<&'a String>,
+}
+
+/// A gait event in the summary.
+#[derive(Debug, Serialize)]
+struct EventSummary {
+    t_s: f64,
+    tick: u64,
+    kind: EventKind,
+    leg: Leg,
+}
+
+/// A gait cycle in the summary, s.
+#[derive(Debug, Serialize)]
+struct CycleSummary {
+    start_s: f64,
+    end_s: f64,
+}
 
 /// Everything a simulation produced (the trace itself goes to the caller's CSV writer).
 #[derive(Debug, Clone)]
@@ -100,39 +133,39 @@ impl SimReport {
     /// The summary as JSON.
     pub fn summary_json(&self) -> serde_json::Value {
         let dt = self.outcome.time_step_s;
-        let events: Vec<_> = self
-            .outcome
-            .events
-            .iter()
-            .map(|e| {
-                json!({
-                    "t_s": e.tick as f64 * dt,
-                    "tick": e.tick,
-                    "kind": match e.kind { EventKind::TouchDown => "touch_down", EventKind::TakeOff => "take_off" },
-                    "leg": match e.leg { Leg::Left => "left", Leg::Right => "right" },
+        let summary = SimSummary {
+            model: self.kind,
+            fell: self.outcome.fell,
+            diverged: self.outcome.diverged.as_ref().map(|e| e.to_string()),
+            completed: self.outcome.completed,
+            steps: self.outcome.steps,
+            ticks: self.outcome.ticks,
+            time_step_s: dt,
+            duration_s: self.outcome.ticks as f64 * dt,
+            events: self
+                .outcome
+                .events
+                .iter()
+                .map(|e| EventSummary {
+                    t_s: e.tick as f64 * dt,
+                    tick: e.tick,
+                    kind: e.kind,
+                    leg: e.leg,
                 })
-            })
-            .collect();
-        let cycles: Vec<_> = self
-            .outcome
-            .gait_cycles
-            .iter()
-            .map(|c| json!({"start_s": c.start_tick as f64 * dt, "end_s": c.end_tick as f64 * dt}))
-            .collect();
-        json!({
-            "model": match self.kind { ModelKind::Vpp => "vpp", ModelKind::Amputee => "amputee" },
-            "fell": self.outcome.fell,
-            "diverged": self.outcome.diverged.as_ref().map(|e| e.to_string()),
-            "completed": self.outcome.completed,
-            "steps": self.outcome.steps,
-            "ticks": self.outcome.ticks,
-            "time_step_s": dt,
-            "duration_s": self.outcome.ticks as f64 * dt,
-            "events": events,
-            "gait_cycles": cycles,
-            "metrics": self.metrics.as_ref().ok(),
-            "metrics_missing": self.metrics.as_ref().err(),
-        })
+                .collect(),
+            gait_cycles: self
+                .outcome
+                .gait_cycles
+                .iter()
+                .map(|c| CycleSummary {
+                    start_s: c.start_tick as f64 * dt,
+                    end_s: c.end_tick as f64 * dt,
+                })
+                .collect(),
+            metrics: self.metrics.as_ref().ok(),
+            metrics_missing: self.metrics.as_ref().err(),
+        };
+        serde_json::to_value(summary).expect("the summary serialises")
     }
 
     /// A short human summary.
