@@ -348,19 +348,7 @@ fn bench_command(
             return ExitCode::from(2);
         }
     };
-    if let Some(path) = summary_json {
-        let written = AtomicFile::create(&path).and_then(|mut f| {
-            serde_json::to_writer_pretty(f.writer(), &report)?;
-            writeln!(f.writer())?;
-            f.commit()
-        });
-        if let Err(e) = written {
-            eprintln!("error: cannot write summary file {}: {e}", path.display());
-            return ExitCode::from(1);
-        }
-    }
-    print!("{}", report.table());
-    ExitCode::SUCCESS
+    print_figures(&report.table(), &report, summary_json)
 }
 
 fn run_command(
@@ -664,9 +652,18 @@ fn bench_recording_command(
             return ExitCode::from(1);
         }
     };
+    print_figures(&report.table(), &report, summary_json)
+}
+
+/// Writes a benchmark's figures to `summary_json` (atomically) and prints its table.
+fn print_figures(
+    table: &str,
+    figures: &impl serde::Serialize,
+    summary_json: Option<PathBuf>,
+) -> ExitCode {
     if let Some(path) = summary_json {
         let written = AtomicFile::create(&path).and_then(|mut f| {
-            serde_json::to_writer_pretty(f.writer(), &report)?;
+            serde_json::to_writer_pretty(f.writer(), figures)?;
             writeln!(f.writer())?;
             f.commit()
         });
@@ -675,6 +672,6 @@ fn bench_recording_command(
             return ExitCode::from(1);
         }
     }
-    print!("{}", report.table());
+    print!("{table}");
     ExitCode::SUCCESS
 }
