@@ -81,6 +81,6 @@ pub use kinematics::{
 };
 pub use limiter::{
     ActiveLimit, HoldReason, LegBounds, LimiterError, LimiterOutput, LimiterStatus, QpFailure,
-    WorkspaceLimiter,
+    QpSetupError, WorkspaceLimiter,
 };
 pub use platform::{PlatformController, PlatformError, PlatformTick};

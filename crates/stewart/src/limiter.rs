@@ -35,14 +35,16 @@ mod projection;
 
 pub use self::bounds::{ActiveLimit, LegBounds};
 pub use self::hold::HoldReason;
-pub use crate::qp::QpFailure;
+pub use crate::qp::{QpFailure, QpSetupError};
 
 use self::bounds::{first_violation, violation_m, BoundRules, Bounds, TargetMemory};
 use self::hold::{Command, Recent};
 use self::projection::{Projected, Projector};
 use crate::config::LimiterConfig;
 use crate::geometry::Geometry;
-use crate::kinematics::{condition_number, Pose, LEGS, MAX_CONDITION_NUMBER};
+use crate::kinematics::{
+    condition_number, InverseKinematicsError, Pose, LEGS, MAX_CONDITION_NUMBER,
+};
 use crate::range::Range;
 use nalgebra::{Matrix6, Vector6};
 
@@ -127,12 +129,24 @@ pub enum LimiterError {
         /// The valid range, in words with its unit.
         valid: String,
     },
-    /// The initial/reset pose is not finite or outside the stroke.
+    /// The initial/reset pose has no inverse kinematics (not finite, or a leg of zero length).
     #[error("initial pose is infeasible: {0}")]
-    InfeasibleInitialPose(String),
+    InitialPoseKinematics(#[from] InverseKinematicsError),
+    /// A leg of the initial/reset pose is outside the stroke.
+    #[error("initial pose is infeasible: leg lengths {leg_lengths_m:?} m outside the stroke")]
+    InitialPoseOutsideStroke {
+        /// The pose's leg lengths, m.
+        leg_lengths_m: [f64; LEGS],
+    },
+    /// The initial/reset pose is singular.
+    #[error("initial pose is infeasible: singular pose (condition number {condition_number:e})")]
+    InitialPoseSingular {
+        /// Condition number of its Jacobian.
+        condition_number: f64,
+    },
     /// Clarabel refused the problem at setup.
     #[error("QP setup failed: {0}")]
-    Setup(String),
+    Setup(#[from] QpSetupError),
 }
 
 /// The last two commands the limiter passed on.
@@ -283,21 +297,17 @@ impl WorkspaceLimiter {
     /// Restarts at rest at `pose` (zero speed; keeps the solver). The pose must be
     /// finite, inside the stroke and not singular.
     pub fn reset(&mut self, pose: &Pose) -> Result<(), LimiterError> {
-        let ik = self
-            .geometry
-            .inverse_kinematics(pose)
-            .map_err(|e| LimiterError::InfeasibleInitialPose(e.to_string()))?;
+        let ik = self.geometry.inverse_kinematics(pose)?;
         if !self.geometry.lengths_within_stroke(&ik.lengths_m) {
-            return Err(LimiterError::InfeasibleInitialPose(format!(
-                "leg lengths {:?} m outside the stroke",
-                ik.lengths_m
-            )));
+            return Err(LimiterError::InitialPoseOutsideStroke {
+                leg_lengths_m: ik.lengths_m,
+            });
         }
         let cond = condition_number(&ik.jacobian);
         if !(cond < MAX_CONDITION_NUMBER) {
-            return Err(LimiterError::InfeasibleInitialPose(format!(
-                "singular pose (condition number {cond:e})"
-            )));
+            return Err(LimiterError::InitialPoseSingular {
+                condition_number: cond,
+            });
         }
         self.history = History {
             last: LimiterOutput::at_rest(*pose, ik.lengths_m),

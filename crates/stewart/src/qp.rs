@@ -119,9 +119,25 @@ fn polish(
     Some(z)
 }
 
+/// Clarabel refused the QP at setup (its own error, as text: clarabel's error types are
+/// neither `Clone` nor `PartialEq`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QpSetupError {
+    /// The settings builder refused a setting.
+    #[error("clarabel settings: {0}")]
+    Settings(String),
+    /// The solver refused the problem.
+    #[error("clarabel solver: {0}")]
+    Solver(String),
+}
+
 impl BoxQp {
     /// Builds the solver. `p_diag` must be positive.
-    pub fn new(p_diag: &Vector6<f64>, max_iter: u32, time_limit_s: f64) -> Result<Self, String> {
+    pub fn new(
+        p_diag: &Vector6<f64>,
+        max_iter: u32,
+        time_limit_s: f64,
+    ) -> Result<Self, QpSetupError> {
         let n = 6;
         let m = 12;
         let p = CscMatrix::new(
@@ -155,10 +171,10 @@ impl BoxQp {
             .max_iter(max_iter)
             .time_limit(time_limit_s)
             .build()
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| QpSetupError::Settings(e.to_string()))?;
         let cones = [SupportedConeT::NonnegativeConeT(m)];
         let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings.clone())
-            .map_err(|e| format!("{e:?}"))?;
+            .map_err(|e| QpSetupError::Solver(format!("{e:?}")))?;
         Ok(Self {
             solver,
             p_diag: *p_diag,

@@ -716,3 +716,26 @@ proptest! {
         }
     }
 }
+
+/// An initial pose outside the stroke, or without inverse kinematics, is refused with a typed
+/// reason (the leg lengths; the kinematics error), not a string.
+#[test]
+fn infeasible_initial_poses_are_refused_with_their_reason() {
+    let config = stewart::StewartConfig::default();
+    let geometry = stewart::Geometry::new(&config.geometry, &config.legs).unwrap();
+    let mut far = geometry.neutral_pose();
+    far.translation_m.z += 0.5;
+    let e = stewart::WorkspaceLimiter::new(&geometry, &config.limiter, 1e-3, &far).unwrap_err();
+    assert!(
+        matches!(e, stewart::LimiterError::InitialPoseOutsideStroke { .. }),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("outside the stroke"), "{e}");
+    let mut nan = geometry.neutral_pose();
+    nan.translation_m.x = f64::NAN;
+    let e = stewart::WorkspaceLimiter::new(&geometry, &config.limiter, 1e-3, &nan).unwrap_err();
+    assert!(
+        matches!(e, stewart::LimiterError::InitialPoseKinematics(_)),
+        "{e:?}"
+    );
+}

@@ -24,7 +24,7 @@ use super::bounds::{first_violation, Bounds};
 use super::hold::{HoldReason, Recent};
 use crate::geometry::Geometry;
 use crate::kinematics::{Pose, LEGS};
-use crate::qp::BoxQp;
+use crate::qp::{BoxQp, QpSetupError};
 
 /// Most re-linearisations per tick (normally one suffices).
 const MAX_RELINEARISATIONS: usize = 3;
@@ -89,7 +89,7 @@ impl Projector {
         scale_m: f64,
         max_iterations: u32,
         time_limit_s: f64,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, QpSetupError> {
         Ok(Self {
             qp: BoxQp::new(&weights, max_iterations, time_limit_s)?,
             weights,
