@@ -66,7 +66,7 @@ pub struct Loaded {
     /// The gait cycles found in the samples.
     pub gait_cycles: Vec<GaitCycle>,
     /// Metrics of the first complete gait cycle, or why there are none.
-    pub metrics: Result<GaitMetrics, String>,
+    pub metrics: Result<GaitMetrics, crate::sim::MetricsMissing>,
     /// Metrics of every complete gait cycle.
     pub per_stride: Vec<GaitMetrics>,
     /// m g, N.
@@ -189,10 +189,9 @@ pub fn from_recording(recording: Recording) -> Result<Loaded, ReportError> {
         .iter()
         .filter_map(|c| gait_metrics(&samples, c.start_tick, c.end_tick, bw).ok())
         .collect();
-    let metrics = match outcome.gait_cycles.first() {
-        None => Err("no complete gait cycle in the recording".to_string()),
-        Some(c) => gait_metrics(&samples, c.start_tick, c.end_tick, bw).map_err(|e| e.to_string()),
-    };
+    let metrics = crate::sim::first_cycle_metrics(&outcome, |start, end| {
+        gait_metrics(&samples, start, end, bw)
+    });
     let recorder = recording
         .summary
         .as_ref()
@@ -253,7 +252,7 @@ impl Loaded {
             "cut": self.recording.cut,
             "gait_cycles": self.gait_cycles.iter().map(|c| json!({"start_s": c.start_tick as f64 * dt, "end_s": c.end_tick as f64 * dt})).collect::<Vec<_>>(),
             "metrics": self.metrics.as_ref().ok(),
-            "metrics_missing": self.metrics.as_ref().err(),
+            "metrics_missing": self.metrics.as_ref().err().map(|e| e.to_string()),
             "metrics_per_stride": self.per_stride,
             "channels": self.counts(),
             "recorder": self.recorder,

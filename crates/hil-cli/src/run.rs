@@ -11,7 +11,7 @@ use transfer::{
 use virtual_bench::VirtualBench;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
 use vpp_model::sim::StopRule;
-use vpp_model::{Leg, ModelKind, Sample};
+use vpp_model::{ModelKind, Sample};
 
 use crate::run_config::RunConfig;
 use crate::sim::{SimReport, MAX_MODEL_TIME_S};
@@ -177,16 +177,7 @@ pub fn run_hil_profiled(
         .iter()
         .filter_map(|c| metrics_of(c.start_tick, c.end_tick).ok())
         .collect();
-    let metrics = match outcome.model.gait_cycles.first() {
-        None => Err(
-            if outcome.model.events.iter().any(|e| e.leg == Leg::Right) {
-                "no complete gait cycle (the run ended before the next left midstance)".to_string()
-            } else {
-                "no complete gait cycle: the right leg never touched down".to_string()
-            },
-        ),
-        Some(c) => metrics_of(c.start_tick, c.end_tick).map_err(|e| e.to_string()),
-    };
+    let metrics = crate::sim::first_cycle_metrics(&outcome.model, metrics_of);
     Ok((
         RunReport {
             sim: SimReport {

@@ -4,12 +4,41 @@ use crate::config::HilConfig;
 use crate::trace;
 use serde::Serialize;
 use std::io::Write;
-use vpp_model::metrics::{gait_metrics, GaitMetrics};
+use vpp_model::metrics::{gait_metrics, GaitMetrics, MetricsError};
 use vpp_model::sim::{run, MidstanceDetector, RunOutcome, StopRule};
 use vpp_model::{EventKind, GaitEvent, Leg, ModelKind, ParamError, Sample};
 
 /// Upper bound on a simulation's length, s of model time (a safety net, not a stop rule).
 pub const MAX_MODEL_TIME_S: f64 = 600.0;
+
+/// Why a run has no gait metrics.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MetricsMissing {
+    /// The run ended before the next left midstance.
+    #[error("no complete gait cycle (the run ended before the next left midstance)")]
+    NoCompleteCycle,
+    /// The right leg never touched down.
+    #[error("no complete gait cycle: the right leg never touched down")]
+    NoRightTouchDown,
+    /// The samples do not allow the metrics.
+    #[error(transparent)]
+    Metrics(#[from] MetricsError),
+}
+
+/// The metrics of a run's first gait cycle, computed by `metrics_of(start_tick, end_tick)`, or
+/// why there are none.
+pub fn first_cycle_metrics(
+    outcome: &RunOutcome,
+    metrics_of: impl FnOnce(u64, u64) -> Result<GaitMetrics, MetricsError>,
+) -> Result<GaitMetrics, MetricsMissing> {
+    match outcome.gait_cycles.first() {
+        None if outcome.events.iter().any(|e| e.leg == Leg::Right) => {
+            Err(MetricsMissing::NoCompleteCycle)
+        }
+        None => Err(MetricsMissing::NoRightTouchDown),
+        Some(c) => Ok(metrics_of(c.start_tick, c.end_tick)?),
+    }
+}
 
 /// The summary JSON of a simulation (`--summary-json`); a HiL run adds `hil`.
 #[derive(Debug, Serialize)]
@@ -25,7 +54,7 @@ struct SimSummary<'a> {
     events: Vec<EventSummary>,
     gait_cycles: Vec<CycleSummary>,
     metrics: Option<&'a GaitMetrics>,
-    metrics_missing: Option<&'a String>,
+    metrics_missing: Option<String>,
 }
 
 /// A gait event in the summary.
@@ -52,7 +81,7 @@ pub struct SimReport {
     /// Events, fall, gait cycles.
     pub outcome: RunOutcome,
     /// Metrics of the first complete gait cycle, or why there are none.
-    pub metrics: Result<GaitMetrics, String>,
+    pub metrics: Result<GaitMetrics, MetricsMissing>,
 }
 
 /// Why a simulation could not run or its trace could not be written.
@@ -112,16 +141,9 @@ pub fn simulate_with(
         return Err(SimError::Csv(err));
     }
     let bw = m.body.mass_kg * m.body.gravity_mps2;
-    let metrics = match outcome.gait_cycles.first() {
-        None => Err(if outcome.events.iter().any(|e| e.leg == Leg::Right) {
-            "no complete gait cycle (the run ended before the next left midstance)".to_string()
-        } else {
-            "no complete gait cycle: the right leg never touched down".to_string()
-        }),
-        Some(gc) => {
-            gait_metrics(&first_cycle, gc.start_tick, gc.end_tick, bw).map_err(|e| e.to_string())
-        }
-    };
+    let metrics = first_cycle_metrics(&outcome, |start, end| {
+        gait_metrics(&first_cycle, start, end, bw)
+    });
     Ok(SimReport {
         kind,
         outcome,
@@ -163,7 +185,7 @@ impl SimReport {
                 })
                 .collect(),
             metrics: self.metrics.as_ref().ok(),
-            metrics_missing: self.metrics.as_ref().err(),
+            metrics_missing: self.metrics.as_ref().err().map(|e| e.to_string()),
         };
         serde_json::to_value(summary).expect("the summary serialises")
     }
