@@ -51,5 +51,5 @@ pub use config::{
     BenchConfig, ConfigError, DriveConfig, EncoderConfig, Fidelity, FootConfig, FootSprings,
     GroundConfig, MountConfig, PhysicsConfig, SensorConfig,
 };
-pub use rig::{FootRig, RigMode, RigSupport};
+pub use rig::{FootRig, RigMode, RigModeError, RigSupport};
 pub use sensor::SensorModel;

@@ -51,6 +51,14 @@ pub enum RigMode {
     },
 }
 
+/// A command for the other mode of the rig.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the rig is not {wanted}-driven (see `RigMode`)")]
+pub struct RigModeError {
+    /// The mode the command needs.
+    pub wanted: &'static str,
+}
+
 /// The rig.
 pub struct FootRig {
     world: PhysicsWorld,
@@ -173,19 +181,26 @@ impl FootRig {
         ))
     }
 
-    /// Prescribes the mount height for the next tick (displacement mode), m.
-    pub fn set_mount_height_m(&mut self, z_m: f64) {
-        assert_eq!(self.mode, RigMode::Displacement, "rig is force-driven");
+    /// Prescribes the mount height for the next tick (displacement mode), m. A force-driven
+    /// rig refuses it (nothing changes).
+    pub fn set_mount_height_m(&mut self, z_m: f64) -> Result<(), RigModeError> {
+        if self.mode != RigMode::Displacement {
+            return Err(RigModeError {
+                wanted: "displacement",
+            });
+        }
         self.world.bodies[self.mount].set_next_kinematic_translation(DVec3::new(0.0, 0.0, z_m));
+        Ok(())
     }
 
-    /// Sets the downward press force on the mount (force mode), N.
-    pub fn set_press_force_n(&mut self, f_n: f64) {
-        assert!(
-            matches!(self.mode, RigMode::Force { .. }),
-            "rig is displacement-driven"
-        );
+    /// Sets the downward press force on the mount (force mode), N. A displacement-driven rig
+    /// refuses it (nothing changes).
+    pub fn set_press_force_n(&mut self, f_n: f64) -> Result<(), RigModeError> {
+        if !matches!(self.mode, RigMode::Force { .. }) {
+            return Err(RigModeError { wanted: "force" });
+        }
         self.press_force_n = f_n;
+        Ok(())
     }
 
     /// Advances one base tick.

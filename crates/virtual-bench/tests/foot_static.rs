@@ -54,7 +54,7 @@ fn pressed_foot_reads_the_press_force_within_one_percent_and_ground_carries_all(
                 0.001,
             )
             .unwrap();
-            rig.set_press_force_n(press);
+            rig.set_press_force_n(press).unwrap();
             for _ in 0..5000 {
                 rig.step();
             }
@@ -118,7 +118,7 @@ fn measured_stiffness(
     let mut ys = Vec::new();
     for k in 1..=ticks {
         let z = z0 - speed_mps * 2e-4 * k as f64;
-        rig.set_mount_height_m(z);
+        rig.set_mount_height_m(z).unwrap();
         rig.step();
         let f = rig.reading().force_n[2];
         if f > 0.2 * max_force_n && f < max_force_n {
@@ -314,4 +314,29 @@ fn rig_refuses_bad_settings_naming_the_key() {
     let mut rig = FootRig::new(&ideal_bench(), &foot, force(2000.0), 0.01).unwrap();
     let e = rig.add_payload(-1.0, [0.0; 3]).unwrap_err();
     assert_eq!(key_of(e), "payload.mass_kg");
+}
+
+/// A rig refuses the other mode's command with an error, and nothing changes.
+#[test]
+fn rig_refuses_the_other_modes_command() {
+    let foot = FootConfig::c_walk();
+    let mut rig = FootRig::new(&ideal_bench(), &foot, RigMode::Displacement, 0.05).unwrap();
+    let e = rig.set_press_force_n(100.0).unwrap_err();
+    assert_eq!(e.wanted, "force");
+    assert!(e.to_string().contains("not force-driven"), "{e}");
+    rig.set_mount_height_m(0.3).unwrap();
+    let mut rig = FootRig::new(
+        &ideal_bench(),
+        &foot,
+        RigMode::Force {
+            damping_n_s_per_m: 2000.0,
+        },
+        0.05,
+    )
+    .unwrap();
+    assert_eq!(
+        rig.set_mount_height_m(0.1).unwrap_err().wanted,
+        "displacement"
+    );
+    rig.set_press_force_n(100.0).unwrap();
 }
