@@ -68,24 +68,26 @@ fn amputee_stride_matches_golden() {
     check(ModelKind::Amputee, "amputee-stride.csv");
 }
 
-/// The comparison is tight enough to see a one-step shift of the whole trace, and a change of
-/// a single stance flag.
-#[test]
-fn one_step_shift_is_detected() {
-    let expected = golden("vpp-stride.csv");
+/// A trace without its first sample and the same trace without its last: the two have equal
+/// length and differ by a one-sample shift.
+fn shifted_by_one(expected: &Trace) -> (Trace, Trace) {
     let mut shifted = expected.clone();
     shifted.rows.remove(0);
     shifted.events.remove(0);
     let mut truncated = expected.clone();
     truncated.rows.pop();
     truncated.events.pop();
+    (shifted, truncated)
+}
+
+/// The comparison is tight enough to see a one-step shift of the whole trace, and a change of
+/// a single stance flag.
+#[test]
+fn one_step_shift_is_detected() {
+    let expected = golden("vpp-stride.csv");
+    let (shifted, truncated) = shifted_by_one(&expected);
     // Same length: compare the trace with itself moved by one sample.
-    let a = Trace {
-        columns: expected.columns.clone(),
-        rows: shifted.rows.clone(),
-        events: shifted.events.clone(),
-    };
-    assert!(first_difference(&a, &truncated, ABS_TOL, REL_TOL).is_some());
+    assert!(first_difference(&shifted, &truncated, ABS_TOL, REL_TOL).is_some());
     // One touch-down a step late: flip the stance flag at the first right touch-down.
     let td = expected
         .events
@@ -136,12 +138,7 @@ fn hil_stride_matches_golden() {
 #[test]
 fn hil_one_tick_shift_is_detected() {
     let expected = golden_hil();
-    let mut shifted = expected.clone();
-    shifted.rows.remove(0);
-    shifted.events.remove(0);
-    let mut truncated = expected.clone();
-    truncated.rows.pop();
-    truncated.events.pop();
+    let (shifted, truncated) = shifted_by_one(&expected);
     assert!(first_difference(&shifted, &truncated, ABS_TOL, REL_TOL).is_some());
     let col = expected
         .columns

@@ -5,7 +5,7 @@
 //! the safety supervisor stopped the run (its reason is printed).
 
 use anyhow::Context;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use hil_cli::config::HilConfig;
 use hil_cli::output::AtomicFile;
 use hil_cli::record::{Overflow, RecordError, Recorder, RunInfo};
@@ -52,22 +52,29 @@ impl From<FidelityArg> for virtual_bench::Fidelity {
     }
 }
 
+/// What `run` and `bench` set up: the config, the foot, the strides, the scene's fidelity.
+#[derive(Args)]
+struct RunSetup {
+    /// Run config (TOML); the embedded configs/run-default.toml when omitted.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The foot: c-walk, soft, rigid (shipped) or a foot config file.
+    #[arg(long)]
+    foot: Option<String>,
+    /// Gait cycles to run, each from left midstance to the next left midstance.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    strides: u32,
+    /// The rapier scene's fidelity (overrides the bench config's `physics.fidelity`).
+    #[arg(long, value_enum)]
+    fidelity: Option<FidelityArg>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Benchmark the HiL stride: wall time against simulated time, the share of each part.
     Bench {
-        /// Run config (TOML); the embedded configs/run-default.toml when omitted.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// The foot: c-walk, soft, rigid (shipped) or a foot config file.
-        #[arg(long)]
-        foot: Option<String>,
-        /// Gait cycles to run.
-        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
-        strides: u32,
-        /// The rapier scene's fidelity (overrides the bench config's `physics.fidelity`).
-        #[arg(long, value_enum)]
-        fidelity: Option<FidelityArg>,
+        #[command(flatten)]
+        setup: RunSetup,
         /// Write the figures here (JSON).
         #[arg(long)]
         summary_json: Option<PathBuf>,
@@ -77,18 +84,8 @@ enum Command {
     },
     /// The HiL test: the amputee model walking on the virtual bench (platform, sensor, foot).
     Run {
-        /// Run config (TOML); the embedded configs/run-default.toml when omitted.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// The foot: c-walk, soft, rigid (shipped) or a foot config file.
-        #[arg(long)]
-        foot: Option<String>,
-        /// Gait cycles to run, each from left midstance to the next left midstance.
-        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
-        strides: u32,
-        /// The rapier scene's fidelity (overrides the bench config's `physics.fidelity`).
-        #[arg(long, value_enum)]
-        fidelity: Option<FidelityArg>,
+        #[command(flatten)]
+        setup: RunSetup,
         /// Accepted for compatibility: the run is in one process.
         #[arg(long)]
         in_process: bool,
@@ -166,10 +163,13 @@ fn main() -> ExitCode {
         } => report_command(&files, summary_json, csv, plots),
         Command::Replay { file } => replay_command(&file),
         Command::Run {
-            config,
-            foot,
-            strides,
-            fidelity,
+            setup:
+                RunSetup {
+                    config,
+                    foot,
+                    strides,
+                    fidelity,
+                },
             in_process: _,
             csv,
             summary_json,
@@ -180,10 +180,13 @@ fn main() -> ExitCode {
             Err(code) => code,
         },
         Command::Bench {
-            config,
-            foot,
-            strides,
-            fidelity,
+            setup:
+                RunSetup {
+                    config,
+                    foot,
+                    strides,
+                    fidelity,
+                },
             summary_json,
             recording,
         } => match load_run_config(config, foot, fidelity) {
