@@ -52,6 +52,23 @@ impl From<FidelityArg> for virtual_bench::Fidelity {
     }
 }
 
+/// What `run` and `sim` write: the trace, the summary, the recording.
+#[derive(Args)]
+struct Outputs {
+    /// Write the trace at every model step (0.2 ms) here (CSV, units in the header).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Write the summary here (JSON).
+    #[arg(long)]
+    summary_json: Option<PathBuf>,
+    /// Record the run to this MCAP file (default: runs/<command>-<foot>-<config hash>.mcap).
+    #[arg(long, conflicts_with = "no_record")]
+    out: Option<PathBuf>,
+    /// Do not record the run.
+    #[arg(long)]
+    no_record: bool,
+}
+
 /// What `run` and `bench` set up: the config, the foot, the strides, the scene's fidelity.
 #[derive(Args)]
 struct RunSetup {
@@ -89,18 +106,8 @@ enum Command {
         /// Accepted for compatibility: the run is in one process.
         #[arg(long)]
         in_process: bool,
-        /// Write the trace at every model step here (CSV, units in the header).
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Write the summary here (JSON).
-        #[arg(long)]
-        summary_json: Option<PathBuf>,
-        /// Record the run to this MCAP file (default: runs/<command>-<foot>-<config hash>.mcap).
-        #[arg(long, conflicts_with = "no_record")]
-        out: Option<PathBuf>,
-        /// Do not record the run.
-        #[arg(long)]
-        no_record: bool,
+        #[command(flatten)]
+        outputs: Outputs,
     },
     /// Read recordings back: the gait-metrics table (side by side for several), CSV, figures.
     Report {
@@ -137,18 +144,8 @@ enum Command {
         /// Stop after this many touch-downs instead.
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
         steps: Option<u32>,
-        /// Write the trace at every step here (CSV, units in the header).
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Write the summary here (JSON).
-        #[arg(long)]
-        summary_json: Option<PathBuf>,
-        /// Record the run to this MCAP file (default: runs/<command>-<foot>-<config hash>.mcap).
-        #[arg(long, conflicts_with = "no_record")]
-        out: Option<PathBuf>,
-        /// Do not record the run.
-        #[arg(long)]
-        no_record: bool,
+        #[command(flatten)]
+        outputs: Outputs,
     },
 }
 
@@ -171,10 +168,13 @@ fn main() -> ExitCode {
                     fidelity,
                 },
             in_process: _,
-            csv,
-            summary_json,
-            out,
-            no_record,
+            outputs:
+                Outputs {
+                    csv,
+                    summary_json,
+                    out,
+                    no_record,
+                },
         } => match load_run_config(config, foot, fidelity) {
             Ok(c) => run_command(&c, strides, csv, summary_json, (!no_record).then_some(out)),
             Err(code) => code,
@@ -199,10 +199,13 @@ fn main() -> ExitCode {
             config,
             strides,
             steps,
-            csv,
-            summary_json,
-            out,
-            no_record,
+            outputs:
+                Outputs {
+                    csv,
+                    summary_json,
+                    out,
+                    no_record,
+                },
         } => {
             let config = match HilConfig::load(config.as_deref()) {
                 Ok(c) => c,
