@@ -91,6 +91,17 @@ pub struct RecordingBench {
     pub repeats: u32,
 }
 
+/// Why the recording benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingBenchError {
+    /// The run could not happen.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The recording could not be made.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+}
+
 /// Times `strides` strides of `config` without and with recording (into `dir`), alternating,
 /// `repeats` times each; keeps the best of each.
 pub fn bench_recording(
@@ -98,7 +109,7 @@ pub fn bench_recording(
     strides: u32,
     repeats: u32,
     dir: &std::path::Path,
-) -> Result<RecordingBench, String> {
+) -> Result<RecordingBench, RecordingBenchError> {
     use crate::record::{for_run, Overflow, Recorder};
     let stop = StopRule::Strides(strides);
     let mut without = f64::INFINITY;
@@ -110,19 +121,15 @@ pub fn bench_recording(
     let path = dir.join("bench-recording.mcap");
     for _ in 0..repeats.max(1) {
         let t0 = std::time::Instant::now();
-        let r = crate::run::run_hil(config, stop, |_| {}).map_err(|e| e.to_string())?;
+        let r = crate::run::run_hil(config, stop, |_| {})?;
         without = without.min(t0.elapsed().as_secs_f64());
         ticks = r.sim.outcome.ticks;
         foot = r.foot.clone();
         let t0 = std::time::Instant::now();
-        let (info, scene) = for_run(config, strides).map_err(|e| e.to_string())?;
-        let mut rec = Recorder::start(&path, &info, Some(scene), Overflow::Drop)
-            .map_err(|e| e.to_string())?;
-        let r =
-            crate::run::run_hil(config, stop, |t| rec.hil_tick(t)).map_err(|e| e.to_string())?;
-        let stats = rec
-            .finish(Some(&r.hil.supervisor), &r.summary_json())
-            .map_err(|e| e.to_string())?;
+        let (info, scene) = for_run(config, strides)?;
+        let mut rec = Recorder::start(&path, &info, Some(scene), Overflow::Drop)?;
+        let r = crate::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
+        let stats = rec.finish(Some(&r.hil.supervisor), &r.summary_json())?;
         with = with.min(t0.elapsed().as_secs_f64());
         dropped = dropped.max(stats.dropped_ticks);
         bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);

@@ -2,7 +2,7 @@
 //! and renamed into place only when complete.
 
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// A file being written; [`AtomicFile::commit`] moves it into place. Dropping it uncommitted,
@@ -50,6 +50,15 @@ impl AtomicFile {
         self.committed = true;
         Ok(())
     }
+}
+
+/// `value` as pretty JSON and a final newline in a new [`AtomicFile`] at `path`, for the caller
+/// to commit.
+pub fn json_file(path: &Path, value: &impl serde::Serialize) -> std::io::Result<AtomicFile> {
+    let mut file = AtomicFile::create(path)?;
+    serde_json::to_writer_pretty(file.writer(), value)?;
+    writeln!(file.writer())?;
+    Ok(file)
 }
 
 impl Drop for AtomicFile {

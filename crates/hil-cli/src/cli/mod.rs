@@ -1,0 +1,14 @@
+//! The subcommands, one file each, and what they share: the arguments of `run`, `bench` and
+//! `sim` ([`args`]), the output files, standard output and the recorder ([`outputs`]), the
+//! error type and its exit status ([`error`]).
+
+pub mod args;
+pub mod bench;
+pub mod error;
+pub mod outputs;
+pub mod replay;
+pub mod report;
+pub mod run;
+pub mod sim;
+
+pub use error::CliError;
