@@ -285,6 +285,26 @@ pub fn comparison_table(hil: &RunReport, twin: &SimReport) -> String {
     s
 }
 
+/// How the run ended, as the summary prints it (`completed`: the stop rule was met).
+pub fn end_text(supervisor: &SupervisorState, completed: bool) -> String {
+    match *supervisor {
+        SupervisorState::Safe { reason: None, .. } if completed => "completed, parked".to_string(),
+        SupervisorState::Safe { reason: None, .. } => {
+            "stopped at the time limit, parked".to_string()
+        }
+        SupervisorState::Safe {
+            reason: Some(why),
+            tick,
+            ..
+        } => format!("STOPPED at bench tick {tick}: {why}; parked"),
+        SupervisorState::ParkFailed { reason, tick } => format!(
+            "STOPPED at bench tick {tick}: {}; PARK FAILED",
+            reason.map_or("end of run".to_string(), |r| r.to_string())
+        ),
+        other => format!("{other:?}"),
+    }
+}
+
 /// A short human summary of the run (before the table).
 pub fn human_summary(r: &RunReport) -> String {
     let o = &r.sim.outcome;
@@ -295,22 +315,7 @@ pub fn human_summary(r: &RunReport) -> String {
         o.steps,
         o.ticks as f64 * dt,
         o.gait_cycles.len(),
-        match r.hil.supervisor {
-            SupervisorState::Safe { reason: None, .. } if o.completed =>
-                "completed, parked".to_string(),
-            SupervisorState::Safe { reason: None, .. } =>
-                "stopped at the time limit, parked".to_string(),
-            SupervisorState::Safe {
-                reason: Some(why),
-                tick,
-                ..
-            } => format!("STOPPED at bench tick {tick}: {why}; parked"),
-            SupervisorState::ParkFailed { reason, tick } => format!(
-                "STOPPED at bench tick {tick}: {}; PARK FAILED",
-                reason.map_or("end of run".to_string(), |r| r.to_string())
-            ),
-            other => format!("{other:?}"),
-        }
+        end_text(&r.hil.supervisor, o.completed)
     );
     let l = &r.hil.limiter;
     let _ = writeln!(

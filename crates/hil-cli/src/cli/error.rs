@@ -26,7 +26,10 @@ pub enum CliError {
     ModelDiverged(StepError),
     /// The safety supervisor stopped the HiL run or the platform could not park (exit 4);
     /// the summary was written and printed.
-    #[error("the safety supervisor stopped the run: {}", stop_text(.0))]
+    #[error(
+        "the safety supervisor stopped the run: {}",
+        hil_cli::run::end_text(.0, false)
+    )]
     SafetyStop(SupervisorState),
     /// The replay differs from the recording (exit 5); the first difference was printed.
     #[error(
@@ -166,21 +169,5 @@ impl From<RecordingBenchError> for CliError {
             RecordingBenchError::Run(e) => e.into(),
             RecordingBenchError::Record(e) => e.into(),
         }
-    }
-}
-
-/// The supervisor's stop, as the summary prints it.
-fn stop_text(s: &SupervisorState) -> String {
-    match s {
-        SupervisorState::Safe {
-            reason: Some(why),
-            tick,
-            ..
-        } => format!("{why} at bench tick {tick}; parked"),
-        SupervisorState::ParkFailed { reason, tick } => format!(
-            "{} at bench tick {tick}; the platform could not park",
-            reason.map_or("end of run".to_string(), |r| r.to_string())
-        ),
-        other => format!("{other:?}"),
     }
 }
