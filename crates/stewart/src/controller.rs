@@ -42,7 +42,7 @@
 
 use crate::config::LegControllerConfig;
 use crate::geometry::LegLimits;
-use crate::range::Range;
+use vpp_model::params::{self, Range};
 
 /// Position, velocity and acceleration reference of one leg.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -128,9 +128,13 @@ fn check_with(
     range: Range,
     ok: impl Fn(f64) -> bool,
 ) -> Result<f64, ControllerError> {
-    range
-        .check_with(value, ok)
-        .map_err(|valid| ControllerError::Invalid { key, value, valid })
+    // A NaN here reads "out of range" too: the controller's one message form.
+    params::check_with(key, value, range, ok).map_err(|_| ControllerError::Invalid {
+        key,
+        value,
+        valid: range.describe(),
+    })?;
+    Ok(value)
 }
 
 /// `value` if `range` contains it; else the error names the key, the value and

@@ -10,7 +10,7 @@ use crate::kinematics::{
     condition_number, Anchors, FkSettings, FkSolution, ForwardKinematicsError,
     InverseKinematicsError, LegKinematics, Pose, MAX_CONDITION_NUMBER,
 };
-use crate::range::Range;
+use vpp_model::params::{check, check_with, ParamError, Range};
 
 pub use crate::kinematics::LEGS;
 
@@ -64,34 +64,14 @@ pub struct Geometry {
 /// Every variant names the offending config key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GeometryError {
-    /// A value is NaN or infinite.
-    #[error("`{key}` = {value} is not a finite number; valid: {valid}")]
-    NonFinite {
-        /// Config key, e.g. `geometry.base_radius_m`.
-        key: String,
-        /// Offending value.
-        value: f64,
-        /// The valid range, in words with its unit.
-        valid: String,
-    },
-    /// A value is outside its valid range.
-    #[error("`{key}` = {value} is out of range; valid: {valid}")]
-    OutOfRange {
-        /// Config key.
-        key: String,
-        /// Offending value.
-        value: f64,
-        /// The valid range, in words with its unit.
-        valid: String,
-    },
-    /// Values that are each valid but not together.
-    #[error("`{keys}` are inconsistent: {reason}")]
-    Inconsistent {
-        /// The keys involved.
-        keys: &'static str,
-        /// What is wrong and what would be valid.
-        reason: String,
-    },
+    /// A value is NaN or infinite ([`ParamError::NotFinite`]: the key, the value, the valid
+    /// range).
+    #[error(transparent)]
+    NonFinite(ParamError),
+    /// A value outside its valid range, or values each valid but not together (the other
+    /// [`ParamError`]s).
+    #[error(transparent)]
+    Invalid(ParamError),
     /// Two anchors of the same plate coincide (closer than 1 mm).
     #[error("`{key}`: anchors {first} and {second} coincide (distance {distance_m} m < 1e-3 m)")]
     CoincidentAnchors {
@@ -267,21 +247,24 @@ impl Geometry {
     }
 }
 
+impl From<ParamError> for GeometryError {
+    fn from(e: ParamError) -> Self {
+        match e {
+            ParamError::NotFinite { .. } => GeometryError::NonFinite(e),
+            _ => GeometryError::Invalid(e),
+        }
+    }
+}
+
 /// `value` if `range` contains it; else the error names the key, the value and
 /// the range.
 fn checked(key: &str, value: f64, range: Range) -> Result<f64, GeometryError> {
-    range.check(value).map_err(|valid| {
-        let key = key.to_string();
-        if value.is_finite() {
-            GeometryError::OutOfRange { key, value, valid }
-        } else {
-            GeometryError::NonFinite { key, value, valid }
-        }
-    })
+    check(key, value, range)?;
+    Ok(value)
 }
 
 fn positive(key: &str, value: f64, unit: &'static str) -> Result<f64, GeometryError> {
-    checked(key, value, Range::positive(unit))
+    checked(key, value, Range::greater_than(0.0, unit))
 }
 
 fn half_angle_rad(key: &str, value_deg: f64) -> Result<f64, GeometryError> {
@@ -410,15 +393,8 @@ fn vector3(key: &str, v: [f64; 3], max_norm_m: f64) -> Result<Vector3<f64>, Geom
         checked(&format!("{key}[{i}]"), *x, Range::finite("m"))?;
     }
     let out = Vector3::from(v);
-    if !(out.norm() <= max_norm_m) {
-        let range =
-            Range::closed(0.0, max_norm_m, "m").note("its distance from the top-plate origin");
-        return Err(GeometryError::OutOfRange {
-            key: key.into(),
-            value: out.norm(),
-            valid: range.describe(),
-        });
-    }
+    let range = Range::closed(0.0, max_norm_m, "m").note("its distance from the top-plate origin");
+    check(key, out.norm(), range)?;
     Ok(out)
 }
 
@@ -496,15 +472,11 @@ fn principal_moments(config: &[f64; 3]) -> Result<Vector3<f64>, GeometryError> {
     }
     for k in 0..3 {
         let (a, b) = (inertia[(k + 1) % 3], inertia[(k + 2) % 3]);
-        if !(a + b >= inertia[k] * (1.0 - 1e-12)) {
-            let range = Range::open_closed(0.0, a + b, "kg m^2")
-                .note("at most the sum of the other two moments: triangle inequality");
-            return Err(GeometryError::OutOfRange {
-                key: format!("{key_i}[{k}]"),
-                value: inertia[k],
-                valid: range.describe(),
-            });
-        }
+        let range = Range::open_closed(0.0, a + b, "kg m^2")
+            .note("at most the sum of the other two moments: triangle inequality");
+        check_with(&format!("{key_i}[{k}]"), inertia[k], range, |v| {
+            a + b >= v * (1.0 - 1e-12)
+        })?;
     }
     Ok(Vector3::from(inertia))
 }
@@ -524,7 +496,7 @@ fn check_physical_body(
     let second = Matrix3::identity() * (0.5 * i_c.trace()) - i_c;
     let s_min = second.symmetric_eigenvalues().min();
     if !(s_min >= -1e-12 * i_c.trace()) {
-        return Err(GeometryError::Inconsistent {
+        return Err(GeometryError::from(ParamError::Inconsistent {
             keys: KEYS_INERTIA_COM,
             reason: format!(
                 "the moments {:?} kg m^2 about the origin, less the parallel-axis share of the \
@@ -534,7 +506,7 @@ fn check_physical_body(
                 <[f64; 3]>::from(*inertia),
                 <[f64; 3]>::from(*com_m),
             ),
-        });
+        }));
     }
     Ok(())
 }
@@ -548,7 +520,7 @@ fn check_mass_matrix(geometry: &Geometry) -> Result<(), GeometryError> {
         .cholesky()
         .is_none()
     {
-        return Err(GeometryError::Inconsistent {
+        return Err(GeometryError::from(ParamError::Inconsistent {
             keys: KEYS_INERTIA_COM,
             reason: format!(
                 "the moments {:?} kg m^2 about the origin must include the parallel-axis share \
@@ -556,7 +528,7 @@ fn check_mass_matrix(geometry: &Geometry) -> Result<(), GeometryError> {
                 <[f64; 3]>::from(geometry.platform_inertia_kg_m2),
                 <[f64; 3]>::from(geometry.platform_com_m),
             ),
-        });
+        }));
     }
     Ok(())
 }

@@ -66,7 +66,6 @@ pub mod kinematics;
 pub mod limiter;
 pub mod platform;
 mod qp;
-mod range;
 
 pub use config::{
     ConfigError, GeometryConfig, LegControllerConfig, LegLimitsConfig, LimiterConfig, StewartConfig,

@@ -45,8 +45,8 @@ use crate::geometry::Geometry;
 use crate::kinematics::{
     condition_number, InverseKinematicsError, Pose, LEGS, MAX_CONDITION_NUMBER,
 };
-use crate::range::Range;
 use nalgebra::{Matrix6, Vector6};
+use vpp_model::params::{self, Range};
 
 /// What the limiter did this tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -211,10 +211,15 @@ impl Settings {
         config: &LimiterConfig,
         sample_time_s: f64,
     ) -> Result<Self, LimiterError> {
+        // A NaN here reads "out of range" too: the limiter's one message form.
         let check = |key: &'static str, value: f64, range: Range| {
-            range
-                .check(value)
-                .map_err(|valid| LimiterError::InvalidConfig { key, value, valid })
+            params::check(key, value, range)
+                .map(|()| value)
+                .map_err(|_| LimiterError::InvalidConfig {
+                    key,
+                    value,
+                    valid: range.describe(),
+                })
         };
         let (dt, wt, wr) = (
             sample_time_s,
@@ -226,7 +231,7 @@ impl Settings {
             ("limiter.translation_weight_per_m2", wt, "1/m^2"),
             ("limiter.rotation_weight_per_rad2", wr, "1/rad^2"),
         ] {
-            check(key, value, Range::positive(unit))?;
+            check(key, value, Range::greater_than(0.0, unit))?;
         }
         let scale_m = geometry.limits.max_speed_mps * dt;
         let margin_range = Range::closed(0.0, 1e-3 * scale_m, "m")

@@ -13,7 +13,7 @@ pub enum ParamError {
     #[error("`{key}` = {value} is not a finite number; valid: {valid}")]
     NotFinite {
         /// Full TOML key, e.g. `model.body.mass_kg`.
-        key: &'static str,
+        key: String,
         /// The value found.
         value: f64,
         /// The valid range, in words.
@@ -23,7 +23,7 @@ pub enum ParamError {
     #[error("`{key}` = {value} is out of range; valid: {valid}")]
     OutOfRange {
         /// Full TOML key.
-        key: &'static str,
+        key: String,
         /// The value found.
         value: f64,
         /// The valid range, in words.
@@ -174,88 +174,149 @@ pub struct ModelConfig {
     pub fall: FallConfig,
 }
 
-/// A closed or half-open range `[lo, hi]` / `(lo, hi]` / `(lo, hi)` with its unit: the one form
-/// of range check that every config of the workspace uses ([`check`]).
+/// One end of a [`Range`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum End {
+    /// No bound on this side (the value must still be finite).
+    Unbounded,
+    /// The end itself is outside.
+    Open(f64),
+    /// The end itself is inside.
+    Closed(f64),
+}
+
+/// A valid range of finite numbers with its unit, e.g. `(0, 500] kg`, `[0, inf) s`, and an
+/// optional note on where a derived end comes from: the one form of range check that every
+/// config of the workspace uses ([`check`], [`check_with`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Range {
-    lo: f64,
-    lo_open: bool,
-    hi: f64,
-    hi_open: bool,
+    lo: End,
+    hi: End,
     unit: &'static str,
+    note: &'static str,
 }
 
 impl Range {
-    /// `[lo, hi]` in `unit`.
-    pub const fn closed(lo: f64, hi: f64, unit: &'static str) -> Range {
+    const fn new(lo: End, hi: End, unit: &'static str) -> Range {
         Range {
             lo,
-            lo_open: false,
             hi,
-            hi_open: false,
             unit,
+            note: "",
         }
+    }
+    /// `[lo, hi]` in `unit`.
+    pub const fn closed(lo: f64, hi: f64, unit: &'static str) -> Range {
+        Range::new(End::Closed(lo), End::Closed(hi), unit)
     }
     /// `(0, hi]` in `unit`.
     pub const fn positive(hi: f64, unit: &'static str) -> Range {
-        Range {
-            lo: 0.0,
-            lo_open: true,
-            hi,
-            hi_open: false,
-            unit,
-        }
+        Range::open_closed(0.0, hi, unit)
     }
     /// `(lo, hi)` in `unit`.
     pub const fn open(lo: f64, hi: f64, unit: &'static str) -> Range {
-        Range {
-            lo,
-            lo_open: true,
-            hi,
-            hi_open: true,
-            unit,
-        }
+        Range::new(End::Open(lo), End::Open(hi), unit)
     }
-    /// True if `v` lies inside (false for NaN).
+    /// `(lo, hi]` in `unit`.
+    pub const fn open_closed(lo: f64, hi: f64, unit: &'static str) -> Range {
+        Range::new(End::Open(lo), End::Closed(hi), unit)
+    }
+    /// `[lo, hi)` in `unit`.
+    pub const fn closed_open(lo: f64, hi: f64, unit: &'static str) -> Range {
+        Range::new(End::Closed(lo), End::Open(hi), unit)
+    }
+    /// `(lo, inf)` in `unit`.
+    pub const fn greater_than(lo: f64, unit: &'static str) -> Range {
+        Range::new(End::Open(lo), End::Unbounded, unit)
+    }
+    /// `[lo, inf)` in `unit`.
+    pub const fn at_least(lo: f64, unit: &'static str) -> Range {
+        Range::new(End::Closed(lo), End::Unbounded, unit)
+    }
+    /// Any finite number in `unit`.
+    pub const fn finite(unit: &'static str) -> Range {
+        Range::new(End::Unbounded, End::Unbounded, unit)
+    }
+    /// The same range with a note, e.g. where a derived end comes from.
+    pub const fn note(self, note: &'static str) -> Range {
+        Range { note, ..self }
+    }
+    /// True if `v` is finite and inside (false for NaN and infinities).
     pub fn contains(&self, v: f64) -> bool {
-        let above = if self.lo_open {
-            v > self.lo
-        } else {
-            v >= self.lo
+        let above = match self.lo {
+            End::Unbounded => true,
+            End::Open(lo) => v > lo,
+            End::Closed(lo) => v >= lo,
         };
-        let below = if self.hi_open {
-            v < self.hi
-        } else {
-            v <= self.hi
+        let below = match self.hi {
+            End::Unbounded => true,
+            End::Open(hi) => v < hi,
+            End::Closed(hi) => v <= hi,
         };
-        above && below
+        v.is_finite() && above && below
     }
-    /// The range in words, e.g. `a number in (0, 500] kg`.
+    /// The range in words, e.g. `a number in (0, 500] kg`, `a number > 0 m/s`,
+    /// `a number in [0, 0.97) m (below the initial hip height)`.
     pub fn describe(&self) -> String {
-        format!(
-            "a number in {}{}, {}{} {}",
-            if self.lo_open { "(" } else { "[" },
-            self.lo,
-            self.hi,
-            if self.hi_open { ")" } else { "]" },
-            self.unit
-        )
+        let range = match (self.lo, self.hi) {
+            (End::Unbounded, End::Unbounded) => "a finite number".to_string(),
+            (End::Open(lo), End::Unbounded) => format!("a number > {lo}"),
+            (End::Closed(lo), End::Unbounded) => format!("a number >= {lo}"),
+            (End::Unbounded, End::Open(hi)) => format!("a number < {hi}"),
+            (End::Unbounded, End::Closed(hi)) => format!("a number <= {hi}"),
+            (End::Open(lo) | End::Closed(lo), End::Open(hi) | End::Closed(hi)) => {
+                let open = if matches!(self.lo, End::Open(_)) {
+                    "("
+                } else {
+                    "["
+                };
+                let close = if matches!(self.hi, End::Open(_)) {
+                    ")"
+                } else {
+                    "]"
+                };
+                format!("a number in {open}{lo}, {hi}{close}")
+            }
+        };
+        let unit = if self.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", self.unit)
+        };
+        let note = if self.note.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", self.note)
+        };
+        format!("{range}{unit}{note}")
     }
 }
 
 /// Checks one value: finite and inside its range; the error names the key, the value and the
 /// valid range.
-pub fn check(key: &'static str, value: f64, range: Range) -> Result<(), ParamError> {
+pub fn check(key: &str, value: f64, range: Range) -> Result<(), ParamError> {
+    check_with(key, value, range, |v| range.contains(v))
+}
+
+/// [`check`] for a range whose test is not literally [`Range::contains`] (a derived end that
+/// is checked the other way round): `value` must be finite and `ok(value)` hold; the error
+/// gives `range` as the valid range.
+pub fn check_with(
+    key: &str,
+    value: f64,
+    range: Range,
+    ok: impl Fn(f64) -> bool,
+) -> Result<(), ParamError> {
     if !value.is_finite() {
         return Err(ParamError::NotFinite {
-            key,
+            key: key.to_string(),
             value,
             valid: range.describe(),
         });
     }
-    if !range.contains(value) {
+    if !ok(value) {
         return Err(ParamError::OutOfRange {
-            key,
+            key: key.to_string(),
             value,
             valid: range.describe(),
         });
@@ -477,24 +538,13 @@ impl ModelConfig {
         check(
             "model.fall.min_hip_height_m",
             self.fall.min_hip_height_m,
-            Range {
-                lo: 0.0,
-                lo_open: false,
-                hi: hip_y,
-                hi_open: true,
-                unit: "m (below the initial hip height)",
-            },
+            Range::closed_open(0.0, hip_y, "m").note("below the initial hip height"),
         )?;
         check(
             "model.fall.max_trunk_pitch_rad",
             self.fall.max_trunk_pitch_rad,
-            Range {
-                lo: i.pitch_rad.abs(),
-                lo_open: true,
-                hi: std::f64::consts::PI,
-                hi_open: false,
-                unit: "rad (above the initial |pitch|)",
-            },
+            Range::open_closed(i.pitch_rad.abs(), std::f64::consts::PI, "rad")
+                .note("above the initial |pitch|"),
         )?;
         // The residual leg in swing (k_u, d_u on m_IFP) is integrated by every amputee run.
         check_euler(
