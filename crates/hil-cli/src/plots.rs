@@ -130,6 +130,15 @@ where
     Ok(())
 }
 
+/// `value` while the right leg is in stance, else NaN (a gap in the line).
+fn in_right_stance(s: &vpp_model::Sample, value: f64) -> f64 {
+    if s.right.stance {
+        value
+    } else {
+        f64::NAN
+    }
+}
+
 fn figures(runs: &[Loaded]) -> Vec<Figure> {
     let series = |f: &dyn Fn(&vpp_model::Sample) -> (f64, f64)| -> Vec<(String, Vec<(f64, f64)>)> {
         runs.iter()
@@ -147,16 +156,7 @@ fn figures(runs: &[Loaded]) -> Vec<Figure> {
                 r.label(),
                 r.samples
                     .iter()
-                    .map(|s| {
-                        (
-                            s.time_s,
-                            if s.right.stance {
-                                s.right.hip_torque_n_m / k
-                            } else {
-                                f64::NAN
-                            },
-                        )
-                    })
+                    .map(|s| (s.time_s, in_right_stance(s, s.right.hip_torque_n_m / k)))
                     .collect(),
             )
         })
@@ -191,16 +191,7 @@ fn figures(runs: &[Loaded]) -> Vec<Figure> {
             title: "Fig. 9a: vertical GRF, right (prosthetic) leg",
             x_label: "time [s]",
             y_label: "GRF_R,y [N]",
-            series: series(&|s| {
-                (
-                    s.time_s,
-                    if s.right.stance {
-                        s.right.grf_n[1]
-                    } else {
-                        f64::NAN
-                    },
-                )
-            }),
+            series: series(&|s| (s.time_s, in_right_stance(s, s.right.grf_n[1]))),
             hline: same_bw.then(|| (bw, format!("body weight {bw:.0} N"))),
         },
         Figure {
@@ -208,16 +199,7 @@ fn figures(runs: &[Loaded]) -> Vec<Figure> {
             title: "Fig. 9b: horizontal GRF, right (prosthetic) leg",
             x_label: "time [s]",
             y_label: "GRF_R,x [N]",
-            series: series(&|s| {
-                (
-                    s.time_s,
-                    if s.right.stance {
-                        s.right.grf_n[0]
-                    } else {
-                        f64::NAN
-                    },
-                )
-            }),
+            series: series(&|s| (s.time_s, in_right_stance(s, s.right.grf_n[0]))),
             hline: Some((0.0, "0 N".to_string())),
         },
         Figure {

@@ -66,6 +66,17 @@ struct EventSummary {
     leg: Leg,
 }
 
+impl EventSummary {
+    fn new(e: &GaitEvent, dt: f64) -> Self {
+        EventSummary {
+            t_s: e.tick as f64 * dt,
+            tick: e.tick,
+            kind: e.kind,
+            leg: e.leg,
+        }
+    }
+}
+
 /// A gait cycle in the summary, s.
 #[derive(Debug, Serialize)]
 struct CycleSummary {
@@ -154,29 +165,19 @@ pub fn simulate_with(
 impl SimReport {
     /// The summary as JSON.
     pub fn summary_json(&self) -> serde_json::Value {
-        let dt = self.outcome.time_step_s;
+        let o = &self.outcome;
+        let dt = o.time_step_s;
         let summary = SimSummary {
             model: self.kind,
-            fell: self.outcome.fell,
-            diverged: self.outcome.diverged.as_ref().map(|e| e.to_string()),
-            completed: self.outcome.completed,
-            steps: self.outcome.steps,
-            ticks: self.outcome.ticks,
+            fell: o.fell,
+            diverged: o.diverged.as_ref().map(|e| e.to_string()),
+            completed: o.completed,
+            steps: o.steps,
+            ticks: o.ticks,
             time_step_s: dt,
-            duration_s: self.outcome.ticks as f64 * dt,
-            events: self
-                .outcome
-                .events
-                .iter()
-                .map(|e| EventSummary {
-                    t_s: e.tick as f64 * dt,
-                    tick: e.tick,
-                    kind: e.kind,
-                    leg: e.leg,
-                })
-                .collect(),
-            gait_cycles: self
-                .outcome
+            duration_s: o.ticks as f64 * dt,
+            events: o.events.iter().map(|e| EventSummary::new(e, dt)).collect(),
+            gait_cycles: o
                 .gait_cycles
                 .iter()
                 .map(|c| CycleSummary {

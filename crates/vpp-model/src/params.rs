@@ -361,6 +361,14 @@ fn check_euler(
     })
 }
 
+/// Checks fields of one config section in order with [`check`]; each key is
+/// `<section>.<field>`, the field's name as written in the TOML.
+macro_rules! check_fields {
+    ($config:expr, $section:literal, { $($field:ident: $range:expr),+ $(,)? }) => {
+        $(check(concat!($section, ".", stringify!($field)), $config.$field, $range)?;)+
+    };
+}
+
 impl ModelConfig {
     /// Checks every value against its physical range and the values against each other; the
     /// first problem found is returned.
@@ -372,129 +380,46 @@ impl ModelConfig {
         let c = &self.cop_shift;
         let f = &self.analytic_foot;
         let i = &self.initial;
-        let checks: [(&'static str, f64, Range); 26] = [
-            ("model.body.mass_kg", b.mass_kg, R::positive(500.0, "kg")),
-            (
-                "model.body.inertia_kg_m2",
-                b.inertia_kg_m2,
-                R::positive(100.0, "kg m^2"),
-            ),
-            (
-                "model.body.vpp_distance_m",
-                b.vpp_distance_m,
-                R::closed(0.0, 2.0, "m"),
-            ),
-            (
-                "model.body.hip_distance_m",
-                b.hip_distance_m,
-                R::closed(0.0, 1.0, "m"),
-            ),
-            (
-                "model.body.gravity_mps2",
-                b.gravity_mps2,
-                R::closed(1.0, 30.0, "m/s^2"),
-            ),
-            (
-                "model.leg.rest_length_m",
-                l.rest_length_m,
-                R::positive(3.0, "m"),
-            ),
-            (
-                "model.leg.stiffness_n_per_m",
-                l.stiffness_n_per_m,
-                R::positive(1e7, "N/m"),
-            ),
-            (
-                "model.leg.touchdown_angle_deg",
-                l.touchdown_angle_deg,
-                R::open(0.0, 90.0, "deg"),
-            ),
-            (
-                "model.leg.min_swing_time_s",
-                l.min_swing_time_s,
-                R::closed(0.0, 1.0, "s"),
-            ),
-            (
-                "model.amputated_leg.upper_rest_length_m",
-                a.upper_rest_length_m,
-                R::positive(3.0, "m"),
-            ),
-            (
-                "model.amputated_leg.upper_stiffness_n_per_m",
-                a.upper_stiffness_n_per_m,
-                R::positive(1e7, "N/m"),
-            ),
-            (
-                "model.amputated_leg.upper_damping_n_s_per_m",
-                a.upper_damping_n_s_per_m,
-                R::closed(0.0, 1e5, "N s/m"),
-            ),
-            (
-                "model.amputated_leg.interface_mass_kg",
-                a.interface_mass_kg,
-                R::positive(10.0, "kg"),
-            ),
-            (
-                "model.amputated_leg.foot_height_m",
-                a.foot_height_m,
-                R::positive(0.5, "m"),
-            ),
-            (
-                "model.cop_shift.heel_length_m",
-                c.heel_length_m,
-                R::closed(0.0, 0.15, "m"),
-            ),
-            (
-                "model.cop_shift.forefoot_length_m",
-                c.forefoot_length_m,
-                R::closed(0.0, 0.3, "m"),
-            ),
-            (
-                "model.cop_shift.takeoff_angle_deg",
-                c.takeoff_angle_deg,
-                R::open(90.0, 180.0, "deg"),
-            ),
-            (
-                "model.analytic_foot.stiffness_n_per_m",
-                f.stiffness_n_per_m,
-                R::positive(1e7, "N/m"),
-            ),
-            (
-                "model.analytic_foot.damping_n_s_per_m",
-                f.damping_n_s_per_m,
-                R::closed(0.0, 1e5, "N s/m"),
-            ),
-            ("model.initial.x_m", i.x_m, R::closed(-1e3, 1e3, "m")),
-            ("model.initial.y_m", i.y_m, R::positive(3.0, "m")),
-            (
-                "model.initial.vx_mps",
-                i.vx_mps,
-                R::positive(5.0, "m/s (forward)"),
-            ),
-            (
-                "model.initial.vy_mps",
-                i.vy_mps,
-                R::closed(-5.0, 5.0, "m/s"),
-            ),
-            (
-                "model.initial.pitch_rad",
-                i.pitch_rad,
-                R::closed(-1.0, 1.0, "rad"),
-            ),
-            (
-                "model.initial.pitch_rate_radps",
-                i.pitch_rate_radps,
-                R::closed(-10.0, 10.0, "rad/s"),
-            ),
-            (
-                "model.integration.time_step_s",
-                self.integration.time_step_s,
-                R::closed(1e-6, 1e-3, "s"),
-            ),
-        ];
-        for (key, value, range) in checks {
-            check(key, value, range)?;
-        }
+        check_fields!(b, "model.body", {
+            mass_kg: R::positive(500.0, "kg"),
+            inertia_kg_m2: R::positive(100.0, "kg m^2"),
+            vpp_distance_m: R::closed(0.0, 2.0, "m"),
+            hip_distance_m: R::closed(0.0, 1.0, "m"),
+            gravity_mps2: R::closed(1.0, 30.0, "m/s^2"),
+        });
+        check_fields!(l, "model.leg", {
+            rest_length_m: R::positive(3.0, "m"),
+            stiffness_n_per_m: R::positive(1e7, "N/m"),
+            touchdown_angle_deg: R::open(0.0, 90.0, "deg"),
+            min_swing_time_s: R::closed(0.0, 1.0, "s"),
+        });
+        check_fields!(a, "model.amputated_leg", {
+            upper_rest_length_m: R::positive(3.0, "m"),
+            upper_stiffness_n_per_m: R::positive(1e7, "N/m"),
+            upper_damping_n_s_per_m: R::closed(0.0, 1e5, "N s/m"),
+            interface_mass_kg: R::positive(10.0, "kg"),
+            foot_height_m: R::positive(0.5, "m"),
+        });
+        check_fields!(c, "model.cop_shift", {
+            heel_length_m: R::closed(0.0, 0.15, "m"),
+            forefoot_length_m: R::closed(0.0, 0.3, "m"),
+            takeoff_angle_deg: R::open(90.0, 180.0, "deg"),
+        });
+        check_fields!(f, "model.analytic_foot", {
+            stiffness_n_per_m: R::positive(1e7, "N/m"),
+            damping_n_s_per_m: R::closed(0.0, 1e5, "N s/m"),
+        });
+        check_fields!(i, "model.initial", {
+            x_m: R::closed(-1e3, 1e3, "m"),
+            y_m: R::positive(3.0, "m"),
+            vx_mps: R::positive(5.0, "m/s (forward)"),
+            vy_mps: R::closed(-5.0, 5.0, "m/s"),
+            pitch_rad: R::closed(-1.0, 1.0, "rad"),
+            pitch_rate_radps: R::closed(-10.0, 10.0, "rad/s"),
+        });
+        check_fields!(self.integration, "model.integration", {
+            time_step_s: R::closed(1e-6, 1e-3, "s"),
+        });
         let inconsistent =
             |keys: &'static str, reason: String| Err(ParamError::Inconsistent { keys, reason });
         if b.hip_distance_m >= l.rest_length_m {
