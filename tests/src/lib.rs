@@ -1,4 +1,5 @@
 //! Helpers shared by the workspace-level tests.
+#![forbid(unsafe_code)]
 
 use std::path::PathBuf;
 

@@ -1,4 +1,5 @@
 //! Library side of the `hil-cli` binary: configuration loading, the commands, trace files.
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod bench;
