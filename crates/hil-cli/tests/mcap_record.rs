@@ -80,7 +80,8 @@ fn every_channel_has_a_schema_and_the_expected_count() {
         (topic::LEGS, ticks),
         (topic::FOOT_POSE, ticks),
         (topic::CONTROL, r.control_ticks),
-        (topic::SUPERVISOR, 2),
+        // The start, every control tick, the end.
+        (topic::SUPERVISOR, 2 + r.control_ticks),
         (topic::TF, 5 * scene_ticks),
         (topic::SCENE, scene_ticks),
     ];
@@ -531,4 +532,29 @@ fn a_refused_run_leaves_no_recording() {
         0,
         "a file was left"
     );
+}
+
+/// Damage anywhere in the chunks (CRC-checked before a chunk's records are read) is an error or
+/// a cut, never garbage records or an abort (a damaged record length once made the reader try
+/// to allocate exabytes).
+#[test]
+fn damage_in_any_chunk_is_a_cut_or_an_error() {
+    let r = recorded();
+    let bytes = std::fs::read(&r.path).unwrap();
+    let whole = Recording::read(&r.path).unwrap().messages.len();
+    for k in 1..=16 {
+        // Within the data section (the first ~90 % of the file: chunks).
+        let at = bytes.len() * k * 55 / 1000;
+        let mut bad = bytes.clone();
+        for b in &mut bad[at..at + 16] {
+            *b ^= 0xa5;
+        }
+        match Recording::from_bytes(Path::new("damaged.mcap"), &bad) {
+            Ok(rec) => {
+                assert!(rec.cut.is_some(), "damage at byte {at} went unnoticed");
+                assert!(rec.messages.len() < whole, "damage at byte {at}");
+            }
+            Err(e) => assert!(e.to_string().contains("damaged.mcap"), "{e}"),
+        }
+    }
 }

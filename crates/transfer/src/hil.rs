@@ -153,6 +153,8 @@ pub struct HilTick<'a> {
     pub force_correction_n: f64,
     /// The controller's output, on control ticks.
     pub control: Option<&'a PlatformTick>,
+    /// The safety supervisor after this tick's checks (state, hold count, tracking errors).
+    pub supervisor: &'a Supervisor,
 }
 
 /// What a HiL run did.
@@ -526,6 +528,7 @@ impl<B: Bench> HilLoop<B> {
                 foot_actual: actual,
                 force_correction_n: correction,
                 control: control.as_ref(),
+                supervisor: &self.supervisor,
             });
             let cycles = tracker.outcome().gait_cycles.len();
             let done = tracker.observe(&sample, &events, self.model.tick());

@@ -135,6 +135,7 @@ pub struct Supervisor {
     config: SafetyConfig,
     force_limit_n: f64,
     held_run: u32,
+    tracking_error_m: [f64; crate::LEGS],
     state: SupervisorState,
 }
 
@@ -145,6 +146,7 @@ impl Supervisor {
             config: *config,
             force_limit_n: config.max_force_bw * body_weight_n,
             held_run: 0,
+            tracking_error_m: [0.0; crate::LEGS],
             state: SupervisorState::Running,
         }
     }
@@ -157,6 +159,23 @@ impl Supervisor {
     /// The state.
     pub fn state(&self) -> SupervisorState {
         self.state
+    }
+
+    /// The interface force limit, `safety.max_force_bw` times the body weight, N.
+    pub fn force_limit_n(&self) -> f64 {
+        self.force_limit_n
+    }
+
+    /// Consecutive control ticks the limiter has held, as of the last control tick (the stop
+    /// comes when it exceeds `safety.max_hold_control_ticks`).
+    pub fn held_control_ticks(&self) -> u32 {
+        self.held_run
+    }
+
+    /// The tracking error per leg checked at the last control tick (commanded minus measured
+    /// length), m; zeros before the first.
+    pub fn tracking_error_m(&self) -> [f64; crate::LEGS] {
+        self.tracking_error_m
     }
 
     /// True while running.
@@ -194,6 +213,7 @@ impl Supervisor {
     /// whether the limiter held.
     pub fn check_control(&mut self, tick: u64, tracking_error_m: &[f64; crate::LEGS], held: bool) {
         self.held_run = if held { self.held_run + 1 } else { 0 };
+        self.tracking_error_m = *tracking_error_m;
         if self.held_run > self.config.max_hold_control_ticks {
             self.stop(
                 Some(StopReason::LimiterHeld {
@@ -305,11 +325,20 @@ mod tests {
         for k in 0..3 {
             s.check_control(k, &[0.0; 6], true);
         }
+        assert_eq!(s.held_control_ticks(), 3);
         s.check_control(3, &[0.0; 6], false);
+        assert_eq!(
+            s.held_control_ticks(),
+            0,
+            "a tick that does not hold resets the count"
+        );
         for k in 4..7 {
-            s.check_control(k, &[0.0; 6], true);
+            s.check_control(k, &[0.0, 0.001, 0.0, 0.0, -0.002, 0.0], true);
         }
         assert!(s.is_running(), "three holds in a row are allowed");
+        assert_eq!(s.held_control_ticks(), 3);
+        assert_eq!(s.tracking_error_m(), [0.0, 0.001, 0.0, 0.0, -0.002, 0.0]);
+        assert_eq!(s.force_limit_n(), 300.0);
         s.check_control(7, &[0.0; 6], true);
         assert_eq!(
             s.stop_reason(),

@@ -91,27 +91,8 @@ pub fn finish_recorder(
     supervisor: Option<&transfer::SupervisorState>,
     summary: &serde_json::Value,
 ) -> Result<String, CliError> {
-    let path = r.path().to_path_buf();
+    let path = r.path().map(Path::to_path_buf);
+    let url = r.live().map(|l| l.url());
     let stats = r.finish(supervisor, summary)?;
-    let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-    let mut line = format!(
-        "recorded {} ({} ticks, {} messages, {:.2} MB)\n",
-        path.display(),
-        stats.ticks,
-        stats.messages,
-        size as f64 / 1e6
-    );
-    if stats.dropped_ticks > 0 {
-        line.push_str(&format!(
-            "WARNING: the recorder's queue overflowed: {} of {} ticks were dropped (not recorded)\n",
-            stats.dropped_ticks, stats.ticks
-        ));
-    }
-    if stats.waited_ticks > 0 {
-        line.push_str(&format!(
-            "(the simulation waited for the recorder on {} ticks)\n",
-            stats.waited_ticks
-        ));
-    }
-    Ok(line)
+    Ok(stats.closing_text(path.as_deref(), url.as_deref()))
 }

@@ -2,12 +2,17 @@
 
 use super::args::{Outputs, RunSetup};
 use super::error::{CliError, IoFailure};
-use super::outputs::{finish_recorder, print_stdout, start_recorder};
+use super::outputs::{finish_recorder, print_stdout};
 use clap::Args;
-use hil_cli::record::{for_run, Overflow};
+use hil_cli::record::live::{self, LiveServer, BACKLOG_MESSAGES};
+use hil_cli::record::Recorder;
+use hil_cli::record::{default_path, for_run, Outputs as RecordOutputs, Overflow, RecordError};
 use hil_cli::run::{comparison_table, human_summary, run_hil};
+use hil_cli::run_config::RunConfig;
 use hil_cli::sim::simulate;
 use hil_cli::trace::{write_hil_header, write_hil_row};
+use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::time::Instant;
 use vpp_model::sim::StopRule;
 use vpp_model::ModelKind;
@@ -22,6 +27,56 @@ pub struct RunArgs {
     in_process: bool,
     #[command(flatten)]
     outputs: Outputs,
+    /// Serve the run live to Foxglove (its WebSocket protocol) at ADDR while it goes on
+    /// [default: 127.0.0.1:8765; port 0: a free one]; with or without the recording.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1,
+          default_missing_value = live::DEFAULT_ADDR, value_parser = parse_live_addr)]
+    live: Option<SocketAddr>,
+    /// With --live: wait until a viewer subscribes to a channel before the run starts.
+    #[arg(long, requires = "live")]
+    live_wait: bool,
+}
+
+fn parse_live_addr(s: &str) -> Result<SocketAddr, String> {
+    live::parse_addr(s).map_err(|e| e.to_string())
+}
+
+/// The recorder of a run: its file (`record`: `Some(out)`, the default path for `None`) and/or
+/// its live view at `live` (waiting for a viewer if `wait`); `None` for neither.
+fn start_run_recorder(
+    config: &RunConfig,
+    strides: u32,
+    record: Option<Option<PathBuf>>,
+    live: Option<SocketAddr>,
+    wait: bool,
+) -> Result<Option<Recorder>, CliError> {
+    if record.is_none() && live.is_none() {
+        return Ok(None);
+    }
+    let (info, scene) = for_run(config, strides)?;
+    let server = match live {
+        Some(addr) => Some(
+            LiveServer::start(addr, BACKLOG_MESSAGES, &info.description())
+                .map_err(RecordError::from)?,
+        ),
+        None => None,
+    };
+    let outputs = RecordOutputs {
+        file: record.map(|out| out.unwrap_or_else(|| default_path(&info))),
+        live: server,
+    };
+    let r = Recorder::start_outputs(outputs, &info, Some(scene), Overflow::Drop)?;
+    if let Some(l) = r.live() {
+        eprintln!(
+            "live view: {} (Foxglove: Open connection -> Foxglove WebSocket)",
+            l.url()
+        );
+        if wait {
+            eprintln!("waiting for a viewer to subscribe to a channel ...");
+            l.wait_for_subscriber(None);
+        }
+    }
+    Ok(Some(r))
 }
 
 /// Runs the HiL test, writes the outputs, prints the summary and the comparison with the
@@ -31,16 +86,12 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         setup,
         in_process: _,
         outputs,
+        live,
+        live_wait,
     } = args;
     let config = setup.load()?;
     let strides = setup.strides;
-    let mut recorder = match outputs.record_to() {
-        None => None,
-        Some(out) => {
-            let (info, scene) = for_run(&config, strides)?;
-            Some(start_recorder(info, Some(scene), out, Overflow::Drop)?)
-        }
-    };
+    let mut recorder = start_run_recorder(&config, strides, outputs.record_to(), live, live_wait)?;
     // The trace is streamed to a temporary file, renamed only when the run is complete.
     let mut csv = outputs.create_csv()?;
     let mut write_error = match csv.as_mut() {

@@ -7,7 +7,7 @@
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use serde_json::{json, Value};
-use transfer::{Adapted, SagittalPose, SensorFrame, SupervisorState};
+use transfer::{Adapted, HilTick, SafetyConfig, SagittalPose, SensorFrame, SupervisorState};
 use vpp_model::{EventKind, GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegSample, Sample};
 
 /// A float that is written as `null` when it is not finite and read back from `null` as NaN.
@@ -312,8 +312,10 @@ pub struct ControlMsg {
     pub decentralised_fallback: bool,
 }
 
-/// `/supervisor`: the safety supervisor's state (running at the first tick; the end state,
-/// with the stop reason, at the last).
+/// `/supervisor`: the safety supervisor's state at every control tick (what it checked: the
+/// interface force, the tracking errors, the limiter's holds, against their limits), and at the
+/// start (running) and the end (the end state, with the stop reason). The start and end
+/// messages are not checks: their check fields are `null` (0 for the counts).
 #[derive(Debug, Clone, Serialize, Deserialize, Default)]
 pub struct SupervisorMsg {
     /// Model tick.
@@ -332,10 +334,58 @@ pub struct SupervisorMsg {
     pub stop_bench_tick: u64,
     /// Bench tick parked (0 unless safe).
     pub parked_bench_tick: u64,
+    /// Bench tick of the checked sensor frame (0: not a check).
+    pub bench_tick: u64,
+    /// The measured (tared, filtered) interface force magnitude, in body weights.
+    pub force_bw: N,
+    /// Its limit, `safety.max_force_bw`, body weights.
+    pub force_limit_bw: N,
+    /// Tracking error per leg, commanded (limited) minus measured length, m.
+    pub tracking_error_m: [N; 6],
+    /// The largest of the six, absolute, m.
+    pub max_tracking_error_m: N,
+    /// Its limit, `safety.max_tracking_error_m`, m.
+    pub tracking_error_limit_m: N,
+    /// Consecutive control ticks the limiter has held.
+    pub held_control_ticks: u32,
+    /// Its limit, `safety.max_hold_control_ticks` (the stop comes above it).
+    pub hold_limit_control_ticks: u32,
+}
+
+/// What the supervisor checked at one control tick (a copy, for the recorder's queue).
+#[derive(Debug, Clone, Copy)]
+pub struct SupervisorCheck {
+    /// The state after the checks.
+    pub state: SupervisorState,
+    /// Bench tick of the checked frame.
+    pub bench_tick: u64,
+    /// Measured (tared, filtered) interface force magnitude, N.
+    pub force_n: f64,
+    /// The supervisor's limits.
+    pub limits: SafetyConfig,
+    /// Tracking error per leg, m.
+    pub tracking_error_m: [f64; 6],
+    /// Consecutive held control ticks.
+    pub held_control_ticks: u32,
+}
+
+impl SupervisorCheck {
+    /// The check of a HiL tick.
+    pub fn of(t: &HilTick) -> Self {
+        let f = t.adapted.wrench.force_n;
+        Self {
+            state: t.supervisor.state(),
+            bench_tick: t.frame.tick,
+            force_n: (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt(),
+            limits: *t.supervisor.config(),
+            tracking_error_m: t.supervisor.tracking_error_m(),
+            held_control_ticks: t.supervisor.held_control_ticks(),
+        }
+    }
 }
 
 impl SupervisorMsg {
-    /// The message for a supervisor state.
+    /// The message for a supervisor state (the start or the end: no check).
     pub fn from_state(tick: u64, time_s: f64, s: &SupervisorState) -> Self {
         let (state, code, reason, stop, parked) = match *s {
             SupervisorState::Running => ("running", 0, None, 0, 0),
@@ -351,6 +401,7 @@ impl SupervisorMsg {
             .and_then(|r| serde_json::to_value(r).ok())
             .and_then(|v| v.get("kind").and_then(Value::as_str).map(str::to_string))
             .unwrap_or_default();
+        let null = N(f64::NAN);
         Self {
             tick,
             time_s: N(time_s),
@@ -360,6 +411,30 @@ impl SupervisorMsg {
             reason_text: reason.map(|r| r.to_string()).unwrap_or_default(),
             stop_bench_tick: stop,
             parked_bench_tick: parked,
+            bench_tick: 0,
+            force_bw: null,
+            force_limit_bw: null,
+            tracking_error_m: [null; 6],
+            max_tracking_error_m: null,
+            tracking_error_limit_m: null,
+            held_control_ticks: 0,
+            hold_limit_control_ticks: 0,
+        }
+    }
+
+    /// The message for a control tick's check; `body_weight_n` (m g, N) scales the force.
+    pub fn from_check(tick: u64, time_s: f64, c: &SupervisorCheck, body_weight_n: f64) -> Self {
+        let e = c.tracking_error_m;
+        Self {
+            bench_tick: c.bench_tick,
+            force_bw: N(c.force_n / body_weight_n),
+            force_limit_bw: N(c.limits.max_force_bw),
+            tracking_error_m: n6(e),
+            max_tracking_error_m: N(e.iter().fold(0.0, |m: f64, x| m.max(x.abs()))),
+            tracking_error_limit_m: N(c.limits.max_tracking_error_m),
+            held_control_ticks: c.held_control_ticks,
+            hold_limit_control_ticks: c.limits.max_hold_control_ticks,
+            ..Self::from_state(tick, time_s, &c.state)
         }
     }
 }
@@ -720,6 +795,8 @@ pub fn example_value<T: Serialize>(m: &T) -> Value {
                         | "state_code"
                         | "stop_bench_tick"
                         | "parked_bench_tick"
+                        | "held_control_ticks"
+                        | "hold_limit_control_ticks"
                 );
                 floatify(x, int)
             }),

@@ -1,11 +1,14 @@
-//! Recording a run to MCAP, for Foxglove and for `hil-cli report` / `replay`.
+//! Recording a run to MCAP, for Foxglove and for `hil-cli report` / `replay`, and serving it
+//! live to Foxglove ([`live`]).
 //!
 //! The loop copies each tick into a bounded lock-free SPSC ring buffer (`rtrb`); a writer
 //! thread encodes the messages (JSON for the numeric channels, protobuf for Foxglove's
-//! `foxglove.FrameTransform` / `foxglove.SceneUpdate`) and writes them with the `mcap` crate.
-//! The loop never waits on the writer in [`Overflow::Drop`] mode (`hil-cli run`): a tick that
-//! finds the queue full is dropped and counted. `hil-cli sim` (no real-time bench) uses
-//! [`Overflow::Wait`]: it spins until there is room, and counts the waits.
+//! `foxglove.FrameTransform` / `foxglove.SceneUpdate`) once, and writes them with the `mcap`
+//! crate and/or hands them to the live view's WebSocket server: one queue, one encoding, two
+//! outputs with the same channels ([`channels`]). The loop never waits on the writer in
+//! [`Overflow::Drop`] mode (`hil-cli run`): a tick that finds the queue full is dropped and
+//! counted. `hil-cli sim` (no real-time bench) uses [`Overflow::Wait`]: it spins until there is
+//! room, and counts the waits.
 //!
 //! Times: `log_time = publish_time = tick * dT` in ns (0.2 ms: `tick * 200_000`), the model
 //! tick. Chunks are closed at least every [`CHUNK_PERIOD_S`] of simulated time, so a killed
@@ -16,6 +19,7 @@
 //! stop rule and the run's full resolved config (TOML); metadata `hil-cli.summary`, written at
 //! the end, the run's summary JSON and the recorder's counts.
 
+pub mod live;
 pub mod messages;
 pub mod read;
 pub mod scene;
@@ -32,7 +36,8 @@ use std::thread::JoinHandle;
 use transfer::{Adapted, HilTick, SagittalPose, SensorFrame, SupervisorState};
 use vpp_model::{GaitEvent, Sample};
 
-use messages::{Scales, SupervisorMsg};
+use live::{LiveOut, LiveServer, LiveStats};
+use messages::{Scales, SupervisorCheck, SupervisorMsg};
 pub use scene::BenchScene;
 
 /// Chunks close at least this often, s of simulated time.
@@ -72,7 +77,7 @@ pub mod topic {
     pub const FOOT_POSE: &str = "/transfer/foot_pose";
     /// Limiter result, active limits, leg setpoints and commands.
     pub const CONTROL: &str = "/platform/control";
-    /// Supervisor state and stop reason.
+    /// Supervisor state and what it checked (every control tick), stop reason.
     pub const SUPERVISOR: &str = "/supervisor";
     /// foxglove.FrameTransform.
     pub const TF: &str = "/tf";
@@ -102,9 +107,15 @@ pub enum RecordError {
     /// The config could not be serialised.
     #[error("recording: cannot serialise the config: {0}")]
     Config(String),
+    /// The live view could not open its channels.
+    #[error(transparent)]
+    Live(#[from] live::LiveError),
+    /// The writer thread could not start.
+    #[error("recording: cannot start the writer thread: {0}")]
+    Thread(std::io::Error),
     /// The writer thread panicked.
     #[error("recording {0}: the writer thread panicked")]
-    Panicked(PathBuf),
+    Panicked(String),
 }
 
 /// What to do when the queue is full.
@@ -143,16 +154,7 @@ pub struct RunInfo {
 impl RunInfo {
     /// The metadata record's map.
     pub fn to_metadata(&self) -> BTreeMap<String, String> {
-        let mut m = BTreeMap::new();
-        m.insert("format_version".into(), FORMAT_VERSION.into());
-        m.insert(
-            "writer".into(),
-            format!("hil-cli {}", env!("CARGO_PKG_VERSION")),
-        );
-        m.insert("command".into(), self.command.clone());
-        m.insert("model_kind".into(), self.model_kind.clone());
-        m.insert("stop".into(), self.stop.clone());
-        m.insert("foot".into(), self.foot.clone());
+        let mut m = self.description();
         m.insert("config_kind".into(), self.config_kind.clone());
         m.insert("config_format".into(), "toml".into());
         m.insert("config".into(), self.config_toml.clone());
@@ -164,6 +166,123 @@ impl RunInfo {
         );
         m
     }
+
+    /// The short description (no config): format, writer, command, model, stop rule, foot; the
+    /// live view's `serverInfo` metadata.
+    pub fn description(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        m.insert("format_version".into(), FORMAT_VERSION.into());
+        m.insert(
+            "writer".into(),
+            format!("hil-cli {}", env!("CARGO_PKG_VERSION")),
+        );
+        m.insert("command".into(), self.command.clone());
+        m.insert("model_kind".into(), self.model_kind.clone());
+        m.insert("stop".into(), self.stop.clone());
+        m.insert("foot".into(), self.foot.clone());
+        m
+    }
+}
+
+/// One channel: topic, schema and message encoding, the same in the file and the live view.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelSpec {
+    /// The topic.
+    pub topic: &'static str,
+    /// The schema's name (`hil.ModelState`, `foxglove.FrameTransform`, ...).
+    pub schema_name: String,
+    /// `jsonschema` or `protobuf`.
+    pub schema_encoding: String,
+    /// The schema (a JSON schema, or a protobuf `FileDescriptorSet`).
+    pub schema_data: Vec<u8>,
+    /// `json` or `protobuf`.
+    pub message_encoding: &'static str,
+}
+
+/// A JSON channel whose schema is the shape of `example`.
+fn json_channel<T: Serialize>(topic: &'static str, name: &str, example: &T) -> ChannelSpec {
+    let schema = messages::json_schema_of(name, &messages::example_value(example));
+    ChannelSpec {
+        topic,
+        schema_name: name.to_string(),
+        schema_encoding: "jsonschema".into(),
+        schema_data: serde_json::to_vec(&schema).expect("schemas serialise"),
+        message_encoding: "json",
+    }
+}
+
+/// A channel of one of Foxglove's well-known (protobuf) message types.
+fn foxglove_channel<T: foxglove::Encode>(topic: &'static str) -> ChannelSpec {
+    let s = T::get_schema().expect("foxglove's well-known schemas");
+    ChannelSpec {
+        topic,
+        schema_name: s.name,
+        schema_encoding: s.encoding,
+        schema_data: s.data.into_owned(),
+        message_encoding: "protobuf",
+    }
+}
+
+/// The channels of a recording, in channel-id order: the model's, the bench's (`bench`: a HiL
+/// run), the 3D scene.
+pub fn channels(bench: bool) -> Vec<ChannelSpec> {
+    use messages::*;
+    let events = EventsMsg {
+        events: vec![EventMsg {
+            leg: "right".into(),
+            kind: "touch_down".into(),
+        }],
+        ..Default::default()
+    };
+    let control = ControlMsg {
+        active: vec!["none".into(); 6],
+        ..Default::default()
+    };
+    let mut v = vec![
+        json_channel(
+            topic::MODEL_STATE,
+            "hil.ModelState",
+            &ModelStateMsg::default(),
+        ),
+        json_channel(topic::LEG_LEFT, "hil.Leg", &LegMsg::default()),
+        json_channel(topic::LEG_RIGHT, "hil.Leg", &LegMsg::default()),
+        json_channel(
+            topic::INTERFACE_WRENCH,
+            "hil.InterfaceWrench",
+            &InterfaceWrenchMsg::default(),
+        ),
+        json_channel(
+            topic::INTERFACE_COMMAND,
+            "hil.InterfaceCommand",
+            &InterfaceCommandMsg::default(),
+        ),
+        json_channel(topic::EVENTS, "hil.GaitEvents", &events),
+        json_channel(
+            topic::SUPERVISOR,
+            "hil.Supervisor",
+            &SupervisorMsg::default(),
+        ),
+    ];
+    if bench {
+        v.extend([
+            json_channel(topic::SENSOR_RAW, "hil.SensorWrench", &WrenchMsg::default()),
+            json_channel(
+                topic::SENSOR_ADAPTED,
+                "hil.SensorWrench",
+                &WrenchMsg::default(),
+            ),
+            json_channel(topic::LEGS, "hil.BenchLegs", &LegsMsg::default()),
+            json_channel(topic::FOOT_POSE, "hil.FootPose", &FootPoseMsg::default()),
+            json_channel(topic::CONTROL, "hil.PlatformControl", &control),
+        ]);
+    }
+    v.push(foxglove_channel::<foxglove::messages::FrameTransform>(
+        topic::TF,
+    ));
+    v.push(foxglove_channel::<foxglove::messages::SceneUpdate>(
+        topic::SCENE,
+    ));
+    v
 }
 
 /// One bench tick's copy (what a [`HilTick`] refers to).
@@ -174,6 +293,7 @@ struct BenchPart {
     poses: [SagittalPose; 4],
     correction_n: f64,
     control: Option<stewart::PlatformTick>,
+    supervisor: SupervisorCheck,
 }
 
 /// One tick in the queue.
@@ -189,56 +309,139 @@ struct Item {
 pub struct RecordStats {
     /// Ticks handed to the recorder.
     pub ticks: u64,
-    /// Ticks dropped because the queue was full ([`Overflow::Drop`]).
+    /// Ticks dropped because the queue was full ([`Overflow::Drop`]): neither the file nor
+    /// the live view has them.
     pub dropped_ticks: u64,
     /// Ticks that waited for room ([`Overflow::Wait`]).
     pub waited_ticks: u64,
-    /// Messages written.
+    /// Messages written to the file.
     pub messages: u64,
     /// Chunks closed by the 100 ms rule.
     pub chunks_closed: u64,
+    /// The live view's counts (not stored in the file: they depend on the viewers).
+    #[serde(skip)]
+    pub live: Option<LiveStats>,
+}
+
+impl RecordStats {
+    /// What a command prints when its recorder closed: the file (`path`), the live view
+    /// (`live_url`), and what was lost.
+    pub fn closing_text(&self, path: Option<&Path>, live_url: Option<&str>) -> String {
+        let mut s = String::new();
+        if let Some(path) = path {
+            let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+            s.push_str(&format!(
+                "recorded {} ({} ticks, {} messages, {:.2} MB)\n",
+                path.display(),
+                self.ticks,
+                self.messages,
+                size as f64 / 1e6
+            ));
+        }
+        if let Some(l) = &self.live {
+            s.push_str(&format!(
+                "live view {}: {} viewer(s); {} ticks served, {} messages sent, {} not sent (no viewer subscribed to their channel)\n",
+                live_url.unwrap_or("(closed)"),
+                l.viewers,
+                l.ticks,
+                l.sent,
+                l.unsubscribed
+            ));
+            if l.backlog_full_reports > 0 {
+                s.push_str(&format!(
+                    "WARNING: a viewer fell behind: the live server reported its queue full {} time(s) and dropped that viewer's oldest queued messages (it does not count them)\n",
+                    l.backlog_full_reports
+                ));
+            }
+        }
+        if self.dropped_ticks > 0 {
+            s.push_str(&format!(
+                "WARNING: the recorder's queue overflowed: {} of {} ticks were dropped (not recorded{})\n",
+                self.dropped_ticks,
+                self.ticks,
+                if self.live.is_some() { ", not served live" } else { "" }
+            ));
+        }
+        if self.waited_ticks > 0 {
+            s.push_str(&format!(
+                "(the simulation waited for the recorder on {} ticks)\n",
+                self.waited_ticks
+            ));
+        }
+        s
+    }
+}
+
+/// The file side of the writer thread.
+struct FileOut {
+    writer: Writer<BufWriter<File>>,
+    /// The temporary file written.
+    tmp: PathBuf,
+    /// MCAP channel id per channel.
+    ids: Vec<u16>,
+    ticks_per_chunk: u64,
+    last_chunk_tick: u64,
+    chunks: u64,
+    messages: u64,
+}
+
+impl FileOut {
+    fn err(&self, source: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            path: self.tmp.clone(),
+            source,
+        }
+    }
 }
 
 /// The writer side, in its thread.
 struct Sink {
-    writer: Writer<BufWriter<File>>,
-    path: PathBuf,
-    ch: BTreeMap<&'static str, u16>,
-    seq: BTreeMap<u16, u32>,
+    file: Option<FileOut>,
+    live: Option<LiveOut>,
+    /// Channel index by topic.
+    index: BTreeMap<&'static str, usize>,
+    /// Sequence number per channel.
+    seq: Vec<u32>,
     buf: Vec<u8>,
     ns_per_tick: u64,
-    ticks_per_chunk: u64,
-    last_chunk_tick: u64,
     scales: Scales,
     bench: Option<BenchScene>,
-    messages: u64,
-    chunks: u64,
 }
 
 impl Sink {
-    fn err(&self, source: mcap::McapError) -> RecordError {
-        RecordError::Mcap {
-            path: self.path.clone(),
-            source,
+    /// Encodes one message (`encode` fills the buffer) for the outputs that take it: the file
+    /// always, the live view if a viewer subscribed to the channel.
+    fn emit(
+        &mut self,
+        topic: &'static str,
+        tick: u64,
+        encode: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<(), RecordError> {
+        let i = self.index[topic];
+        self.seq[i] += 1;
+        let live = self.live.as_mut().is_some_and(|l| l.wants(i));
+        if self.file.is_none() && !live {
+            return Ok(());
         }
-    }
-
-    fn write_raw(&mut self, topic: &'static str, tick: u64) -> Result<(), RecordError> {
-        let id = self.ch[topic];
-        let seq = self.seq.entry(id).or_insert(0);
-        *seq += 1;
+        self.buf.clear();
+        encode(&mut self.buf);
         let ns = tick * self.ns_per_tick;
-        let header = MessageHeader {
-            channel_id: id,
-            sequence: *seq,
-            log_time: ns,
-            publish_time: ns,
-        };
-        self.messages += 1;
-        let buf = std::mem::take(&mut self.buf);
-        let r = self.writer.write_to_known_channel(&header, &buf);
-        self.buf = buf;
-        r.map_err(|e| self.err(e))
+        if let Some(f) = self.file.as_mut() {
+            let header = MessageHeader {
+                channel_id: f.ids[i],
+                sequence: self.seq[i],
+                log_time: ns,
+                publish_time: ns,
+            };
+            f.messages += 1;
+            if let Err(e) = f.writer.write_to_known_channel(&header, &self.buf) {
+                return Err(f.err(e));
+            }
+        }
+        if let (true, Some(l)) = (live, self.live.as_mut()) {
+            l.publish(i, ns, &self.buf);
+        }
+        Ok(())
     }
 
     fn json<T: Serialize>(
@@ -247,9 +450,9 @@ impl Sink {
         tick: u64,
         m: &T,
     ) -> Result<(), RecordError> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, m).expect("messages serialise");
-        self.write_raw(topic, tick)
+        self.emit(topic, tick, |b| {
+            serde_json::to_writer(b, m).expect("messages serialise")
+        })
     }
 
     fn proto<T: prost::Message>(
@@ -258,15 +461,16 @@ impl Sink {
         tick: u64,
         m: &T,
     ) -> Result<(), RecordError> {
-        self.buf.clear();
-        m.encode(&mut self.buf).expect("a Vec grows");
-        self.write_raw(topic, tick)
+        self.emit(topic, tick, |b| m.encode(b).expect("a Vec grows"))
     }
 
     fn item(&mut self, it: &Item) -> Result<(), RecordError> {
         let s = &it.sample;
         let k = self.scales;
         let t = s.tick;
+        if let Some(l) = self.live.as_mut() {
+            l.stats.ticks += 1;
+        }
         self.json(topic::MODEL_STATE, t, &messages::model_state(s, &k))?;
         self.json(topic::LEG_LEFT, t, &messages::leg(s, &s.left, &k))?;
         self.json(topic::LEG_RIGHT, t, &messages::leg(s, &s.right, &k))?;
@@ -302,6 +506,8 @@ impl Sink {
             )?;
             if let Some(c) = &b.control {
                 self.json(topic::CONTROL, t, &messages::control(t, ts, c))?;
+                let m = SupervisorMsg::from_check(t, ts, &b.supervisor, k.body_weight_n);
+                self.json(topic::SUPERVISOR, t, &m)?;
             }
         }
         if scene_tick {
@@ -322,24 +528,38 @@ impl Sink {
             }
             self.proto(topic::SCENE, t, &scene::update(entities))?;
         }
-        if t >= self.last_chunk_tick + self.ticks_per_chunk {
-            self.writer.flush().map_err(|e| self.err(e))?;
-            self.last_chunk_tick = t;
-            self.chunks += 1;
+        if let Some(f) = self.file.as_mut() {
+            if t >= f.last_chunk_tick + f.ticks_per_chunk {
+                if let Err(e) = f.writer.flush() {
+                    return Err(f.err(e));
+                }
+                f.last_chunk_tick = t;
+                f.chunks += 1;
+            }
         }
         Ok(())
     }
 }
 
-/// Records one run. Create with [`Recorder::start`], feed every tick, close with
-/// [`Recorder::finish`].
+/// Where a recorder's ticks go: a file, a live view, or both.
+#[derive(Debug, Default)]
+pub struct Outputs {
+    /// The MCAP file (written as `<file>.<pid>.tmp`, renamed when complete).
+    pub file: Option<PathBuf>,
+    /// The live view's server; the recorder opens the channels on it.
+    pub live: Option<LiveServer>,
+}
+
+/// Records one run to a file and/or serves it live. Create with [`Recorder::start`] (a file)
+/// or [`Recorder::start_outputs`], feed every tick, close with [`Recorder::finish`].
 pub struct Recorder {
     producer: Producer<Item>,
     handle: Option<JoinHandle<(Sink, Result<(), RecordError>)>>,
     overflow: Overflow,
     stats: RecordStats,
-    path: PathBuf,
-    tmp: PathBuf,
+    /// The file and its temporary name.
+    file: Option<(PathBuf, PathBuf)>,
+    live: Option<LiveServer>,
     ns_per_tick: u64,
     last_tick: u64,
 }
@@ -357,180 +577,128 @@ pub fn tmp_path_for(path: &Path, pid: u32) -> PathBuf {
     PathBuf::from(s)
 }
 
-fn schema_id(
-    w: &mut Writer<BufWriter<File>>,
-    name: &str,
-    encoding: &str,
-    data: &[u8],
-) -> mcap::McapResult<u16> {
-    w.add_schema(name, encoding, data)
+/// Creates the file (as `<path>.<pid>.tmp`), writes the header, the run's metadata, the
+/// schemas and the channels.
+fn open_file(
+    path: &Path,
+    info: &RunInfo,
+    specs: &[ChannelSpec],
+) -> Result<(FileOut, PathBuf), RecordError> {
+    let tmp = tmp_path(path);
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| RecordError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
+    let file = File::create(&tmp).map_err(|source| RecordError::Io {
+        path: tmp.clone(),
+        source,
+    })?;
+    let mcap_err = |source| RecordError::Mcap {
+        path: tmp.clone(),
+        source,
+    };
+    let mut writer = WriteOptions::new()
+        .profile("")
+        .library(format!("hil-cli {}", env!("CARGO_PKG_VERSION")))
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(1)
+        .chunk_size(Some(4 << 20))
+        .create(BufWriter::with_capacity(1 << 20, file))
+        .map_err(mcap_err)?;
+    // The run's description first, outside any chunk: a truncated file still has it.
+    writer
+        .write_metadata(&Metadata {
+            name: RUN_METADATA.to_string(),
+            metadata: info.to_metadata(),
+        })
+        .map_err(mcap_err)?;
+    let mut ids = Vec::with_capacity(specs.len());
+    for s in specs {
+        let sid = writer
+            .add_schema(&s.schema_name, &s.schema_encoding, &s.schema_data)
+            .map_err(mcap_err)?;
+        let id = writer
+            .add_channel(sid, s.topic, s.message_encoding, &BTreeMap::new())
+            .map_err(mcap_err)?;
+        ids.push(id);
+    }
+    let ticks_per_chunk = ((CHUNK_PERIOD_S / info.time_step_s).round() as u64).max(1);
+    Ok((
+        FileOut {
+            writer,
+            tmp: tmp.clone(),
+            ids,
+            ticks_per_chunk,
+            last_chunk_tick: 0,
+            chunks: 0,
+            messages: 0,
+        },
+        tmp,
+    ))
 }
 
 impl Recorder {
-    /// Creates `path` (as `<path>.tmp`), writes the header, the schemas, the channels and the
-    /// run's metadata, and starts the writer thread. `bench` is the bench's fixed geometry for
-    /// the 3D scene (`None`: the model alone).
+    /// Records to `path` (as `<path>.<pid>.tmp`): writes the header, the schemas, the channels
+    /// and the run's metadata, and starts the writer thread. `bench` is the bench's fixed
+    /// geometry for the 3D scene (`None`: the model alone).
     pub fn start(
         path: &Path,
         info: &RunInfo,
         bench: Option<BenchScene>,
         overflow: Overflow,
     ) -> Result<Recorder, RecordError> {
-        let tmp = tmp_path(path);
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| RecordError::Io {
-                path: dir.to_path_buf(),
-                source,
-            })?;
-        }
-        let file = File::create(&tmp).map_err(|source| RecordError::Io {
-            path: tmp.clone(),
-            source,
-        })?;
-        let mcap_err = |source| RecordError::Mcap {
-            path: tmp.clone(),
-            source,
-        };
-        let mut writer = WriteOptions::new()
-            .profile("")
-            .library(format!("hil-cli {}", env!("CARGO_PKG_VERSION")))
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(1)
-            .chunk_size(Some(4 << 20))
-            .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(mcap_err)?;
-        // The run's description first, outside any chunk: a truncated file still has it.
-        writer
-            .write_metadata(&Metadata {
-                name: RUN_METADATA.to_string(),
-                metadata: info.to_metadata(),
-            })
-            .map_err(mcap_err)?;
-        let mut ch = BTreeMap::new();
-        let json_channels: Vec<(&'static str, &str, serde_json::Value)> = {
-            use messages::*;
-            let mut v = vec![
-                (
-                    topic::MODEL_STATE,
-                    "hil.ModelState",
-                    example_value(&ModelStateMsg::default()),
-                ),
-                (
-                    topic::LEG_LEFT,
-                    "hil.Leg",
-                    example_value(&LegMsg::default()),
-                ),
-                (
-                    topic::LEG_RIGHT,
-                    "hil.Leg",
-                    example_value(&LegMsg::default()),
-                ),
-                (
-                    topic::INTERFACE_WRENCH,
-                    "hil.InterfaceWrench",
-                    example_value(&InterfaceWrenchMsg::default()),
-                ),
-                (
-                    topic::INTERFACE_COMMAND,
-                    "hil.InterfaceCommand",
-                    example_value(&InterfaceCommandMsg::default()),
-                ),
-                (
-                    topic::EVENTS,
-                    "hil.GaitEvents",
-                    example_value(&EventsMsg {
-                        events: vec![EventMsg {
-                            leg: "right".into(),
-                            kind: "touch_down".into(),
-                        }],
-                        ..Default::default()
-                    }),
-                ),
-                (
-                    topic::SUPERVISOR,
-                    "hil.Supervisor",
-                    example_value(&SupervisorMsg::default()),
-                ),
-            ];
-            if bench.is_some() {
-                v.extend([
-                    (
-                        topic::SENSOR_RAW,
-                        "hil.SensorWrench",
-                        example_value(&WrenchMsg::default()),
-                    ),
-                    (
-                        topic::SENSOR_ADAPTED,
-                        "hil.SensorWrench",
-                        example_value(&WrenchMsg::default()),
-                    ),
-                    (
-                        topic::LEGS,
-                        "hil.BenchLegs",
-                        example_value(&LegsMsg::default()),
-                    ),
-                    (
-                        topic::FOOT_POSE,
-                        "hil.FootPose",
-                        example_value(&FootPoseMsg::default()),
-                    ),
-                    (
-                        topic::CONTROL,
-                        "hil.PlatformControl",
-                        example_value(&ControlMsg {
-                            active: vec!["none".into(); 6],
-                            ..Default::default()
-                        }),
-                    ),
-                ]);
+        Self::start_outputs(
+            Outputs {
+                file: Some(path.to_path_buf()),
+                live: None,
+            },
+            info,
+            bench,
+            overflow,
+        )
+    }
+
+    /// [`Recorder::start`] to a file, a live view, both (or neither: the ticks are counted).
+    pub fn start_outputs(
+        outputs: Outputs,
+        info: &RunInfo,
+        bench: Option<BenchScene>,
+        overflow: Overflow,
+    ) -> Result<Recorder, RecordError> {
+        let specs = channels(bench.is_some());
+        let (file, paths) = match &outputs.file {
+            Some(path) => {
+                let (f, tmp) = open_file(path, info, &specs)?;
+                (Some(f), Some((path.clone(), tmp)))
             }
-            v
+            None => (None, None),
         };
-        for (t, name, example) in json_channels {
-            let schema = messages::json_schema_of(name, &example);
-            let data = serde_json::to_vec(&schema).expect("schemas serialise");
-            let sid = schema_id(&mut writer, name, "jsonschema", &data).map_err(mcap_err)?;
-            let id = writer
-                .add_channel(sid, t, "json", &BTreeMap::new())
-                .map_err(mcap_err)?;
-            ch.insert(t, id);
-        }
-        for (t, schema) in [
-            (
-                topic::TF,
-                <foxglove::messages::FrameTransform as foxglove::Encode>::get_schema(),
-            ),
-            (
-                topic::SCENE,
-                <foxglove::messages::SceneUpdate as foxglove::Encode>::get_schema(),
-            ),
-        ] {
-            let schema = schema.expect("foxglove's well-known schemas");
-            let sid = schema_id(&mut writer, &schema.name, &schema.encoding, &schema.data)
-                .map_err(mcap_err)?;
-            let id = writer
-                .add_channel(sid, t, "protobuf", &BTreeMap::new())
-                .map_err(mcap_err)?;
-            ch.insert(t, id);
-        }
+        let live = match &outputs.live {
+            Some(server) => Some(LiveOut {
+                channels: server.open(&specs)?,
+                stats: LiveStats::default(),
+            }),
+            None => None,
+        };
         let ns_per_tick = (info.time_step_s * 1e9).round() as u64;
-        let ticks_per_chunk = ((CHUNK_PERIOD_S / info.time_step_s).round() as u64).max(1);
         let mut sink = Sink {
-            writer,
-            path: tmp.clone(),
-            ch,
-            seq: BTreeMap::new(),
+            file,
+            live,
+            index: specs
+                .iter()
+                .enumerate()
+                .map(|(i, s)| (s.topic, i))
+                .collect(),
+            seq: vec![0; specs.len()],
             buf: Vec::with_capacity(4096),
             ns_per_tick,
-            ticks_per_chunk,
-            last_chunk_tick: 0,
             scales: Scales {
                 body_weight_n: info.body_weight_n,
                 torque_scale_n_m: info.torque_scale_n_m,
             },
             bench,
-            messages: 0,
-            chunks: 0,
         };
         let running = SupervisorMsg::from_state(0, 0.0, &SupervisorState::Running);
         sink.json(topic::SUPERVISOR, 0, &running)?;
@@ -541,25 +709,27 @@ impl Recorder {
                 let r = drain(&mut sink, consumer);
                 (sink, r)
             })
-            .map_err(|source| RecordError::Io {
-                path: tmp.clone(),
-                source,
-            })?;
+            .map_err(RecordError::Thread)?;
         Ok(Recorder {
             producer,
             handle: Some(handle),
             overflow,
             stats: RecordStats::default(),
-            path: path.to_path_buf(),
-            tmp,
+            file: paths,
+            live: outputs.live,
             ns_per_tick,
             last_tick: 0,
         })
     }
 
-    /// The file the recording ends in.
-    pub fn path(&self) -> &Path {
-        &self.path
+    /// The file the recording ends in (`None`: live only, or neither).
+    pub fn path(&self) -> Option<&Path> {
+        self.file.as_ref().map(|(p, _)| p.as_path())
+    }
+
+    /// The live view's server.
+    pub fn live(&self) -> Option<&LiveServer> {
+        self.live.as_ref()
     }
 
     fn push(&mut self, item: Item) {
@@ -607,6 +777,7 @@ impl Recorder {
                 ],
                 correction_n: t.force_correction_n,
                 control: t.control.copied(),
+                supervisor: SupervisorCheck::of(t),
             }),
         });
     }
@@ -621,64 +792,75 @@ impl Recorder {
         });
     }
 
+    /// Lets the writer thread end and hands back its side.
+    fn join(&mut self) -> Result<(Sink, Result<(), RecordError>), RecordError> {
+        let handle = self.handle.take().expect("joined once");
+        let (dummy, _) = RingBuffer::<Item>::new(1);
+        drop(std::mem::replace(&mut self.producer, dummy));
+        handle.join().map_err(|_| {
+            RecordError::Panicked(match &self.file {
+                Some((_, tmp)) => tmp.display().to_string(),
+                None => "(live view)".to_string(),
+            })
+        })
+    }
+
     /// Ends the recording: waits for the writer, writes the supervisor's end state (a HiL
-    /// run) and the summary, closes the file and renames it into place.
+    /// run) and the summary, closes the file and renames it into place; stops the live view.
     pub fn finish(
         mut self,
         supervisor: Option<&SupervisorState>,
         summary: &serde_json::Value,
     ) -> Result<RecordStats, RecordError> {
-        let handle = self.handle.take().expect("finish once");
-        let (dummy, _) = RingBuffer::<Item>::new(1);
-        drop(std::mem::replace(&mut self.producer, dummy));
-        let mut stats = self.stats;
-        let path = self.path.clone();
-        let tmp = self.tmp.clone();
-        let ns_per_tick = self.ns_per_tick;
-        let last_tick = self.last_tick;
-        let (mut sink, result) = handle
-            .join()
-            .map_err(|_| RecordError::Panicked(tmp.clone()))?;
+        let (mut sink, result) = self.join()?;
         result?;
+        let last_tick = self.last_tick;
         if let Some(s) = supervisor {
-            let m = SupervisorMsg::from_state(
-                last_tick,
-                last_tick as f64 * ns_per_tick as f64 * 1e-9,
-                s,
-            );
+            let time_s = last_tick as f64 * self.ns_per_tick as f64 * 1e-9;
+            let m = SupervisorMsg::from_state(last_tick, time_s, s);
             sink.json(topic::SUPERVISOR, last_tick, &m)?;
         }
-        stats.messages = sink.messages;
-        stats.chunks_closed = sink.chunks;
-        let mut meta = BTreeMap::new();
-        meta.insert(
-            "recorder".to_string(),
-            serde_json::to_string(&stats).expect("stats serialise"),
-        );
-        meta.insert("summary".to_string(), summary.to_string());
-        sink.writer
-            .write_metadata(&Metadata {
-                name: SUMMARY_METADATA.to_string(),
-                metadata: meta,
-            })
-            .map_err(|e| sink.err(e))?;
-        sink.writer.finish().map_err(|e| sink.err(e))?;
-        let Sink { writer, .. } = sink;
-        let buf = writer.into_inner();
-        buf.into_inner()
-            .map_err(|e| RecordError::Io {
-                path: tmp.clone(),
-                source: e.into_error(),
-            })?
-            .sync_all()
-            .map_err(|source| RecordError::Io {
+        let mut stats = self.stats;
+        if let Some(l) = sink.live.take() {
+            let server = self.live.take().expect("a live sink has its server");
+            stats.live = Some(LiveStats {
+                viewers: server.viewers(),
+                backlog_full_reports: server.backlog_full_reports(),
+                ..l.stats
+            });
+            server.stop();
+        }
+        if let (Some(mut f), Some((path, tmp))) = (sink.file.take(), self.file.take()) {
+            stats.messages = f.messages;
+            stats.chunks_closed = f.chunks;
+            let mut meta = BTreeMap::new();
+            meta.insert(
+                "recorder".to_string(),
+                serde_json::to_string(&stats).expect("stats serialise"),
+            );
+            meta.insert("summary".to_string(), summary.to_string());
+            f.writer
+                .write_metadata(&Metadata {
+                    name: SUMMARY_METADATA.to_string(),
+                    metadata: meta,
+                })
+                .map_err(|e| f.err(e))?;
+            f.writer.finish().map_err(|e| f.err(e))?;
+            let io = |source| RecordError::Io {
                 path: tmp.clone(),
                 source,
+            };
+            f.writer
+                .into_inner()
+                .into_inner()
+                .map_err(|e| io(e.into_error()))?
+                .sync_all()
+                .map_err(io)?;
+            std::fs::rename(&tmp, &path).map_err(|source| RecordError::Io {
+                path: path.clone(),
+                source,
             })?;
-        std::fs::rename(&tmp, &path).map_err(|source| RecordError::Io {
-            path: path.clone(),
-            source,
-        })?;
+        }
         Ok(stats)
     }
 }
@@ -688,12 +870,12 @@ impl Drop for Recorder {
         // Not finished: the run failed in-process (a refused config, an I/O error). Let the
         // writer thread end and remove the half-written file, as every output of a failed run
         // is removed. (A killed process never gets here: its `.tmp` file stays, readable up to
-        // its last closed chunk.)
-        if let Some(h) = self.handle.take() {
-            let (p, _) = RingBuffer::<Item>::new(1);
-            drop(std::mem::replace(&mut self.producer, p));
-            let _ = h.join();
-            let _ = std::fs::remove_file(&self.tmp);
+        // its last closed chunk.) The live view stops with its server.
+        if self.handle.is_some() {
+            let _ = self.join();
+            if let Some((_, tmp)) = &self.file {
+                let _ = std::fs::remove_file(tmp);
+            }
         }
     }
 }

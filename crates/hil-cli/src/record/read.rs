@@ -1,8 +1,8 @@
 //! Reading a recording back: every record in file order, tolerant of a cut file (it reads up
 //! to the last whole record and says where it stopped), strict about a foreign or corrupt one.
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -106,6 +106,64 @@ pub struct Recording {
 
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
+/// The largest uncompressed chunk read, bytes (the writer's chunks hold about 4 MiB).
+pub const MAX_CHUNK_BYTES: usize = 1 << 28;
+
+/// Every record of a file in order, chunks flattened. Each chunk's CRC is checked before any
+/// of its records is read, and no record or chunk may claim more than [`MAX_CHUNK_BYTES`] (or
+/// the file's size): a damaged chunk is an error, not garbage records or a huge allocation.
+struct Records<'a> {
+    buf: &'a [u8],
+    at: usize,
+    reader: LinearReader,
+    done: bool,
+}
+
+impl<'a> Records<'a> {
+    fn new(buf: &'a [u8]) -> Self {
+        Records {
+            buf,
+            at: 0,
+            reader: LinearReader::new_with_options(
+                LinearReaderOptions::default()
+                    .with_skip_end_magic(true)
+                    .with_prevalidate_chunk_crcs(true)
+                    .with_record_length_limit(MAX_CHUNK_BYTES.max(buf.len())),
+            ),
+            done: false,
+        }
+    }
+}
+
+impl Iterator for Records<'_> {
+    type Item = mcap::McapResult<Record<'static>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        loop {
+            match self.reader.next_event()? {
+                Ok(LinearReadEvent::ReadRequest(n)) => {
+                    let n = n.min(self.buf.len() - self.at);
+                    self.reader
+                        .insert(n)
+                        .copy_from_slice(&self.buf[self.at..self.at + n]);
+                    self.reader.notify_read(n);
+                    self.at += n;
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
+                }
+                Err(e) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
+}
+
 impl Recording {
     /// Reads `path`.
     pub fn read(path: &Path) -> Result<Recording, ReadError> {
@@ -135,14 +193,7 @@ impl Recording {
         let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
         let mut saw_footer = false;
         let mut saw_run = false;
-        let reader = ChunkFlattener::new_with_options(
-            buf,
-            Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
-        )
-        .map_err(|e| ReadError::Corrupt {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let reader = Records::new(buf);
         for r in reader {
             let r = match r {
                 Ok(r) => r,
