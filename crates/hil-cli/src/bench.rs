@@ -83,9 +83,13 @@ pub struct RecordingBench {
     pub with_s: f64,
     /// `with / without - 1`, %.
     pub overhead_pct: f64,
+    /// The same with the live view on (no file), no viewer connected, s; best of `repeats`.
+    pub live_s: f64,
+    /// `live / without - 1`, %.
+    pub live_overhead_pct: f64,
     /// The file's size, bytes.
     pub file_bytes: u64,
-    /// Ticks the recorder dropped (queue full).
+    /// Ticks the recorder dropped (queue full), either kind.
     pub dropped_ticks: u64,
     /// Runs of each kind (the best is kept).
     pub repeats: u32,
@@ -102,18 +106,20 @@ pub enum RecordingBenchError {
     Record(#[from] crate::record::RecordError),
 }
 
-/// Times `strides` strides of `config` without and with recording (into `dir`), alternating,
-/// `repeats` times each; keeps the best of each.
+/// Times `strides` strides of `config` without and with recording (into `dir`), and with the
+/// live view (no viewer), alternating, `repeats` times each; keeps the best of each.
 pub fn bench_recording(
     config: &RunConfig,
     strides: u32,
     repeats: u32,
     dir: &std::path::Path,
 ) -> Result<RecordingBench, RecordingBenchError> {
-    use crate::record::{for_run, Overflow, Recorder};
+    use crate::record::live::{LiveServer, BACKLOG_MESSAGES};
+    use crate::record::{for_run, Outputs, Overflow, Recorder};
     let stop = StopRule::Strides(strides);
     let mut without = f64::INFINITY;
     let mut with = f64::INFINITY;
+    let mut live = f64::INFINITY;
     let mut bytes = 0;
     let mut dropped = 0;
     let mut ticks = 0;
@@ -133,6 +139,20 @@ pub fn bench_recording(
         with = with.min(t0.elapsed().as_secs_f64());
         dropped = dropped.max(stats.dropped_ticks);
         bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        let t0 = std::time::Instant::now();
+        let (info, scene) = for_run(config, strides)?;
+        let any_port = std::net::SocketAddr::from(([127, 0, 0, 1], 0));
+        let server = LiveServer::start(any_port, BACKLOG_MESSAGES, &info.description())
+            .map_err(crate::record::RecordError::from)?;
+        let outputs = Outputs {
+            file: None,
+            live: Some(server),
+        };
+        let mut rec = Recorder::start_outputs(outputs, &info, Some(scene), Overflow::Drop)?;
+        let r = crate::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
+        let stats = rec.finish(Some(&r.hil.supervisor), &r.summary_json())?;
+        live = live.min(t0.elapsed().as_secs_f64());
+        dropped = dropped.max(stats.dropped_ticks);
     }
     Ok(RecordingBench {
         foot,
@@ -140,6 +160,8 @@ pub fn bench_recording(
         without_s: without,
         with_s: with,
         overhead_pct: 100.0 * (with / without - 1.0),
+        live_s: live,
+        live_overhead_pct: 100.0 * (live / without - 1.0),
         file_bytes: bytes,
         dropped_ticks: dropped,
         repeats: repeats.max(1),
@@ -152,6 +174,7 @@ impl RecordingBench {
         format!(
             "HiL stride, foot {}, {} model ticks, best of {} runs each (start, stride, park):\n\
              {:<34} {:>10}\n{:<34} {:>10.3}\n{:<34} {:>10.3}\n{:<34} {:>9.1}%\n\
+             {:<34} {:>10.3}\n{:<34} {:>9.1}%\n\
              {:<34} {:>10.2}\n{:<34} {:>10}\n",
             self.foot,
             self.ticks,
@@ -164,6 +187,10 @@ impl RecordingBench {
             self.with_s,
             "overhead",
             self.overhead_pct,
+            "with the live view, no viewer",
+            self.live_s,
+            "overhead",
+            self.live_overhead_pct,
             "file size [MB]",
             self.file_bytes as f64 / 1e6,
             "ticks dropped by the recorder",

@@ -16,7 +16,8 @@ pub struct BenchArgs {
     /// Write the figures here (JSON).
     #[arg(long)]
     summary_json: Option<PathBuf>,
-    /// Instead: time the stride without and with MCAP recording, side by side (best of 3).
+    /// Instead: time the stride without and with MCAP recording, and with the live view (no
+    /// viewer), side by side (best of 3).
     #[arg(long)]
     recording: bool,
 }

@@ -211,6 +211,11 @@ fn json_channel<T: Serialize>(topic: &'static str, name: &str, example: &T) -> C
     }
 }
 
+/// A JSON channel whose schema is the shape of `T`'s default value.
+fn json_of<T: Serialize + Default>(topic: &'static str, name: &str) -> ChannelSpec {
+    json_channel(topic, name, &T::default())
+}
+
 /// A channel of one of Foxglove's well-known (protobuf) message types.
 fn foxglove_channel<T: foxglove::Encode>(topic: &'static str) -> ChannelSpec {
     let s = T::get_schema().expect("foxglove's well-known schemas");
@@ -239,40 +244,20 @@ pub fn channels(bench: bool) -> Vec<ChannelSpec> {
         ..Default::default()
     };
     let mut v = vec![
-        json_channel(
-            topic::MODEL_STATE,
-            "hil.ModelState",
-            &ModelStateMsg::default(),
-        ),
-        json_channel(topic::LEG_LEFT, "hil.Leg", &LegMsg::default()),
-        json_channel(topic::LEG_RIGHT, "hil.Leg", &LegMsg::default()),
-        json_channel(
-            topic::INTERFACE_WRENCH,
-            "hil.InterfaceWrench",
-            &InterfaceWrenchMsg::default(),
-        ),
-        json_channel(
-            topic::INTERFACE_COMMAND,
-            "hil.InterfaceCommand",
-            &InterfaceCommandMsg::default(),
-        ),
+        json_of::<ModelStateMsg>(topic::MODEL_STATE, "hil.ModelState"),
+        json_of::<LegMsg>(topic::LEG_LEFT, "hil.Leg"),
+        json_of::<LegMsg>(topic::LEG_RIGHT, "hil.Leg"),
+        json_of::<InterfaceWrenchMsg>(topic::INTERFACE_WRENCH, "hil.InterfaceWrench"),
+        json_of::<InterfaceCommandMsg>(topic::INTERFACE_COMMAND, "hil.InterfaceCommand"),
         json_channel(topic::EVENTS, "hil.GaitEvents", &events),
-        json_channel(
-            topic::SUPERVISOR,
-            "hil.Supervisor",
-            &SupervisorMsg::default(),
-        ),
+        json_of::<SupervisorMsg>(topic::SUPERVISOR, "hil.Supervisor"),
     ];
     if bench {
         v.extend([
-            json_channel(topic::SENSOR_RAW, "hil.SensorWrench", &WrenchMsg::default()),
-            json_channel(
-                topic::SENSOR_ADAPTED,
-                "hil.SensorWrench",
-                &WrenchMsg::default(),
-            ),
-            json_channel(topic::LEGS, "hil.BenchLegs", &LegsMsg::default()),
-            json_channel(topic::FOOT_POSE, "hil.FootPose", &FootPoseMsg::default()),
+            json_of::<WrenchMsg>(topic::SENSOR_RAW, "hil.SensorWrench"),
+            json_of::<WrenchMsg>(topic::SENSOR_ADAPTED, "hil.SensorWrench"),
+            json_of::<LegsMsg>(topic::LEGS, "hil.BenchLegs"),
+            json_of::<FootPoseMsg>(topic::FOOT_POSE, "hil.FootPose"),
             json_channel(topic::CONTROL, "hil.PlatformControl", &control),
         ]);
     }
