@@ -276,11 +276,16 @@ fn check_messages(seen: &Seen) {
     for id in ["amputee", "platform_base_legs", "platform_top", "foot"] {
         assert!(ids.contains(id), "no scene entity {id}: {ids:?}");
     }
-    // The supervisor at every control tick.
-    let checks: Vec<SupervisorMsg> = on(topic::SUPERVISOR)
+    // The supervisor at every control tick, and its end state (sent as the run ended).
+    let all: Vec<SupervisorMsg> = on(topic::SUPERVISOR)
         .map(|m| serde_json::from_slice(&m.2).unwrap())
-        .filter(|m: &SupervisorMsg| m.bench_tick > 0)
         .collect();
+    assert_eq!(
+        all.last().unwrap().state,
+        "safe",
+        "the end state reached the viewer"
+    );
+    let checks: Vec<SupervisorMsg> = all.into_iter().filter(|m| m.bench_tick > 0).collect();
     assert!(checks.len() > 10);
     assert!(checks.iter().all(|c| c.state == "running"
         && c.force_limit_bw.0 > 1.0

@@ -32,6 +32,10 @@ use super::ChannelSpec;
 
 /// Where `--live` serves without an address.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+/// How long the server goes on serving after the run's last message while a viewer is
+/// connected, so that the viewer gets what is queued for it (the end state among it): the
+/// server does not send queued messages once stopped.
+pub const LINGER: Duration = Duration::from_secs(1);
 /// Messages the server queues per viewer before it drops the oldest (about 5 model ticks per
 /// 64 messages: 65536 hold about 1.6 s of simulated time).
 pub const BACKLOG_MESSAGES: usize = 1 << 16;
@@ -88,6 +92,7 @@ pub struct LiveStats {
 #[derive(Debug, Default, Clone, Copy)]
 struct Seen {
     connected: u64,
+    disconnected: u64,
     subscriptions: u64,
 }
 
@@ -112,6 +117,10 @@ impl Watch {
 impl ServerListener for Watch {
     fn on_client_connect(&self) {
         self.update(|s| s.connected += 1);
+    }
+
+    fn on_client_disconnect(&self) {
+        self.update(|s| s.disconnected += 1);
     }
 
     fn on_subscribe(&self, _client: Client, _channel: ChannelView) {
@@ -248,8 +257,13 @@ impl LiveServer {
         backlog_full_reports().saturating_sub(self.backlog_reports_at_start)
     }
 
-    /// Stops serving (viewers are disconnected; what they had not read yet is not sent).
+    /// Stops serving: after [`LINGER`] if a viewer is connected (what is queued for it is sent
+    /// meanwhile), at once if none is. Viewers are then disconnected.
     pub fn stop(mut self) {
+        let s = self.watch.seen();
+        if s.connected > s.disconnected {
+            std::thread::sleep(LINGER);
+        }
         self.shutdown();
     }
 
