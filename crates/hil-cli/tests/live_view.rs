@@ -370,6 +370,18 @@ fn live_view_serves_the_recordings_channels_and_messages() {
         out.contains(&format!("{} messages sent", seen.messages.len())),
         "{out}"
     );
+    // The live view changes nothing in the file: the same run without it writes the same bytes.
+    let plain = dir.path().join("plain.mcap");
+    let status = Command::new(BIN)
+        .args(["run", "--out", plain.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert!(
+        std::fs::read(&plain).unwrap() == std::fs::read(&file).unwrap(),
+        "the file written with --live differs from the one without"
+    );
 }
 
 #[test]
