@@ -12,3 +12,4 @@ pub mod run;
 pub mod run_config;
 pub mod sim;
 pub mod trace;
+pub mod ipc;

@@ -154,15 +154,34 @@ pub fn run_hil_profiled(
     profile: bool,
     mut sink: impl FnMut(&HilTick),
 ) -> Result<(RunReport, PartTimes), RunError> {
-    let mut hil = hil_loop(config, |b| b)?;
+    let hil = hil_loop(config, |b| b)?;
+    run_hil_on(config, hil, stop, profile, sink, |_| None)
+}
+
+/// Starts `hil` (any bench, any numerical model: in this process or proxies of others) and
+/// runs it until `stop`; every model tick goes to `sink`, `interlock` is asked every base tick
+/// ([`HilLoop::run_with`]).
+pub fn run_hil_on<B: transfer::Bench, M: transfer::NumericalModel>(
+    config: &RunConfig,
+    mut hil: HilLoop<B, M>,
+    stop: StopRule,
+    profile: bool,
+    mut sink: impl FnMut(&HilTick),
+    interlock: impl FnMut(u64) -> Option<transfer::StopReason>,
+) -> Result<(RunReport, PartTimes), RunError> {
     hil.start()?;
     let max_ticks = (MAX_MODEL_TIME_S / config.model.integration.time_step_s).ceil() as u64;
     let mut samples: Vec<Sample> = Vec::new();
     hil.platform_mut().set_profiling(profile);
-    let outcome = hil.run(stop, max_ticks, |t| {
-        samples.push(*t.sample);
-        sink(t);
-    });
+    let outcome = hil.run_with(
+        stop,
+        max_ticks,
+        |t| {
+            samples.push(*t.sample);
+            sink(t);
+        },
+        interlock,
+    );
     let times = outcome.part_times;
     let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
     let first_tick = samples.first().map_or(0, |s| s.tick);

@@ -18,6 +18,7 @@ pub const TICKS_PER_CONTROL_PERIOD: u64 = 5;
 
 /// Command for the six leg drives.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct LegCommands {
     /// Drive force per leg, N, positive extends the leg. The bench clamps it to
     /// its drive limit (a real drive does the same); the applied value is
@@ -27,6 +28,7 @@ pub struct LegCommands {
 
 /// A force-torque pair.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct Wrench {
     /// Force, N (x, y, z of the frame it is expressed in).
     pub force_n: [f64; 3],
@@ -57,7 +59,11 @@ impl Wrench {
 }
 
 /// What the bench's sensors report at the end of a base tick.
+///
+/// `#[repr(C)]` (plain `u64` and `f64` fields), so a bench driver in another process or
+/// language can fill it in shared memory (hil-cli's iceoryx2 coupling sends it as it is).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct SensorFrame {
     /// Number of base ticks completed when this frame was sampled (0 before the
     /// first [`Bench::step`]). Time = `tick * BASE_TICK_S`.

@@ -25,6 +25,7 @@ use crate::config::{ForceCorrection, Rollover, TransferConfig};
 use crate::contact::ContactDetector;
 use crate::delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
+use crate::model_port::{ModelFault, NumericalModel};
 use crate::platform_loop::{PartTimes, PlatformLoop};
 use crate::supervisor::{StopReason, Supervisor, SupervisorState};
 
@@ -192,10 +193,11 @@ struct TakeOff {
     tick: u64,
 }
 
-/// The model, the transfer system and a bench, coupled.
-pub struct HilLoop<B: Bench> {
+/// The model, the transfer system and a bench, coupled. The model is the in-process
+/// [`Model`] unless another [`NumericalModel`] (a proxy of a model process) is given.
+pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     platform: PlatformLoop<B>,
-    model: Model,
+    model: M,
     model_foot_height_m: f64,
     mounting: Mounting,
     foot: FootGeometry,
@@ -233,8 +235,25 @@ impl<B: Bench> HilLoop<B> {
         foot: FootGeometry,
     ) -> Result<Self, HilError> {
         model_config.validate()?;
-        transfer.validate()?;
         let model = Model::new(model_config, ModelKind::Amputee)?;
+        HilLoop::with_model(model, model_config, transfer, stewart, bench, mounting, foot)
+    }
+}
+
+impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
+    /// [`HilLoop::new`] with `model` as the numerical part (at its start state, built from
+    /// `model_config`, e.g. a proxy of a model process).
+    pub fn with_model(
+        model: M,
+        model_config: &ModelConfig,
+        transfer: &TransferConfig,
+        stewart: &StewartConfig,
+        bench: B,
+        mounting: Mounting,
+        foot: FootGeometry,
+    ) -> Result<Self, HilError> {
+        model_config.validate()?;
+        transfer.validate()?;
         let geometry = stewart::Geometry::new(&stewart.geometry, &stewart.legs)
             .map_err(PlatformError::from)?;
         let park_pose = geometry.neutral_pose();
@@ -242,7 +261,7 @@ impl<B: Bench> HilLoop<B> {
         let platform =
             PlatformLoop::new(bench, controller, u64::from(transfer.control_period_ticks));
         let dt = platform.bench().base_tick_s();
-        let body_weight_n = model.mass_kg() * model.gravity_mps2();
+        let body_weight_n = model.body_weight_n();
         Ok(Self {
             adapt: ForceAdaptation::new(
                 &transfer.filter,
@@ -271,7 +290,7 @@ impl<B: Bench> HilLoop<B> {
     }
 
     /// The model.
-    pub fn model(&self) -> &Model {
+    pub fn model(&self) -> &M {
         &self.model
     }
 
@@ -471,13 +490,29 @@ impl<B: Bench> HilLoop<B> {
         &mut self,
         stop: StopRule,
         max_model_ticks: u64,
+        sink: impl FnMut(&HilTick),
+    ) -> HilOutcome {
+        self.run_with(stop, max_model_ticks, sink, |_| None)
+    }
+
+    /// [`HilLoop::run`] with an interlock asked once per base tick (with the bench tick): a
+    /// reason from it stops the run like the supervisor's own (a lost peer process, Ctrl-C).
+    pub fn run_with(
+        &mut self,
+        stop: StopRule,
+        max_model_ticks: u64,
         mut sink: impl FnMut(&HilTick),
+        mut interlock: impl FnMut(u64) -> Option<StopReason>,
     ) -> HilOutcome {
         let mut tracker = RunTracker::new(stop, self.model.time_step_s());
         let mut stats = RunStats::default();
         let mut sample = Sample::default();
         let mut limited_foot = self.last_desired;
         while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
+            if let Some(reason) = interlock(self.platform.tick()) {
+                self.supervisor.stop(Some(reason), self.platform.tick());
+                break;
+            }
             let loop_start = self.platform.is_profiling().then(std::time::Instant::now);
             let target = self.foot_target();
             let (desired, control) = match self.drive(&target, &mut stats) {
@@ -510,10 +545,15 @@ impl<B: Bench> HilLoop<B> {
             }
             let events = match stepped {
                 Ok(e) => e,
-                Err(e) => {
+                Err(ModelFault::Step(e)) => {
                     tracker.diverged(e);
                     self.supervisor
                         .stop(Some(StopReason::ModelDiverged), self.platform.tick());
+                    break;
+                }
+                Err(ModelFault::Lost(process)) => {
+                    self.supervisor
+                        .stop(Some(StopReason::PeerLost { process }), self.platform.tick());
                     break;
                 }
             };
@@ -629,36 +669,48 @@ impl<B: Bench> HilLoop<B> {
         Ok((adapted, actual, correction))
     }
 
-    /// Drives the platform to its park pose (through the limiter, so within its limits) until
-    /// every leg is within `safety.park_tolerance_m` of its park length, slower than 1 mm/s, and
-    /// the foot unloaded; or until `safety.park_timeout_s`.
+    /// Parks the platform ([`park`]), the foot's load judged by the tared force adaptation.
     fn park(&mut self) {
-        let dt = self.platform.bench().base_tick_s();
         let safety = *self.supervisor.config();
-        let park_lengths = self
-            .platform
-            .controller()
-            .geometry()
-            .leg_lengths_m(&self.park_pose);
-        let timeout = (safety.park_timeout_s / dt).round() as u64;
-        let pose = self.park_pose;
-        for _ in 0..timeout {
-            if self.platform.step(|| pose).is_err() {
-                break;
-            }
-            let frame = self.platform.frame();
-            let adapted = self.adapt.adapt(&frame.wrench);
-            let at_rest = (0..LEGS).all(|i| {
-                (frame.leg_length_m[i] - park_lengths[i]).abs() <= safety.park_tolerance_m
-                    && frame.leg_speed_mps[i].abs() <= 1e-3
-            });
-            if at_rest && !adapted.interface.contact {
-                self.supervisor.parked(self.platform.tick());
-                return;
-            }
+        let adapt = &mut self.adapt;
+        match park(&mut self.platform, &self.park_pose, &safety, |frame| {
+            !adapt.adapt(&frame.wrench).interface.contact
+        }) {
+            Some(tick) => self.supervisor.parked(tick),
+            None => self.supervisor.park_failed(),
         }
-        self.supervisor.park_failed();
     }
+}
+
+/// Drives the platform to `park_pose` (through the limiter, so within its limits) until every
+/// leg is within `safety.park_tolerance_m` of its park length, slower than 1 mm/s, and the foot
+/// `unloaded`; or until `safety.park_timeout_s`. The bench tick it parked at, `None` if it did
+/// not (timeout or a bench fault). The HiL loop parks with it after every run; a bench process
+/// whose transfer process died parks with it on its own.
+pub fn park<B: Bench>(
+    platform: &mut PlatformLoop<B>,
+    park_pose: &Pose,
+    safety: &crate::supervisor::SafetyConfig,
+    mut unloaded: impl FnMut(&SensorFrame) -> bool,
+) -> Option<u64> {
+    let dt = platform.bench().base_tick_s();
+    let park_lengths = platform.controller().geometry().leg_lengths_m(park_pose);
+    let timeout = (safety.park_timeout_s / dt).round() as u64;
+    for _ in 0..timeout {
+        if platform.step(|| *park_pose).is_err() {
+            return None;
+        }
+        let frame = platform.frame();
+        let free = unloaded(&frame);
+        let at_rest = (0..LEGS).all(|i| {
+            (frame.leg_length_m[i] - park_lengths[i]).abs() <= safety.park_tolerance_m
+                && frame.leg_speed_mps[i].abs() <= 1e-3
+        });
+        if at_rest && free {
+            return Some(platform.tick());
+        }
+    }
+    None
 }
 
 #[cfg(test)]

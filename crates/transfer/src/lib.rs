@@ -38,6 +38,7 @@ pub mod contact;
 pub mod delay;
 pub mod frames;
 pub mod hil;
+pub mod model_port;
 pub mod platform_loop;
 pub mod supervisor;
 
@@ -50,6 +51,7 @@ pub use config::{ForceCorrection, Rollover, StartConfig, SwingConfig, TransferCo
 pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
-pub use hil::{HilError, HilLoop, HilOutcome, HilTick, LimiterCounts};
+pub use hil::{park, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts};
+pub use model_port::{ModelFault, NumericalModel};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
-pub use supervisor::{SafetyConfig, StopReason, Supervisor, SupervisorState};
+pub use supervisor::{Peer, SafetyConfig, StopReason, Supervisor, SupervisorState, NON_FINITE_INPUTS};

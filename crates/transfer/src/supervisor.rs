@@ -63,7 +63,61 @@ pub enum StopReason {
     ModelFell,
     /// The walking model's state became non-finite.
     ModelDiverged,
+    /// A process of a multi-process run died or stopped answering.
+    PeerLost {
+        /// Which one.
+        process: Peer,
+    },
+    /// The user interrupted the run (Ctrl-C).
+    Interrupted,
 }
+
+/// The processes of a multi-process run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Peer {
+    /// The numerical model (`hil-cli model`).
+    Model,
+    /// The transfer system (`hil-cli transfer`).
+    Transfer,
+    /// The bench driver (`hil-cli bench-driver`, or a real bench's).
+    Bench,
+    /// The recorder (`hil-cli record`).
+    Recorder,
+    /// The run's supervisor (`hil-cli run`, which started the others).
+    Supervisor,
+}
+
+impl Peer {
+    /// Every process, in a fixed order (index = wire code).
+    pub const ALL: [Peer; 5] = [
+        Peer::Model,
+        Peer::Transfer,
+        Peer::Bench,
+        Peer::Recorder,
+        Peer::Supervisor,
+    ];
+
+    /// The process's name, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Peer::Model => "model",
+            Peer::Transfer => "transfer",
+            Peer::Bench => "bench",
+            Peer::Recorder => "recorder",
+            Peer::Supervisor => "supervisor",
+        }
+    }
+}
+
+impl std::fmt::Display for Peer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The bench inputs [`non_finite`] names (index = wire code).
+pub const NON_FINITE_INPUTS: [&str; 4] = ["sensor wrench", "leg length", "leg speed", "drive force"];
 
 impl std::fmt::Display for StopReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -93,6 +147,10 @@ impl std::fmt::Display for StopReason {
             }
             StopReason::ModelFell => write!(f, "the walking model fell"),
             StopReason::ModelDiverged => write!(f, "the walking model diverged"),
+            StopReason::PeerLost { process } => {
+                write!(f, "the {process} process died or stopped answering")
+            }
+            StopReason::Interrupted => write!(f, "interrupted by the user"),
         }
     }
 }
@@ -269,13 +327,13 @@ impl Supervisor {
 pub fn non_finite(frame: &crate::SensorFrame) -> Option<&'static str> {
     let all = |v: &[f64]| v.iter().all(|x| x.is_finite());
     if !all(&frame.wrench.force_n) || !all(&frame.wrench.torque_nm) {
-        Some("sensor wrench")
+        Some(NON_FINITE_INPUTS[0])
     } else if !all(&frame.leg_length_m) {
-        Some("leg length")
+        Some(NON_FINITE_INPUTS[1])
     } else if !all(&frame.leg_speed_mps) {
-        Some("leg speed")
+        Some(NON_FINITE_INPUTS[2])
     } else if !all(&frame.drive_force_n) {
-        Some("drive force")
+        Some(NON_FINITE_INPUTS[3])
     } else {
         None
     }

@@ -1,0 +1,252 @@
+//! `hil-cli run` in several processes: starts the model, transfer, bench and recorder
+//! processes of one run (this binary's subcommands), watches them, and reports a fault.
+//!
+//! The supervisor polls its children every millisecond; when one ends before the transfer
+//! process has reported the run's end, it publishes a fault naming it on the run's status
+//! service, so the survivors go to their safe state at once (they also notice by themselves:
+//! a dead node, or no answer within the peer timeout). A recorder that died leaves its file
+//! cut at its last closed chunk; the supervisor then copies what can be read into the
+//! recording's place and adds the fault ([`super::recover::recover`]).
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use transfer::Peer;
+
+use super::wire::state;
+use super::{IpcError, IpcOptions, Link};
+
+/// What the launched processes are given.
+#[derive(Debug, Clone)]
+pub struct LaunchArgs {
+    /// The resolved run config (TOML), written to a file the processes read.
+    pub config_toml: String,
+    /// Strides.
+    pub strides: u32,
+    /// The MCAP file, if recording.
+    pub out: Option<PathBuf>,
+    /// The CSV trace.
+    pub csv: Option<PathBuf>,
+    /// The summary JSON.
+    pub summary_json: Option<PathBuf>,
+    /// The coupling options.
+    pub ipc: IpcOptions,
+}
+
+/// How the processes ended.
+#[derive(Debug)]
+pub struct Launched {
+    /// What the transfer process printed (the run's summary and table).
+    pub transfer_stdout: String,
+    /// What the recorder printed (the recording line).
+    pub recorder_stdout: String,
+    /// The transfer process's exit status code.
+    pub transfer_code: Option<i32>,
+    /// The first process that ended abnormally, with its status.
+    pub fault: Option<(Peer, String)>,
+}
+
+/// Why launching failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    /// Starting a process failed.
+    #[error("cannot start the {peer} process: {source}")]
+    Spawn {
+        /// Which.
+        peer: Peer,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Writing the config file failed.
+    #[error("cannot write the run's config file {path}: {source}")]
+    Config {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The supervisor's own link failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+}
+
+struct Proc {
+    peer: Peer,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+fn describe(status: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit status {c}"),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => "ended".into(),
+    }
+}
+
+/// A run id unique on this machine: the supervisor's pid and a counter.
+pub fn fresh_run_id() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!(
+        "r{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// Starts the four processes of a run and supervises them until all have ended.
+pub fn launch(exe: &Path, args: &LaunchArgs) -> Result<Launched, LaunchError> {
+    let dir = std::env::temp_dir().join("hil-cli-runs");
+    let config_path = dir.join(format!("{}.toml", args.ipc.run_id));
+    std::fs::create_dir_all(&dir)
+        .and_then(|()| std::fs::write(&config_path, &args.config_toml))
+        .map_err(|source| LaunchError::Config {
+            path: config_path.clone(),
+            source,
+        })?;
+    let result = launch_with(exe, args, &config_path);
+    let _ = std::fs::remove_file(&config_path);
+    result
+}
+
+fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched, LaunchError> {
+    let mut link = Link::new(&args.ipc, Peer::Supervisor)?;
+    let common = |cmd: &mut Command| {
+        cmd.arg("--config")
+            .arg(config)
+            .arg("--run-id")
+            .arg(&args.ipc.run_id)
+            .arg("--wait")
+            .arg(args.ipc.wait.name())
+            .arg("--peer-timeout-s")
+            .arg(args.ipc.peer_timeout_s.to_string());
+    };
+    let mut procs: Vec<Proc> = Vec::new();
+    let mut spawn = |peer: Peer, sub: &str, extra: &dyn Fn(&mut Command)| -> Result<(), LaunchError> {
+        let mut cmd = Command::new(exe);
+        cmd.arg(sub);
+        common(&mut cmd);
+        extra(&mut cmd);
+        cmd.stdin(Stdio::null())
+            .stdout(if matches!(peer, Peer::Transfer | Peer::Recorder) {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            })
+            .stderr(Stdio::inherit());
+        let child = cmd
+            .spawn()
+            .map_err(|source| LaunchError::Spawn { peer, source })?;
+        procs.push(Proc {
+            peer,
+            child,
+            status: None,
+        });
+        Ok(())
+    };
+    let record = args.out.is_some() || args.csv.is_some();
+    spawn(Peer::Bench, "bench-driver", &|_| {})?;
+    spawn(Peer::Model, "model", &|_| {})?;
+    if record {
+        spawn(Peer::Recorder, "record", &|c| {
+            c.arg("--strides").arg(args.strides.to_string());
+            if let Some(o) = &args.out {
+                c.arg("--out").arg(o);
+            }
+            if let Some(o) = &args.csv {
+                c.arg("--csv").arg(o);
+            }
+        })?;
+    }
+    spawn(Peer::Transfer, "transfer", &|c| {
+        c.arg("--strides").arg(args.strides.to_string());
+        if !record {
+            c.arg("--no-record");
+        }
+        if let Some(o) = &args.summary_json {
+            c.arg("--summary-json").arg(o);
+        }
+    })?;
+    // Read the piped outputs on threads (a full pipe must not stall a child).
+    let mut readers = Vec::new();
+    for p in procs.iter_mut() {
+        if let Some(mut out) = p.child.stdout.take() {
+            let peer = p.peer;
+            readers.push((
+                peer,
+                std::thread::spawn(move || {
+                    let mut s = String::new();
+                    let _ = out.read_to_string(&mut s);
+                    s
+                }),
+            ));
+        }
+    }
+    let mut fault: Option<(Peer, String)> = None;
+    let mut fault_at: Option<Instant> = None;
+    let mut interrupted = false;
+    loop {
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            if let Ok(Some(s)) = p.child.try_wait() {
+                p.status = Some(s);
+                if !s.success() && fault.is_none() && !(p.peer == Peer::Transfer && s.code().is_some()) {
+                    fault = Some((p.peer, describe(&s)));
+                    fault_at = Some(Instant::now());
+                    let _ = link.status(state::FAULT, 0, Some(p.peer));
+                }
+            }
+        }
+        if procs.iter().all(|p| p.status.is_some()) {
+            break;
+        }
+        if !interrupted && link.interrupted() {
+            // Ctrl-C reaches the whole process group: the transfer process stops the run in
+            // order (its interlock), the others follow its shutdown.
+            interrupted = true;
+        }
+        // Survivors that do not end within the grace time after a fault are killed.
+        if let Some(t) = fault_at {
+            if t.elapsed() > Duration::from_secs_f64(args.ipc.peer_timeout_s * 3.0 + 5.0) {
+                for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+                    let _ = p.child.kill();
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let mut transfer_stdout = String::new();
+    let mut recorder_stdout = String::new();
+    for (peer, h) in readers {
+        let s = h.join().unwrap_or_default();
+        match peer {
+            Peer::Transfer => transfer_stdout = s,
+            Peer::Recorder => recorder_stdout = s,
+            _ => {}
+        }
+    }
+    let transfer_code = procs
+        .iter()
+        .find(|p| p.peer == Peer::Transfer)
+        .and_then(|p| p.status.and_then(|s| s.code()));
+    if fault.as_ref().is_some_and(|(p, _)| *p == Peer::Recorder) {
+        if let (Some(out), Some(rec)) = (
+            &args.out,
+            procs.iter().find(|p| p.peer == Peer::Recorder),
+        ) {
+            let tmp = crate::record::tmp_path_for(out, rec.child.id());
+            if let Ok(line) = super::recover::recover(&tmp, out, fault.as_ref().map(|(p, w)| (p.name(), w.as_str()))) {
+                recorder_stdout = line;
+            }
+        }
+    }
+    Ok(Launched {
+        transfer_stdout,
+        recorder_stdout,
+        transfer_code,
+        fault,
+    })
+}

@@ -1,0 +1,665 @@
+//! The run's parts as separate processes: the numerical model, the transfer system, the bench
+//! and the recorder, coupled through iceoryx2 publish-subscribe services in shared memory.
+//!
+//! ```text
+//!             ModelRequest (wrench)            BenchRequest (leg commands)
+//!   model  <-------------------------  transfer  -------------------------->  bench
+//!          ------------------------->            <--------------------------
+//!             ModelReply (sample, state)           BenchReply (sensor frame)
+//!                                         |
+//!                                         | TickRecord per model tick, RunEnd + summary
+//!                                         v
+//!                                     recorder  --ack--> transfer
+//!   every process <-> status (ready, running, done, safe, fault; heartbeat)
+//! ```
+//!
+//! Lockstep (the default clock): the transfer process drives. For each base tick it sends the
+//! leg commands and waits for the bench's frame; for each model tick it sends the interface
+//! wrench and waits for the model's new state; every process consumes tick k's inputs before
+//! it produces tick k's outputs, so a run gives the same messages as the in-process run, bit
+//! for bit. The recorder acknowledges each tick; the transfer process runs at most
+//! [`RECORD_WINDOW_TICKS`] ahead of it (two control ticks), so a dead recorder is noticed
+//! within two control ticks and no record is lost to an overflow.
+//!
+//! Every service name starts with the run's prefix `hil/<run id>/` (two runs on one machine do
+//! not hear each other); stale resources of killed runs are removed when a process starts
+//! (iceoryx2's dead-node cleanup). A process that waits for a peer checks, while it waits,
+//! whether the peer's node is dead and whether the supervisor reported a fault, and gives up
+//! after the peer timeout: the fault paths of [`serve`] then bring it to its safe state.
+
+pub mod launch;
+pub mod proxy;
+pub mod recover;
+pub mod serve;
+pub mod wire;
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use transfer::Peer;
+
+use wire::{Status, LAYOUT_VERSION};
+
+/// The transfer process runs at most this many model ticks ahead of the recorder's
+/// acknowledgements in lockstep (two control ticks of 1 ms).
+pub const RECORD_WINDOW_TICKS: u64 = 10;
+
+/// How a process waits for its next message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaitStrategy {
+    /// Busy-poll the subscriber (lowest latency; burns a core per waiting process).
+    Spin,
+    /// Busy-poll a little, then yield the core to the other processes between polls.
+    SpinThenYield,
+    /// Sleep on an iceoryx2 event service until the sender notifies.
+    Event,
+}
+
+impl WaitStrategy {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            WaitStrategy::Spin => "spin",
+            WaitStrategy::SpinThenYield => "spin-then-yield",
+            WaitStrategy::Event => "event",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn parse(s: &str) -> Option<Self> {
+        [
+            WaitStrategy::Spin,
+            WaitStrategy::SpinThenYield,
+            WaitStrategy::Event,
+        ]
+        .into_iter()
+        .find(|w| w.name() == s)
+    }
+}
+
+/// What every process of a run is started with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IpcOptions {
+    /// The run's id: the service prefix is `hil/<run_id>/`. Letters, digits, `-` and `_`.
+    pub run_id: String,
+    /// How to wait.
+    pub wait: WaitStrategy,
+    /// A peer that has not answered for this long is taken as lost, s (wall clock: it never
+    /// enters the physics).
+    pub peer_timeout_s: f64,
+}
+
+/// Why the coupling failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// An iceoryx2 call failed.
+    #[error("iceoryx2: {what}: {source}")]
+    Iceoryx {
+        /// What was being done.
+        what: String,
+        /// The iceoryx2 error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// The run id is not usable in a service name.
+    #[error("--run-id {0:?}: valid is 1 to 64 letters, digits, '-' or '_'")]
+    BadRunId(String),
+    /// A peer speaks another payload layout.
+    #[error(
+        "the {peer} process speaks payload layout version {theirs}, this {me} process version \
+         {ours}: run processes of the same hil-cli build"
+    )]
+    LayoutMismatch {
+        /// Who.
+        peer: Peer,
+        /// This process.
+        me: Peer,
+        /// Their version.
+        theirs: u32,
+        /// Ours.
+        ours: u32,
+    },
+    /// A peer died or stopped answering.
+    #[error("the {peer} process died or stopped answering ({why})")]
+    PeerLost {
+        /// Who.
+        peer: Peer,
+        /// Dead node, supervisor's fault report, or timeout.
+        why: String,
+    },
+    /// The user interrupted the run.
+    #[error("interrupted")]
+    Interrupted,
+}
+
+fn ice<E: std::error::Error + Send + Sync + 'static>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
+    let what = what.into();
+    move |e| IpcError::Iceoryx {
+        what,
+        source: Box::new(e),
+    }
+}
+
+/// The sending side of a service (and its event notifier with [`WaitStrategy::Event`]).
+pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Option<Notifier<ipc::Service>>,
+    name: String,
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
+    /// Sends `value` (copied into shared memory); the number of subscribers reached.
+    pub fn send(&self, value: T) -> Result<usize, IpcError> {
+        let n = self
+            .publisher
+            .send_copy(value)
+            .map_err(ice(format!("send on {}", self.name)))?;
+        if let Some(n) = &self.notifier {
+            n.notify().map_err(ice(format!("notify on {}", self.name)))?;
+        }
+        Ok(n)
+    }
+}
+
+/// The receiving side of a service.
+pub struct Inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Option<Listener<ipc::Service>>,
+    name: String,
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
+    /// The next message, if one is there (never blocks).
+    pub fn try_receive(&self) -> Result<Option<T>, IpcError> {
+        Ok(self
+            .subscriber
+            .receive()
+            .map_err(ice(format!("receive on {}", self.name)))?
+            .map(|s| *s.payload()))
+    }
+
+    /// Waits a little for a message (the strategy's one wait), without returning it.
+    fn idle(&self, wait: WaitStrategy, spins: &mut u32) {
+        match wait {
+            WaitStrategy::Spin => std::hint::spin_loop(),
+            WaitStrategy::SpinThenYield => {
+                *spins += 1;
+                if *spins > 200 {
+                    std::thread::yield_now();
+                } else {
+                    std::hint::spin_loop();
+                }
+            }
+            WaitStrategy::Event => {
+                if let Some(l) = &self.listener {
+                    // Drain the notifications; a missed one only costs the 1 ms timeout.
+                    let _ = l.timed_wait(|_| {}, Duration::from_millis(1));
+                }
+            }
+        }
+    }
+}
+
+/// A publisher of byte strings (the run's summary JSON), up to [`MAX_SLICE_BYTES`].
+pub struct SliceOutbox {
+    publisher: Publisher<ipc::Service, [u8], ()>,
+    name: String,
+}
+
+/// The largest byte string a [`SliceOutbox`] sends.
+pub const MAX_SLICE_BYTES: usize = 4 << 20;
+
+impl SliceOutbox {
+    /// Sends `bytes`.
+    pub fn send(&self, bytes: &[u8]) -> Result<usize, IpcError> {
+        let sample = self
+            .publisher
+            .loan_slice_uninit(bytes.len())
+            .map_err(ice(format!("loan on {}", self.name)))?;
+        sample
+            .write_from_slice(bytes)
+            .send()
+            .map_err(ice(format!("send on {}", self.name)))
+    }
+}
+
+/// A subscriber of byte strings.
+pub struct SliceInbox {
+    subscriber: Subscriber<ipc::Service, [u8], ()>,
+    name: String,
+}
+
+impl SliceInbox {
+    /// The next byte string, if one is there.
+    pub fn try_receive(&self) -> Result<Option<Vec<u8>>, IpcError> {
+        Ok(self
+            .subscriber
+            .receive()
+            .map_err(ice(format!("receive on {}", self.name)))?
+            .map(|s| s.payload().to_vec()))
+    }
+}
+
+/// One process's attachment to a run: its iceoryx2 node, the status service, the options.
+pub struct Link {
+    node: Node<ipc::Service>,
+    options: IpcOptions,
+    me: Peer,
+    status_out: Outbox<Status>,
+    status_in: Inbox<Status>,
+    /// The supervisor reported this peer lost.
+    fault: Option<Peer>,
+    /// Peers seen alive (their nodes listed).
+    seen: Vec<Peer>,
+}
+
+/// The node name of `peer` in the run `run_id`.
+pub fn node_name(run_id: &str, peer: Peer) -> String {
+    format!("hil/{run_id}/{}", peer.name())
+}
+
+impl Link {
+    /// Joins the run of `options` as `me`: removes what dead nodes of earlier runs left,
+    /// creates the node and the status ports.
+    pub fn new(options: &IpcOptions, me: Peer) -> Result<Self, IpcError> {
+        let id = &options.run_id;
+        if id.is_empty()
+            || id.len() > 64
+            || !id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
+            return Err(IpcError::BadRunId(id.clone()));
+        }
+        set_log_level(LogLevel::Error);
+        let name: NodeName = node_name(id, me)
+            .as_str()
+            .try_into()
+            .map_err(ice("node name"))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(ice("create node"))?;
+        node.try_cleanup_dead_nodes();
+        let status_out = Self::outbox_of(&node, options, "status", 16)?;
+        let status_in = Self::inbox_of(&node, options, "status", 64)?;
+        Ok(Self {
+            node,
+            options: options.clone(),
+            me,
+            status_out,
+            status_in,
+            fault: None,
+            seen: Vec::new(),
+        })
+    }
+
+    /// This process.
+    pub fn me(&self) -> Peer {
+        self.me
+    }
+
+    /// The options.
+    pub fn options(&self) -> &IpcOptions {
+        &self.options
+    }
+
+    fn service_name(options: &IpcOptions, topic: &str) -> Result<ServiceName, IpcError> {
+        format!("hil/{}/{topic}", options.run_id)
+            .as_str()
+            .try_into()
+            .map_err(ice(format!("service name {topic}")))
+    }
+
+    fn pubsub<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        node: &Node<ipc::Service>,
+        options: &IpcOptions,
+        topic: &str,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError>
+    {
+        node.service_builder(&Self::service_name(options, topic)?)
+            .publish_subscribe::<T>()
+            .max_publishers(8)
+            .max_subscribers(8)
+            .max_nodes(8)
+            .subscriber_max_buffer_size(256)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(ice(format!("open service {topic}")))
+    }
+
+    fn event(
+        node: &Node<ipc::Service>,
+        options: &IpcOptions,
+        topic: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+        node.service_builder(&Self::service_name(options, &format!("{topic}/event"))?)
+            .event()
+            .max_notifiers(8)
+            .max_listeners(8)
+            .max_nodes(8)
+            .open_or_create()
+            .map_err(ice(format!("open event service {topic}")))
+    }
+
+    fn outbox_of<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        node: &Node<ipc::Service>,
+        options: &IpcOptions,
+        topic: &str,
+        loans: usize,
+    ) -> Result<Outbox<T>, IpcError> {
+        let publisher = Self::pubsub::<T>(node, options, topic)?
+            .publisher_builder()
+            .max_loaned_samples(loans.max(1))
+            .create()
+            .map_err(ice(format!("publisher {topic}")))?;
+        let notifier = match options.wait {
+            WaitStrategy::Event => Some(
+                Self::event(node, options, topic)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(ice(format!("notifier {topic}")))?,
+            ),
+            _ => None,
+        };
+        Ok(Outbox {
+            publisher,
+            notifier,
+            name: topic.to_string(),
+        })
+    }
+
+    fn inbox_of<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        node: &Node<ipc::Service>,
+        options: &IpcOptions,
+        topic: &str,
+        buffer: usize,
+    ) -> Result<Inbox<T>, IpcError> {
+        let subscriber = Self::pubsub::<T>(node, options, topic)?
+            .subscriber_builder()
+            .buffer_size(buffer.clamp(1, 256))
+            .create()
+            .map_err(ice(format!("subscriber {topic}")))?;
+        let listener = match options.wait {
+            WaitStrategy::Event => Some(
+                Self::event(node, options, topic)?
+                    .listener_builder()
+                    .create()
+                    .map_err(ice(format!("listener {topic}")))?,
+            ),
+            _ => None,
+        };
+        Ok(Inbox {
+            subscriber,
+            listener,
+            name: topic.to_string(),
+        })
+    }
+
+    /// A publisher on `topic` of this run.
+    pub fn outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<Outbox<T>, IpcError> {
+        Self::outbox_of(&self.node, &self.options, topic, 4)
+    }
+
+    /// A subscriber on `topic` of this run, holding up to `buffer` messages.
+    pub fn inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+        buffer: usize,
+    ) -> Result<Inbox<T>, IpcError> {
+        Self::inbox_of(&self.node, &self.options, topic, buffer)
+    }
+
+    fn slices(
+        &self,
+        topic: &str,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>, IpcError>
+    {
+        self.node
+            .service_builder(&Self::service_name(&self.options, topic)?)
+            .publish_subscribe::<[u8]>()
+            .max_publishers(4)
+            .max_subscribers(8)
+            .max_nodes(8)
+            .subscriber_max_buffer_size(4)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ice(format!("open service {topic}")))
+    }
+
+    /// A publisher of byte strings on `topic`.
+    pub fn slice_outbox(&self, topic: &str) -> Result<SliceOutbox, IpcError> {
+        let publisher = self
+            .slices(topic)?
+            .publisher_builder()
+            .initial_max_slice_len(MAX_SLICE_BYTES)
+            .create()
+            .map_err(ice(format!("publisher {topic}")))?;
+        Ok(SliceOutbox {
+            publisher,
+            name: topic.to_string(),
+        })
+    }
+
+    /// A subscriber of byte strings on `topic`.
+    pub fn slice_inbox(&self, topic: &str) -> Result<SliceInbox, IpcError> {
+        let subscriber = self
+            .slices(topic)?
+            .subscriber_builder()
+            .buffer_size(4)
+            .create()
+            .map_err(ice(format!("subscriber {topic}")))?;
+        Ok(SliceInbox {
+            subscriber,
+            name: topic.to_string(),
+        })
+    }
+
+    /// Publishes this process's status.
+    pub fn status(&self, state: u32, tick: u64, fault: Option<Peer>) -> Result<(), IpcError> {
+        let code = |p: Peer| Peer::ALL.iter().position(|q| *q == p).unwrap_or(0) as u32;
+        self.status_out
+            .send(Status {
+                header: wire::Header::new(0, 0),
+                process: code(self.me),
+                state,
+                tick,
+                fault_process: fault.map_or(u32::MAX, code),
+                pid: std::process::id(),
+            })
+            .map(|_| ())
+    }
+
+    /// Reads the status messages that arrived; the statuses of others go to `seen`. Returns
+    /// the first fault the supervisor reported.
+    pub fn poll_status(&mut self, mut seen: impl FnMut(&Status)) -> Result<Option<Peer>, IpcError> {
+        while let Some(s) = self.status_in.try_receive()? {
+            if s.state == wire::state::FAULT && s.fault_process != u32::MAX && self.fault.is_none() {
+                self.fault = Some(wire::peer_of(s.fault_process));
+            }
+            seen(&s);
+        }
+        Ok(self.fault)
+    }
+
+    /// The first of `peers` whose node is dead (or gone after it was seen alive).
+    pub fn dead_peer(&mut self, peers: &[Peer]) -> Option<Peer> {
+        let mut alive = Vec::new();
+        let mut dead = Vec::new();
+        let names: Vec<(Peer, String)> = peers
+            .iter()
+            .map(|p| (*p, node_name(&self.options.run_id, *p)))
+            .collect();
+        let _ = Node::<ipc::Service>::list(self.node.config(), |state| {
+            let (details, is_dead) = match &state {
+                NodeState::Alive(v) => (v.details().clone(), false),
+                NodeState::Dead(v) => (v.details().clone(), true),
+                _ => (None, false),
+            };
+            if let Some(d) = details {
+                for (p, n) in &names {
+                    if d.name().as_str() == n {
+                        if is_dead {
+                            dead.push(*p);
+                        } else {
+                            alive.push(*p);
+                        }
+                    }
+                }
+            }
+            CallbackProgression::Continue
+        });
+        for p in &alive {
+            if !self.seen.contains(p) {
+                self.seen.push(*p);
+            }
+        }
+        dead.first().copied().or_else(|| {
+            peers
+                .iter()
+                .find(|p| self.seen.contains(p) && !alive.contains(p))
+                .copied()
+        })
+    }
+
+    /// True once the user asked the process to end (Ctrl-C, SIGTERM).
+    pub fn interrupted(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+
+    /// Waits for the next message on `inbox` from `from` that `accept` takes (others are
+    /// dropped: stale replies of an earlier exchange); see [`Link::wait_poll`].
+    pub fn wait_for<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &mut self,
+        inbox: &Inbox<T>,
+        from: Peer,
+        watch: &[Peer],
+        mut accept: impl FnMut(&T) -> bool,
+    ) -> Result<T, IpcError> {
+        self.wait_poll(inbox, from, watch, || {
+            while let Some(m) = inbox.try_receive()? {
+                if accept(&m) {
+                    return Ok(Some(m));
+                }
+            }
+            Ok(None)
+        })
+    }
+
+    /// Waits until `poll` returns something, idling on `inbox`'s strategy between polls.
+    /// While it waits, it checks every 5 ms that `from` (and `watch`) are alive, that the
+    /// supervisor reported no fault and that the user did not interrupt, and it gives up
+    /// after the peer timeout.
+    pub fn wait_poll<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, R>(
+        &mut self,
+        inbox: &Inbox<T>,
+        from: Peer,
+        watch: &[Peer],
+        mut poll: impl FnMut() -> Result<Option<R>, IpcError>,
+    ) -> Result<R, IpcError> {
+        let start = Instant::now();
+        let mut last_check = start;
+        let mut spins = 0;
+        let timeout = Duration::from_secs_f64(self.options.peer_timeout_s);
+        loop {
+            if let Some(r) = poll()? {
+                return Ok(r);
+            }
+            let now = Instant::now();
+            if now.duration_since(last_check) >= Duration::from_millis(5) {
+                last_check = now;
+                if let Some(p) = self.poll_status(|_| {})? {
+                    return Err(IpcError::PeerLost {
+                        peer: p,
+                        why: "the supervisor reported it lost".into(),
+                    });
+                }
+                let mut peers = vec![from];
+                peers.extend_from_slice(watch);
+                if let Some(p) = self.dead_peer(&peers) {
+                    return Err(IpcError::PeerLost {
+                        peer: p,
+                        why: "its node is dead".into(),
+                    });
+                }
+                if self.interrupted() {
+                    return Err(IpcError::Interrupted);
+                }
+                if now.duration_since(start) >= timeout {
+                    return Err(IpcError::PeerLost {
+                        peer: from,
+                        why: format!(
+                            "no answer for {:.1} s (--peer-timeout-s)",
+                            self.options.peer_timeout_s
+                        ),
+                    });
+                }
+            }
+            inbox.idle(self.options.wait, &mut spins);
+        }
+    }
+
+    /// The hello of a connection: sends `msg` on `out` every 20 ms until `inbox` has the
+    /// reply `accept` takes (the peer may still be creating its ports), or the peer timeout.
+    pub fn hello<Q, R>(
+        &self,
+        out: &Outbox<Q>,
+        msg: Q,
+        inbox: &Inbox<R>,
+        peer: Peer,
+        accept: impl Fn(&R) -> bool,
+    ) -> Result<R, IpcError>
+    where
+        Q: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+        R: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+    {
+        let deadline = Instant::now() + Duration::from_secs_f64(self.options.peer_timeout_s);
+        loop {
+            out.send(msg)?;
+            for _ in 0..20 {
+                std::thread::sleep(Duration::from_millis(1));
+                while let Some(r) = inbox.try_receive()? {
+                    if accept(&r) {
+                        return Ok(r);
+                    }
+                }
+            }
+            if Instant::now() > deadline {
+                return Err(IpcError::PeerLost {
+                    peer,
+                    why: format!(
+                        "no answer to the hello within {:.1} s (--peer-timeout-s)",
+                        self.options.peer_timeout_s
+                    ),
+                });
+            }
+            if self.interrupted() {
+                return Err(IpcError::Interrupted);
+            }
+        }
+    }
+
+    /// Checks a hello's layout version.
+    pub fn check_layout(&self, peer: Peer, header: &wire::Header) -> Result<(), IpcError> {
+        if header.layout_version != LAYOUT_VERSION {
+            return Err(IpcError::LayoutMismatch {
+                peer,
+                me: self.me,
+                theirs: header.layout_version,
+                ours: LAYOUT_VERSION,
+            });
+        }
+        Ok(())
+    }
+}

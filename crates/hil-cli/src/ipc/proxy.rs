@@ -1,0 +1,290 @@
+//! The transfer process's view of its peers: a [`transfer::Bench`] and a
+//! [`transfer::NumericalModel`] whose calls are requests to the bench and model processes.
+//!
+//! Both are lockstep: a call sends the request and waits for the reply of the same sequence
+//! number, so the loop over them ([`transfer::HilLoop`]) computes exactly what it computes
+//! over the in-process bench and model.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use transfer::{Bench, BenchError, LegCommands, ModelFault, NumericalModel, Peer, SensorFrame};
+use vpp_model::{GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegPhase, Sample};
+
+use super::wire::{self, kind, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
+use super::{Inbox, IpcError, Link, Outbox};
+
+/// The link shared by the proxies of one process (one node, one status service).
+pub type SharedLink = Rc<RefCell<Link>>;
+
+/// The topic names of the run's services.
+pub mod topic {
+    /// Transfer -> bench.
+    pub const BENCH_REQUEST: &str = "bench/request";
+    /// Bench -> transfer.
+    pub const BENCH_REPLY: &str = "bench/reply";
+    /// Transfer -> model.
+    pub const MODEL_REQUEST: &str = "model/request";
+    /// Model -> transfer.
+    pub const MODEL_REPLY: &str = "model/reply";
+    /// Transfer -> recorder.
+    pub const RECORD_TICK: &str = "record/tick";
+    /// Recorder -> transfer: acknowledged ticks.
+    pub const RECORD_ACK: &str = "record/ack";
+    /// Transfer -> recorder and supervisor: the run's end.
+    pub const RUN_END: &str = "run/end";
+}
+
+/// The bench process, seen from the transfer process.
+pub struct RemoteBench {
+    link: SharedLink,
+    request: Outbox<BenchRequest>,
+    reply: Inbox<BenchReply>,
+    commands: LegCommands,
+    frame: SensorFrame,
+    base_tick_s: f64,
+    seq: u64,
+    lost: Option<IpcError>,
+}
+
+impl RemoteBench {
+    /// Connects to the bench process: hello, layout check, its current frame.
+    pub fn connect(link: SharedLink) -> Result<Self, IpcError> {
+        let (request, reply) = {
+            let l = link.borrow();
+            (
+                l.outbox::<BenchRequest>(topic::BENCH_REQUEST)?,
+                l.inbox::<BenchReply>(topic::BENCH_REPLY, 16)?,
+            )
+        };
+        let mut b = Self {
+            link,
+            request,
+            reply,
+            commands: LegCommands::default(),
+            frame: SensorFrame::default(),
+            base_tick_s: transfer::BASE_TICK_S,
+            seq: 0,
+            lost: None,
+        };
+        let r = b.exchange(kind::HELLO, true)?;
+        b.link.borrow().check_layout(Peer::Bench, &r.header)?;
+        b.frame = r.frame;
+        b.base_tick_s = r.base_tick_s;
+        Ok(b)
+    }
+
+    /// Sends a request of `kind` and waits for its reply; with `repeat`, as a hello
+    /// ([`Link::hello`]).
+    fn exchange(&mut self, kind: u32, repeat: bool) -> Result<BenchReply, IpcError> {
+        self.seq += 1;
+        let seq = self.seq;
+        let msg = BenchRequest {
+            header: Header::new(kind, seq),
+            commands: self.commands,
+        };
+        self.request.send(msg)?;
+        if repeat {
+            return self
+                .link
+                .borrow()
+                .hello(&self.request, msg, &self.reply, Peer::Bench, |r| {
+                    r.header.seq == seq
+                });
+        }
+        self.link
+            .borrow_mut()
+            .wait_for(&self.reply, Peer::Bench, &[], |r| r.header.seq == seq)
+    }
+
+    /// Asks the bench process to end.
+    pub fn shutdown(&mut self) {
+        self.seq += 1;
+        let _ = self.request.send(BenchRequest {
+            header: Header::new(kind::SHUTDOWN, self.seq),
+            commands: LegCommands::default(),
+        });
+    }
+
+    /// The error that lost the bench, if it was lost.
+    pub fn lost(&self) -> Option<&IpcError> {
+        self.lost.as_ref()
+    }
+}
+
+impl Bench for RemoteBench {
+    fn apply_leg_commands(&mut self, commands: &LegCommands) -> Result<(), BenchError> {
+        if let Some((leg, value)) = commands
+            .force_n
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(BenchError::NonFiniteCommand { leg, value: *value });
+        }
+        self.commands = *commands;
+        Ok(())
+    }
+
+    fn step(&mut self) -> Result<(), BenchError> {
+        if self.lost.is_some() {
+            return Err(BenchError::Hardware("the bench process is lost".into()));
+        }
+        let r = match self.exchange(kind::STEP, false) {
+            Ok(r) => r,
+            Err(e) => {
+                let text = e.to_string();
+                self.lost = Some(e);
+                return Err(BenchError::Hardware(text));
+            }
+        };
+        self.frame = r.frame;
+        match r.error {
+            wire::bench_error::NONE => Ok(()),
+            wire::bench_error::NON_FINITE_COMMAND => Err(BenchError::NonFiniteCommand {
+                leg: r.error_leg as usize,
+                value: r.error_value,
+            }),
+            wire::bench_error::DIVERGED => Err(BenchError::Diverged {
+                tick: r.frame.tick,
+                what: "reported by the bench process".into(),
+            }),
+            _ => Err(BenchError::Hardware("reported by the bench process".into())),
+        }
+    }
+
+    fn read_frame(&self) -> SensorFrame {
+        self.frame
+    }
+
+    fn base_tick_s(&self) -> f64 {
+        self.base_tick_s
+    }
+}
+
+/// The model process, seen from the transfer process.
+pub struct RemoteModel {
+    link: SharedLink,
+    request: Outbox<ModelRequest>,
+    reply: Inbox<ModelReply>,
+    state: wire::ModelState,
+    time_step_s: f64,
+    body_weight_n: f64,
+    seq: u64,
+    lost: Option<IpcError>,
+}
+
+impl RemoteModel {
+    /// Connects to the model process (hello, layout check, its start state). `time_step_s`
+    /// and `body_weight_n` are those of the run's model config.
+    pub fn connect(link: SharedLink, time_step_s: f64, body_weight_n: f64) -> Result<Self, IpcError> {
+        let (request, reply) = {
+            let l = link.borrow();
+            (
+                l.outbox::<ModelRequest>(topic::MODEL_REQUEST)?,
+                l.inbox::<ModelReply>(topic::MODEL_REPLY, 16)?,
+            )
+        };
+        let mut m = Self {
+            link,
+            request,
+            reply,
+            state: wire::ModelState::default(),
+            time_step_s,
+            body_weight_n,
+            seq: 0,
+            lost: None,
+        };
+        m.seq += 1;
+        let seq = m.seq;
+        let hello = ModelRequest {
+            header: Header::new(kind::HELLO, seq),
+            wrench: InterfaceWrench::default(),
+        };
+        let r = m
+            .link
+            .borrow()
+            .hello(&m.request, hello, &m.reply, Peer::Model, |r| r.header.seq == seq)?;
+        m.link.borrow().check_layout(Peer::Model, &r.header)?;
+        m.state = r.state;
+        Ok(m)
+    }
+
+    /// Asks the model process to end.
+    pub fn shutdown(&mut self) {
+        self.seq += 1;
+        let _ = self.request.send(ModelRequest {
+            header: Header::new(kind::SHUTDOWN, self.seq),
+            wrench: InterfaceWrench::default(),
+        });
+    }
+
+    /// The error that lost the model, if it was lost.
+    pub fn lost(&self) -> Option<&IpcError> {
+        self.lost.as_ref()
+    }
+}
+
+impl NumericalModel for RemoteModel {
+    fn tick(&self) -> u64 {
+        self.state.tick
+    }
+
+    fn time_step_s(&self) -> f64 {
+        self.time_step_s
+    }
+
+    fn body_weight_n(&self) -> f64 {
+        self.body_weight_n
+    }
+
+    fn interface_command(&self) -> InterfaceCommand {
+        self.state.command
+    }
+
+    fn phase(&self, leg: Leg) -> LegPhase {
+        self.state.phase(leg)
+    }
+
+    fn has_fallen(&self) -> bool {
+        self.state.fallen == 1
+    }
+
+    fn step_into(
+        &mut self,
+        input: &InterfaceWrench,
+        out: &mut Sample,
+    ) -> Result<[Option<GaitEvent>; 4], ModelFault> {
+        if self.lost.is_some() {
+            return Err(ModelFault::Lost(Peer::Model));
+        }
+        self.seq += 1;
+        let seq = self.seq;
+        let sent = self.request.send(ModelRequest {
+            header: Header::new(kind::STEP, seq),
+            wrench: *input,
+        });
+        let r = sent.and_then(|_| {
+            self.link
+                .borrow_mut()
+                .wait_for(&self.reply, Peer::Model, &[], |r| r.header.seq == seq)
+        });
+        let r = match r {
+            Ok(r) => r,
+            Err(e) => {
+                let peer = match &e {
+                    IpcError::PeerLost { peer, .. } => *peer,
+                    _ => Peer::Model,
+                };
+                self.lost = Some(e);
+                return Err(ModelFault::Lost(peer));
+            }
+        };
+        self.state = r.state;
+        if let Some(e) = r.state.error() {
+            return Err(ModelFault::Step(e));
+        }
+        *out = r.sample;
+        Ok(wire::decode_events(&r.events))
+    }
+}

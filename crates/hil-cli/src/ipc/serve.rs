@@ -1,0 +1,650 @@
+//! The bodies of the run's processes: `hil-cli model`, `hil-cli bench-driver`,
+//! `hil-cli record` serve requests until the transfer process ends the run;
+//! `hil-cli transfer` drives the run ([`run_transfer`]).
+//!
+//! Fault paths (a peer died or stopped answering, [`IpcError::PeerLost`]):
+//! - the bench process parks the platform on its own when the transfer process is lost
+//!   ([`transfer::park`] with a controller of its own) and reports `safe`;
+//! - the model process reports `safe` and ends (there is nothing to park);
+//! - the transfer process stops the run with [`StopReason::PeerLost`] within two control
+//!   ticks of the loss, parks through the bench if the bench is alive, and ends the
+//!   recording;
+//! - the recorder closes the file with everything it received and the fault in the summary.
+
+use std::cell::{Cell, RefCell};
+use std::path::PathBuf;
+use std::rc::Rc;
+
+use serde::{Deserialize, Serialize};
+use stewart::{FkSettings, Geometry, PlatformController};
+use transfer::{Bench, HilLoop, Peer, PlatformLoop, StopReason, SupervisorState};
+use virtual_bench::VirtualBench;
+use vpp_model::sim::StopRule;
+use vpp_model::{Model, ModelKind, Sample};
+
+use super::proxy::{topic, RemoteBench, RemoteModel};
+use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
+use super::wire::{Status, TickRecord, WireSupervisor};
+use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
+use crate::record::{Overflow, RecordError, Recorder};
+use crate::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
+use crate::run_config::RunConfig;
+
+/// Why a process of a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The coupling failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// The run could not be built or started.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The bench config was refused.
+    #[error("bench: {0}")]
+    Bench(#[from] virtual_bench::ConfigError),
+    /// The platform config was refused.
+    #[error("platform: {0}")]
+    Platform(#[from] stewart::PlatformError),
+    /// The model config was refused.
+    #[error(transparent)]
+    Model(#[from] vpp_model::ParamError),
+    /// The recording failed.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// Writing the CSV trace failed.
+    #[error("cannot write the CSV trace {path}: {source}")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// How a serving process ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ended {
+    /// The transfer process ended the run.
+    Done,
+    /// A peer was lost; the process went to its safe state.
+    Safe {
+        /// The lost peer.
+        lost: Peer,
+        /// Why it is taken as lost.
+        why: String,
+        /// The process's tick when it noticed.
+        tick: u64,
+        /// Bench only: whether the platform parked.
+        parked: Option<bool>,
+    },
+}
+
+fn lost_of(e: IpcError, tick: u64) -> Result<Ended, ServeError> {
+    match e {
+        IpcError::PeerLost { peer, why } => Ok(Ended::Safe {
+            lost: peer,
+            why,
+            tick,
+            parked: None,
+        }),
+        IpcError::Interrupted => Ok(Ended::Safe {
+            lost: Peer::Supervisor,
+            why: "interrupted".into(),
+            tick,
+            parked: None,
+        }),
+        e => Err(e.into()),
+    }
+}
+
+/// The bench process: the virtual bench of `config`, stepped on the transfer process's
+/// requests. Parks on its own if the transfer process is lost.
+pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
+    let mut link = Link::new(options, Peer::Bench)?;
+    let mut bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+    let requests = link.inbox::<BenchRequest>(topic::BENCH_REQUEST, 16)?;
+    let replies = link.outbox::<BenchReply>(topic::BENCH_REPLY)?;
+    let hanging = bench.read_frame().wrench.force_n;
+    link.status(state::READY, 0, None)?;
+    loop {
+        let tick = bench.read_frame().tick;
+        let req = match link.wait_for(&requests, Peer::Transfer, &[], |_| true) {
+            Ok(r) => r,
+            Err(e) => {
+                let ended = lost_of(e, tick)?;
+                let parked = park_alone(bench, config, hanging)?;
+                let ended = match ended {
+                    Ended::Safe { lost, why, tick, .. } => Ended::Safe {
+                        lost,
+                        why,
+                        tick,
+                        parked: Some(parked),
+                    },
+                    d => d,
+                };
+                if let Ended::Safe { lost, tick, .. } = &ended {
+                    link.status(state::SAFE, *tick, Some(*lost))?;
+                }
+                return Ok(ended);
+            }
+        };
+        let mut reply = BenchReply {
+            header: Header::new(req.header.kind, req.header.seq),
+            base_tick_s: bench.base_tick_s(),
+            ..Default::default()
+        };
+        match req.header.kind {
+            kind::HELLO => link.check_layout(Peer::Transfer, &req.header)?,
+            kind::STEP => {
+                let r = bench
+                    .apply_leg_commands(&req.commands)
+                    .and_then(|()| bench.step());
+                match r {
+                    Ok(()) => {}
+                    Err(transfer::BenchError::NonFiniteCommand { leg, value }) => {
+                        reply.error = wire::bench_error::NON_FINITE_COMMAND;
+                        reply.error_leg = leg as u32;
+                        reply.error_value = value;
+                    }
+                    Err(transfer::BenchError::Diverged { .. }) => {
+                        reply.error = wire::bench_error::DIVERGED;
+                    }
+                    Err(transfer::BenchError::Hardware(_)) => {
+                        reply.error = wire::bench_error::HARDWARE;
+                    }
+                }
+            }
+            _ => {
+                link.status(state::DONE, tick, None)?;
+                return Ok(Ended::Done);
+            }
+        }
+        reply.frame = bench.read_frame();
+        replies.send(reply)?;
+    }
+}
+
+/// The bench's own park after the transfer process was lost: a controller of its own, started
+/// at the measured pose, drives the platform to its neutral pose (within the limiter's limits)
+/// until it rests there with the foot unloaded (the sensor back at its reading before the run).
+fn park_alone(
+    bench: VirtualBench,
+    config: &RunConfig,
+    hanging_n: [f64; 3],
+) -> Result<bool, ServeError> {
+    let geometry = Geometry::new(&config.platform.geometry, &config.platform.legs)
+        .map_err(stewart::PlatformError::from)?;
+    let neutral = geometry.neutral_pose();
+    let frame = bench.read_frame();
+    let pose = geometry
+        .forward_kinematics(&frame.leg_length_m, &neutral, &FkSettings::default())
+        .map(|f| f.pose)
+        .unwrap_or(neutral);
+    let controller = PlatformController::new(&config.platform, &pose)?;
+    let mut platform = PlatformLoop::new(
+        bench,
+        controller,
+        u64::from(config.transfer.control_period_ticks),
+    );
+    let threshold_n = config.transfer.contact.off_threshold_n;
+    let parked = transfer::park(&mut platform, &neutral, &config.transfer.safety, |f| {
+        let d: f64 = (0..3)
+            .map(|i| (f.wrench.force_n[i] - hanging_n[i]).powi(2))
+            .sum();
+        d.sqrt() < threshold_n
+    });
+    Ok(parked.is_some())
+}
+
+/// The model process: the amputee model of `config`, stepped on the transfer process's
+/// requests.
+pub fn serve_model(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
+    let mut link = Link::new(options, Peer::Model)?;
+    let mut model = Model::new(&config.model, ModelKind::Amputee)?;
+    let requests = link.inbox::<ModelRequest>(topic::MODEL_REQUEST, 16)?;
+    let replies = link.outbox::<ModelReply>(topic::MODEL_REPLY)?;
+    link.status(state::READY, 0, None)?;
+    let mut reply = ModelReply::default();
+    loop {
+        let req = match link.wait_for(&requests, Peer::Transfer, &[], |_| true) {
+            Ok(r) => r,
+            Err(e) => {
+                let ended = lost_of(e, model.tick())?;
+                if let Ended::Safe { lost, tick, .. } = &ended {
+                    link.status(state::SAFE, *tick, Some(*lost))?;
+                }
+                return Ok(ended);
+            }
+        };
+        reply.header = Header::new(req.header.kind, req.header.seq);
+        match req.header.kind {
+            kind::HELLO => {
+                link.check_layout(Peer::Transfer, &req.header)?;
+                reply.sample = Sample::default();
+                reply.events = Default::default();
+                reply.state = wire::ModelState::of(&model, None);
+            }
+            kind::STEP => match model.step_into(&req.wrench, &mut reply.sample) {
+                Ok(events) => {
+                    reply.events = wire::encode_events(&events);
+                    reply.state = wire::ModelState::of(&model, None);
+                }
+                Err(e) => {
+                    reply.events = Default::default();
+                    reply.state = wire::ModelState::of(&model, Some(&e));
+                }
+            },
+            _ => {
+                link.status(state::DONE, model.tick(), None)?;
+                return Ok(Ended::Done);
+            }
+        }
+        replies.send(reply)?;
+    }
+}
+
+/// The end of a run, transfer -> recorder (JSON on the `run/end` service).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunEnd {
+    /// The supervisor's end state.
+    pub supervisor: WireSupervisor,
+    /// The run's summary JSON.
+    pub summary: serde_json::Value,
+}
+
+/// What the recorder writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordArgs {
+    /// The MCAP file (`None`: no recording).
+    pub out: Option<PathBuf>,
+    /// The CSV trace.
+    pub csv: Option<PathBuf>,
+    /// Strides of the run (the file's description).
+    pub strides: u32,
+}
+
+/// The recorder process: writes every tick the transfer process sends (MCAP and CSV, the
+/// same writers as an in-process run) and acknowledges it. Returns how it ended and the line
+/// to print.
+pub fn serve_recorder(
+    options: &IpcOptions,
+    config: &RunConfig,
+    args: &RecordArgs,
+) -> Result<(Ended, String), ServeError> {
+    let mut link = Link::new(options, Peer::Recorder)?;
+    let ticks = link.inbox::<TickRecord>(topic::RECORD_TICK, 256)?;
+    let acks = link.outbox::<Status>(topic::RECORD_ACK)?;
+    let end = link.slice_inbox(topic::RUN_END)?;
+    let mut recorder = match &args.out {
+        Some(out) => {
+            let (info, scene) = crate::record::for_run(config, args.strides)?;
+            Some(Recorder::start(out, &info, Some(scene), Overflow::Wait)?)
+        }
+        None => None,
+    };
+    let mut csv = match &args.csv {
+        Some(path) => {
+            let mut f = crate::output::AtomicFile::create(path).map_err(|source| {
+                ServeError::Csv {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
+            crate::trace::write_hil_header(f.writer()).map_err(|source| ServeError::Csv {
+                path: path.clone(),
+                source,
+            })?;
+            Some((f, path.clone()))
+        }
+        None => None,
+    };
+    link.status(state::READY, 0, None)?;
+    let mut last_tick = 0;
+    let mut received = 0u64;
+    let mut csv_error = None;
+    let outcome: Result<RunEnd, IpcError> = loop {
+        let got = link.wait_poll(&ticks, Peer::Transfer, &[], || {
+            if let Some(t) = ticks.try_receive()? {
+                return Ok(Some(Ok(t)));
+            }
+            Ok(end.try_receive()?.map(Err))
+        });
+        match got {
+            Ok(Ok(t)) => {
+                received += 1;
+                last_tick = t.sample.tick;
+                t.with_tick(|h| {
+                    if let Some(r) = recorder.as_mut() {
+                        r.hil_tick(h);
+                    }
+                    if let (Some((f, _)), None) = (csv.as_mut(), csv_error.as_ref()) {
+                        if let Err(e) = crate::trace::write_hil_row(f.writer(), h) {
+                            csv_error = Some(e);
+                        }
+                    }
+                });
+                acks.send(Status {
+                    header: Header::new(0, t.header.seq),
+                    tick: t.header.seq,
+                    ..Default::default()
+                })?;
+            }
+            Ok(Err(bytes)) => match serde_json::from_slice::<RunEnd>(&bytes) {
+                Ok(e) => break Ok(e),
+                Err(e) => {
+                    break Err(IpcError::PeerLost {
+                        peer: Peer::Transfer,
+                        why: format!("its end message does not parse: {e}"),
+                    })
+                }
+            },
+            Err(e) => break Err(e),
+        }
+    };
+    let (supervisor, summary, ended) = match outcome {
+        Ok(e) => (e.supervisor.decode(), e.summary, Ended::Done),
+        Err(e) => {
+            let ended = lost_of(e, last_tick)?;
+            let Ended::Safe { lost, why, tick, .. } = &ended else {
+                unreachable!("lost_of gives Safe")
+            };
+            let s = SupervisorState::Stopping {
+                reason: Some(StopReason::PeerLost { process: *lost }),
+                tick: *tick,
+            };
+            let summary = serde_json::json!({
+                "fault": fault_json(*lost, why, *tick, received),
+            });
+            (s, summary, ended)
+        }
+    };
+    let mut summary = summary;
+    if let Ended::Safe { lost, why, tick, .. } = &ended {
+        summary["fault"] = fault_json(*lost, why, *tick, received);
+    }
+    let mut line = String::new();
+    if let Some(r) = recorder {
+        let path = r.path().to_path_buf();
+        let stats = r.finish(Some(&supervisor), &summary)?;
+        let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        line = format!(
+            "recorded {} ({} ticks, {} messages, {:.2} MB)\n",
+            path.display(),
+            stats.ticks,
+            stats.messages,
+            size as f64 / 1e6
+        );
+    }
+    if let Some((f, path)) = csv {
+        if let Some(source) = csv_error {
+            return Err(ServeError::Csv { path, source });
+        }
+        f.commit()
+            .map_err(|source| ServeError::Csv { path, source })?;
+    }
+    let code = if ended == Ended::Done {
+        state::DONE
+    } else {
+        state::SAFE
+    };
+    link.status(code, last_tick, None)?;
+    Ok((ended, line))
+}
+
+/// The fault record of a recording: which process was lost, when, why.
+fn fault_json(lost: Peer, why: &str, tick: u64, ticks_recorded: u64) -> serde_json::Value {
+    serde_json::json!({
+        "process": lost.name(),
+        "why": why,
+        "model_tick": tick,
+        "ticks_recorded": ticks_recorded,
+    })
+}
+
+/// What the transfer process did.
+pub struct TransferEnd {
+    /// The run's report.
+    pub report: RunReport,
+    /// The peer whose loss stopped the run, if one did.
+    pub lost: Option<(Peer, String)>,
+}
+
+/// The transfer process: connects to the bench and model processes (and the recorder when
+/// `record`), runs the HiL loop of `config` over them until `stop`, sends the end to the
+/// recorder, and ends the bench and model processes.
+pub fn run_transfer(
+    options: &IpcOptions,
+    config: &RunConfig,
+    stop: StopRule,
+    record: bool,
+) -> Result<TransferEnd, ServeError> {
+    let link = Rc::new(RefCell::new(Link::new(options, Peer::Transfer)?));
+    let ticks = link.borrow().outbox::<TickRecord>(topic::RECORD_TICK)?;
+    let acks = link.borrow().inbox::<Status>(topic::RECORD_ACK, 256)?;
+    let end = link.borrow().slice_outbox(topic::RUN_END)?;
+    let m = &config.model;
+    let mut model = RemoteModel::connect(
+        link.clone(),
+        m.integration.time_step_s,
+        m.body.mass_kg * m.body.gravity_mps2,
+    )?;
+    let mut bench = RemoteBench::connect(link.clone())?;
+    if record {
+        wait_ready(&link, Peer::Recorder)?;
+    }
+    // The mounting is the bench config's (a virtual bench built here only to read it).
+    let local = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+    let mounting = virtual_bench_mounting(&local, config);
+    drop(local);
+    let lost: Rc<Cell<Option<Peer>>> = Rc::new(Cell::new(None));
+    let why: RefCell<String> = RefCell::new(String::new());
+    let mut sent = 0u64;
+    let mut acked = 0u64;
+    let interlock_link = link.clone();
+    let interlock_lost = lost.clone();
+    let mut asked = 0u64;
+    let report = {
+        // The remote bench and model live in the loop; shut them down through their handles
+        // afterwards (the loop gives them back).
+        let hil = HilLoop::with_model(
+            ProxyModel(&mut model),
+            &config.model,
+            &config.transfer,
+            &config.platform,
+            ProxyBench(&mut bench),
+            mounting,
+            foot_geometry(&config.foot),
+        )
+        .map_err(RunError::from)?;
+        run_hil_on(
+            config,
+            hil,
+            stop,
+            false,
+            |t| {
+                if !record || lost.get().is_some() {
+                    return;
+                }
+                sent += 1;
+                if let Err(e) = ticks.send(TickRecord::of(t, sent)) {
+                    lost.set(Some(Peer::Recorder));
+                    *why.borrow_mut() = e.to_string();
+                    return;
+                }
+                // Lockstep with the recorder: at most RECORD_WINDOW_TICKS ahead of its acks.
+                while let Some(a) = acks.try_receive().ok().flatten() {
+                    acked = acked.max(a.tick);
+                }
+                if sent > acked + RECORD_WINDOW_TICKS {
+                    let need = sent - RECORD_WINDOW_TICKS;
+                    let r = link
+                        .borrow_mut()
+                        .wait_for(&acks, Peer::Recorder, &[], |a| a.tick >= need);
+                    match r {
+                        Ok(a) => acked = a.tick,
+                        Err(e) => {
+                            let peer = match &e {
+                                IpcError::PeerLost { peer, .. } => *peer,
+                                _ => Peer::Recorder,
+                            };
+                            lost.set(Some(peer));
+                            *why.borrow_mut() = e.to_string();
+                        }
+                    }
+                }
+            },
+            |_tick| {
+                if let Some(p) = interlock_lost.get() {
+                    return Some(StopReason::PeerLost { process: p });
+                }
+                asked += 1;
+                if asked % 5 == 0 {
+                    let mut l = interlock_link.borrow_mut();
+                    if let Ok(Some(p)) = l.poll_status(|_| {}) {
+                        return Some(StopReason::PeerLost { process: p });
+                    }
+                    if asked % 50 == 0 && l.interrupted() {
+                        return Some(StopReason::Interrupted);
+                    }
+                }
+                None
+            },
+        )?
+        .0
+    };
+    let mut lost_peer = lost.get().map(|p| (p, why.borrow().clone()));
+    if lost_peer.is_none() {
+        if let Some(e) = model.lost().or(bench.lost()) {
+            if let IpcError::PeerLost { peer, why } = e {
+                lost_peer = Some((*peer, why.clone()));
+            }
+        }
+    }
+    if lost_peer.is_none() {
+        if let SupervisorState::Safe {
+            reason: Some(StopReason::PeerLost { process }),
+            ..
+        }
+        | SupervisorState::ParkFailed {
+            reason: Some(StopReason::PeerLost { process }),
+            ..
+        } = report.hil.supervisor
+        {
+            lost_peer = Some((process, "the supervisor reported it lost".into()));
+        }
+    }
+    if record && lost.get() != Some(Peer::Recorder) {
+        let msg = RunEnd {
+            supervisor: WireSupervisor::encode(&report.hil.supervisor),
+            summary: report.summary_json(),
+        };
+        let bytes = serde_json::to_vec(&msg).expect("the end message serialises");
+        end.send(&bytes)?;
+        // Wait for the recorder to close its file.
+        let _ = wait_state(&link, Peer::Recorder, &[state::DONE, state::SAFE]);
+    }
+    bench.shutdown();
+    model.shutdown();
+    let tick = report.sim.outcome.ticks;
+    link.borrow().status(
+        if lost_peer.is_some() {
+            state::SAFE
+        } else {
+            state::DONE
+        },
+        tick,
+        lost_peer.as_ref().map(|(p, _)| *p),
+    )?;
+    Ok(TransferEnd {
+        report,
+        lost: lost_peer,
+    })
+}
+
+/// Waits until `peer` reported one of `states`.
+fn wait_state(link: &Rc<RefCell<Link>>, peer: Peer, states: &[u32]) -> Result<(), IpcError> {
+    let code = Peer::ALL.iter().position(|q| *q == peer).unwrap_or(0) as u32;
+    let deadline = std::time::Instant::now()
+        + std::time::Duration::from_secs_f64(link.borrow().options().peer_timeout_s);
+    loop {
+        let mut found = false;
+        link.borrow_mut().poll_status(|s| {
+            if s.process == code && states.contains(&s.state) {
+                found = true;
+            }
+        })?;
+        if found {
+            return Ok(());
+        }
+        if let Some(p) = link.borrow_mut().dead_peer(&[peer]) {
+            return Err(IpcError::PeerLost {
+                peer: p,
+                why: "its node is dead".into(),
+            });
+        }
+        if std::time::Instant::now() > deadline {
+            return Err(IpcError::PeerLost {
+                peer,
+                why: "it did not report".into(),
+            });
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+}
+
+/// Waits until `peer` reported that its ports are up.
+fn wait_ready(link: &Rc<RefCell<Link>>, peer: Peer) -> Result<(), IpcError> {
+    wait_state(link, peer, &[state::READY])
+}
+
+/// A borrowed [`RemoteModel`] as the loop's numerical model.
+struct ProxyModel<'a>(&'a mut RemoteModel);
+
+impl transfer::NumericalModel for ProxyModel<'_> {
+    fn tick(&self) -> u64 {
+        self.0.tick()
+    }
+    fn time_step_s(&self) -> f64 {
+        self.0.time_step_s()
+    }
+    fn body_weight_n(&self) -> f64 {
+        self.0.body_weight_n()
+    }
+    fn interface_command(&self) -> vpp_model::InterfaceCommand {
+        self.0.interface_command()
+    }
+    fn phase(&self, leg: vpp_model::Leg) -> vpp_model::LegPhase {
+        self.0.phase(leg)
+    }
+    fn has_fallen(&self) -> bool {
+        self.0.has_fallen()
+    }
+    fn step_into(
+        &mut self,
+        input: &vpp_model::InterfaceWrench,
+        out: &mut Sample,
+    ) -> Result<[Option<vpp_model::GaitEvent>; 4], transfer::ModelFault> {
+        self.0.step_into(input, out)
+    }
+}
+
+/// A borrowed [`RemoteBench`] as the loop's bench.
+struct ProxyBench<'a>(&'a mut RemoteBench);
+
+impl Bench for ProxyBench<'_> {
+    fn apply_leg_commands(
+        &mut self,
+        commands: &transfer::LegCommands,
+    ) -> Result<(), transfer::BenchError> {
+        self.0.apply_leg_commands(commands)
+    }
+    fn step(&mut self) -> Result<(), transfer::BenchError> {
+        self.0.step()
+    }
+    fn read_frame(&self) -> transfer::SensorFrame {
+        self.0.read_frame()
+    }
+    fn base_tick_s(&self) -> f64 {
+        self.0.base_tick_s()
+    }
+}

@@ -1,0 +1,604 @@
+//! The payloads the processes of a run exchange over iceoryx2: fixed size, `#[repr(C)]`, no
+//! pointers, sent zero-copy.
+//!
+//! Every payload starts with a [`Header`] whose `layout_version` is [`LAYOUT_VERSION`]; the
+//! first message of every connection (the hello exchange) is checked against it, so two builds
+//! whose payloads differ refuse to talk ([`crate::ipc::IpcError::LayoutMismatch`]), and
+//! iceoryx2 itself refuses to open a service whose payload type name, size or alignment
+//! differs.
+//!
+//! The bench payloads ([`BenchRequest`], [`BenchReply`]) are made of `u32`, `u64` and `f64`
+//! only ([`transfer::LegCommands`] and [`transfer::SensorFrame`] are `#[repr(C)]`): a real
+//! bench's driver, in any language, can take the bench process's place. The others carry the
+//! model's and the transfer system's own `Copy` types (plain `f64`, `u64`, `bool` and
+//! fieldless enums, no references) and are exchanged between processes of one `hil-cli` build,
+//! which the layout version pins.
+#![allow(unsafe_code)]
+
+use iceoryx2::prelude::ZeroCopySend;
+use stewart::PlatformTick;
+use transfer::{Adapted, LegCommands, Peer, SagittalPose, SensorFrame, StopReason};
+use transfer::{SupervisorState, NON_FINITE_INPUTS};
+use vpp_model::{EventKind, GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegPhase};
+use vpp_model::{Sample, StepError};
+
+/// Version of the payload layouts below; raise it whenever any of them changes.
+pub const LAYOUT_VERSION: u32 = 1;
+
+/// What a request asks for.
+pub mod kind {
+    /// Connect: reply with the current state, start nothing.
+    pub const HELLO: u32 = 1;
+    /// Do one step (bench: one base tick; model: one model tick).
+    pub const STEP: u32 = 2;
+    /// The run is over: end the process cleanly.
+    pub const SHUTDOWN: u32 = 3;
+}
+
+/// The start of every payload.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct Header {
+    /// [`LAYOUT_VERSION`] of the sender's build.
+    pub layout_version: u32,
+    /// What the message is ([`kind`] for requests).
+    pub kind: u32,
+    /// Sequence number: a reply carries its request's.
+    pub seq: u64,
+}
+
+impl Header {
+    /// A header of this build's layout.
+    pub fn new(kind: u32, seq: u64) -> Self {
+        Self {
+            layout_version: LAYOUT_VERSION,
+            kind,
+            seq,
+        }
+    }
+}
+
+/// Transfer -> bench: the leg commands to hold over the next base tick, then step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct BenchRequest {
+    /// Header; `kind` is [`kind::HELLO`], [`kind::STEP`] or [`kind::SHUTDOWN`].
+    pub header: Header,
+    /// Drive force per leg, N (applied, then one base tick, on [`kind::STEP`]).
+    pub commands: LegCommands,
+}
+
+/// Bench error codes of [`BenchReply::error`].
+pub mod bench_error {
+    /// No error.
+    pub const NONE: u32 = 0;
+    /// A command was not finite (`leg`, `value`).
+    pub const NON_FINITE_COMMAND: u32 = 1;
+    /// The bench diverged.
+    pub const DIVERGED: u32 = 2;
+    /// A hardware fault.
+    pub const HARDWARE: u32 = 3;
+}
+
+/// Bench -> transfer: the sensor frame at the end of the tick (or the current one on hello).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct BenchReply {
+    /// Header, `seq` of the request.
+    pub header: Header,
+    /// The sensor frame.
+    pub frame: SensorFrame,
+    /// [`bench_error`] code.
+    pub error: u32,
+    /// Leg of a refused command.
+    pub error_leg: u32,
+    /// Offending value.
+    pub error_value: f64,
+    /// The bench's base tick, s.
+    pub base_tick_s: f64,
+}
+
+/// Transfer -> model: the interface wrench of the tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct ModelRequest {
+    /// Header; `kind` is [`kind::HELLO`], [`kind::STEP`] or [`kind::SHUTDOWN`].
+    pub header: Header,
+    /// The interface wrench (Eq. (8), Eq. (12)).
+    pub wrench: InterfaceWrench,
+}
+
+/// A gait event on the wire: `leg` 0 none, 1 left, 2 right; `kind` 1 touch-down, 2 take-off.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct WireEvent {
+    /// Tick.
+    pub tick: u64,
+    /// 0 none, 1 left, 2 right.
+    pub leg: u32,
+    /// 1 touch-down, 2 take-off.
+    pub kind: u32,
+}
+
+/// The model's state between steps, as the transfer system reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct ModelState {
+    /// Model tick.
+    pub tick: u64,
+    /// Interface command of the current state.
+    pub command: InterfaceCommand,
+    /// Left leg: 1 in stance at `left_foot_point_x_m`, 0 in swing.
+    pub left_stance: u32,
+    /// Right leg: 1 in stance at `right_foot_point_x_m`, 0 in swing.
+    pub right_stance: u32,
+    /// Left foot point, m.
+    pub left_foot_point_x_m: f64,
+    /// Right foot point, m.
+    pub right_foot_point_x_m: f64,
+    /// 1 once fallen.
+    pub fallen: u32,
+    /// 0 ok; 1 diverged at (`error_tick`, `error_value` = time, s); 2 bad input
+    /// (`error_what` index into the wrench components, `error_value`).
+    pub error: u32,
+    /// Tick of the error.
+    pub error_tick: u64,
+    /// Value of the error.
+    pub error_value: f64,
+    /// Which wrench component was bad.
+    pub error_what: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+}
+
+/// Model -> transfer: the step's sample and events, and the new state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct ModelReply {
+    /// Header, `seq` of the request.
+    pub header: Header,
+    /// Sample of the step's start (zero on hello).
+    pub sample: Sample,
+    /// Events of the step.
+    pub events: [WireEvent; 4],
+    /// The model after the step.
+    pub state: ModelState,
+}
+
+/// Transfer -> recorder: everything one model tick of a HiL run saw and did
+/// ([`transfer::HilTick`], owned).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct TickRecord {
+    /// Header; `kind` 0.
+    pub header: Header,
+    /// The model's sample.
+    pub sample: Sample,
+    /// Gait events.
+    pub events: [WireEvent; 4],
+    /// Sensor frame.
+    pub frame: SensorFrame,
+    /// Adapted wrench.
+    pub adapted: Adapted,
+    /// Foot command, desired, limited, actual (bench frame).
+    pub poses: [SagittalPose; 4],
+    /// Force correction, N.
+    pub force_correction_n: f64,
+    /// The controller's output on control ticks.
+    pub control: Option<PlatformTick>,
+}
+
+/// The supervisor's end state on the wire (inside the run's end message, JSON).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[repr(C)]
+pub struct WireSupervisor {
+    /// 0 running, 1 stopping, 2 safe, 3 park failed.
+    pub state: u32,
+    /// Stop reason code (0: none), see [`encode_reason`].
+    pub reason: u32,
+    /// Base tick of the stop.
+    pub tick: u64,
+    /// Base tick parked.
+    pub parked_tick: u64,
+    /// Reason fields.
+    pub values: [f64; 3],
+    /// Reason index field (leg, input, process, control ticks).
+    pub index: u64,
+}
+
+/// Status codes of [`Status::state`].
+pub mod state {
+    /// Ports created, waiting for the peers.
+    pub const READY: u32 = 1;
+    /// Running.
+    pub const RUNNING: u32 = 2;
+    /// Ended normally.
+    pub const DONE: u32 = 3;
+    /// Went to its safe state after a fault.
+    pub const SAFE: u32 = 4;
+    /// A fault was detected: `fault_process` died or stopped answering.
+    pub const FAULT: u32 = 5;
+}
+
+/// Every process -> everyone: who it is, where it is (the heartbeat and fault channel).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct Status {
+    /// Header; `kind` 0.
+    pub header: Header,
+    /// Sender: index of [`Peer::ALL`].
+    pub process: u32,
+    /// [`state`] code.
+    pub state: u32,
+    /// The sender's tick (bench or model tick).
+    pub tick: u64,
+    /// With [`state::FAULT`]: the lost process, index of [`Peer::ALL`].
+    pub fault_process: u32,
+    /// Sender's process id.
+    pub pid: u32,
+}
+
+// SAFETY: every type below is `Copy`, `#[repr(C)]` or made only of `Copy` fields that hold no
+// pointer or reference (f64, u64, u32, bool, arrays, fieldless or f64/u32-carrying enums,
+// nalgebra's inline vectors and quaternions), so a byte copy in shared memory is a valid value
+// in the receiving process. The Rust-layout fields (Sample, Adapted, PlatformTick, ...) are
+// only exchanged between processes of the same build, which `LAYOUT_VERSION` and iceoryx2's
+// type-size check pin.
+macro_rules! zero_copy {
+    ($($t:ty),*) => {$(
+        unsafe impl ZeroCopySend for $t {}
+    )*};
+}
+zero_copy!(
+    BenchRequest,
+    BenchReply,
+    ModelRequest,
+    ModelReply,
+    TickRecord,
+    Status
+);
+
+/// Encodes the events of a step.
+pub fn encode_events(events: &[Option<GaitEvent>; 4]) -> [WireEvent; 4] {
+    events.map(|e| match e {
+        None => WireEvent::default(),
+        Some(e) => WireEvent {
+            tick: e.tick,
+            leg: match e.leg {
+                Leg::Left => 1,
+                Leg::Right => 2,
+            },
+            kind: match e.kind {
+                EventKind::TouchDown => 1,
+                EventKind::TakeOff => 2,
+            },
+        },
+    })
+}
+
+/// Decodes the events of a step.
+pub fn decode_events(events: &[WireEvent; 4]) -> [Option<GaitEvent>; 4] {
+    events.map(|e| {
+        let leg = match e.leg {
+            1 => Leg::Left,
+            2 => Leg::Right,
+            _ => return None,
+        };
+        let kind = match e.kind {
+            1 => EventKind::TouchDown,
+            _ => EventKind::TakeOff,
+        };
+        Some(GaitEvent {
+            tick: e.tick,
+            leg,
+            kind,
+        })
+    })
+}
+
+/// The wrench components [`StepError::BadInput`] names, in wire order.
+const WRENCH_COMPONENTS: [&str; 3] = ["force_parallel_n", "force_perpendicular_n", "moment_n_m"];
+
+impl ModelState {
+    /// The state of `model`, with the error of its last step.
+    pub fn of(model: &vpp_model::Model, error: Option<&StepError>) -> Self {
+        let phase = |leg| match model.phase(leg) {
+            LegPhase::Swing => (0, 0.0),
+            LegPhase::Stance { foot_point_x_m } => (1, foot_point_x_m),
+        };
+        let (ls, lx) = phase(Leg::Left);
+        let (rs, rx) = phase(Leg::Right);
+        let mut s = ModelState {
+            tick: model.tick(),
+            command: model.interface_command(),
+            left_stance: ls,
+            right_stance: rs,
+            left_foot_point_x_m: lx,
+            right_foot_point_x_m: rx,
+            fallen: u32::from(model.has_fallen()),
+            ..Default::default()
+        };
+        match error {
+            None => {}
+            Some(StepError::Diverged { tick, time_s }) => {
+                s.error = 1;
+                s.error_tick = *tick;
+                s.error_value = *time_s;
+            }
+            Some(StepError::BadInput { tick, what, value }) => {
+                s.error = 2;
+                s.error_tick = *tick;
+                s.error_value = *value;
+                s.error_what = WRENCH_COMPONENTS
+                    .iter()
+                    .position(|w| w == what)
+                    .unwrap_or(0) as u32;
+            }
+        }
+        s
+    }
+
+    /// The phase of `leg`.
+    pub fn phase(&self, leg: Leg) -> LegPhase {
+        let (stance, x) = match leg {
+            Leg::Left => (self.left_stance, self.left_foot_point_x_m),
+            Leg::Right => (self.right_stance, self.right_foot_point_x_m),
+        };
+        if stance == 1 {
+            LegPhase::Stance { foot_point_x_m: x }
+        } else {
+            LegPhase::Swing
+        }
+    }
+
+    /// The error of the last step, if any.
+    pub fn error(&self) -> Option<StepError> {
+        match self.error {
+            1 => Some(StepError::Diverged {
+                tick: self.error_tick,
+                time_s: self.error_value,
+            }),
+            2 => Some(StepError::BadInput {
+                tick: self.error_tick,
+                what: WRENCH_COMPONENTS[(self.error_what as usize).min(2)],
+                value: self.error_value,
+            }),
+            _ => None,
+        }
+    }
+}
+
+fn peer_code(p: Peer) -> u64 {
+    Peer::ALL.iter().position(|q| *q == p).unwrap_or(0) as u64
+}
+
+/// The process of wire code `code` (index of [`Peer::ALL`]).
+pub fn peer_of(code: u32) -> Peer {
+    Peer::ALL[(code as usize).min(Peer::ALL.len() - 1)]
+}
+
+/// Encodes a stop reason: (code, values, index).
+fn encode_reason(r: Option<StopReason>) -> (u32, [f64; 3], u64) {
+    match r {
+        None => (0, [0.0; 3], 0),
+        Some(StopReason::ForceLimit { force_n, limit_n }) => (1, [force_n, limit_n, 0.0], 0),
+        Some(StopReason::TrackingError {
+            leg,
+            error_m,
+            limit_m,
+        }) => (2, [error_m, limit_m, 0.0], leg as u64),
+        Some(StopReason::LimiterHeld { control_ticks }) => (3, [0.0; 3], control_ticks.into()),
+        Some(StopReason::NonFiniteInput { what }) => (
+            4,
+            [0.0; 3],
+            NON_FINITE_INPUTS.iter().position(|w| *w == what).unwrap_or(0) as u64,
+        ),
+        Some(StopReason::BenchFault) => (5, [0.0; 3], 0),
+        Some(StopReason::ForwardKinematics) => (6, [0.0; 3], 0),
+        Some(StopReason::ModelFell) => (7, [0.0; 3], 0),
+        Some(StopReason::ModelDiverged) => (8, [0.0; 3], 0),
+        Some(StopReason::PeerLost { process }) => (9, [0.0; 3], peer_code(process)),
+        Some(StopReason::Interrupted) => (10, [0.0; 3], 0),
+    }
+}
+
+fn decode_reason(code: u32, v: [f64; 3], index: u64) -> Option<StopReason> {
+    Some(match code {
+        1 => StopReason::ForceLimit {
+            force_n: v[0],
+            limit_n: v[1],
+        },
+        2 => StopReason::TrackingError {
+            leg: index as usize,
+            error_m: v[0],
+            limit_m: v[1],
+        },
+        3 => StopReason::LimiterHeld {
+            control_ticks: index as u32,
+        },
+        4 => StopReason::NonFiniteInput {
+            what: NON_FINITE_INPUTS[(index as usize).min(NON_FINITE_INPUTS.len() - 1)],
+        },
+        5 => StopReason::BenchFault,
+        6 => StopReason::ForwardKinematics,
+        7 => StopReason::ModelFell,
+        8 => StopReason::ModelDiverged,
+        9 => StopReason::PeerLost {
+            process: peer_of(index as u32),
+        },
+        10 => StopReason::Interrupted,
+        _ => return None,
+    })
+}
+
+impl WireSupervisor {
+    /// Encodes a supervisor state.
+    pub fn encode(s: &SupervisorState) -> Self {
+        let (state, reason, tick, parked_tick) = match *s {
+            SupervisorState::Running => (0, None, 0, 0),
+            SupervisorState::Stopping { reason, tick } => (1, reason, tick, 0),
+            SupervisorState::Safe {
+                reason,
+                tick,
+                parked_tick,
+            } => (2, reason, tick, parked_tick),
+            SupervisorState::ParkFailed { reason, tick } => (3, reason, tick, 0),
+        };
+        let (code, values, index) = encode_reason(reason);
+        Self {
+            state,
+            reason: code,
+            tick,
+            parked_tick,
+            values,
+            index,
+        }
+    }
+
+    /// Decodes it.
+    pub fn decode(&self) -> SupervisorState {
+        let reason = decode_reason(self.reason, self.values, self.index);
+        match self.state {
+            0 => SupervisorState::Running,
+            1 => SupervisorState::Stopping {
+                reason,
+                tick: self.tick,
+            },
+            2 => SupervisorState::Safe {
+                reason,
+                tick: self.tick,
+                parked_tick: self.parked_tick,
+            },
+            _ => SupervisorState::ParkFailed {
+                reason,
+                tick: self.tick,
+            },
+        }
+    }
+}
+
+impl TickRecord {
+    /// The record of one HiL tick.
+    pub fn of(t: &transfer::HilTick, seq: u64) -> Self {
+        Self {
+            header: Header::new(0, seq),
+            sample: *t.sample,
+            events: encode_events(t.events),
+            frame: *t.frame,
+            adapted: *t.adapted,
+            poses: [t.foot_command, t.foot_desired, t.foot_limited, t.foot_actual],
+            force_correction_n: t.force_correction_n,
+            control: t.control.copied(),
+        }
+    }
+
+    /// Hands the tick to `f` as a [`transfer::HilTick`].
+    pub fn with_tick<R>(&self, f: impl FnOnce(&transfer::HilTick) -> R) -> R {
+        let events = decode_events(&self.events);
+        let t = transfer::HilTick {
+            sample: &self.sample,
+            events: &events,
+            frame: &self.frame,
+            adapted: &self.adapted,
+            foot_command: self.poses[0],
+            foot_desired: self.poses[1],
+            foot_limited: self.poses[2],
+            foot_actual: self.poses[3],
+            force_correction_n: self.force_correction_n,
+            control: self.control.as_ref(),
+        };
+        f(&t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn events_round_trip() {
+        let e = [
+            Some(GaitEvent {
+                tick: 7,
+                leg: Leg::Right,
+                kind: EventKind::TouchDown,
+            }),
+            None,
+            Some(GaitEvent {
+                tick: 7,
+                leg: Leg::Left,
+                kind: EventKind::TakeOff,
+            }),
+            None,
+        ];
+        assert_eq!(decode_events(&encode_events(&e)), e);
+    }
+
+    #[test]
+    fn supervisor_states_round_trip() {
+        let reasons = [
+            None,
+            Some(StopReason::ForceLimit {
+                force_n: 1.5,
+                limit_n: 2.5,
+            }),
+            Some(StopReason::TrackingError {
+                leg: 3,
+                error_m: 0.01,
+                limit_m: 0.005,
+            }),
+            Some(StopReason::LimiterHeld { control_ticks: 9 }),
+            Some(StopReason::NonFiniteInput {
+                what: NON_FINITE_INPUTS[2],
+            }),
+            Some(StopReason::BenchFault),
+            Some(StopReason::ForwardKinematics),
+            Some(StopReason::ModelFell),
+            Some(StopReason::ModelDiverged),
+            Some(StopReason::PeerLost {
+                process: Peer::Recorder,
+            }),
+            Some(StopReason::Interrupted),
+        ];
+        for reason in reasons {
+            for s in [
+                SupervisorState::Stopping { reason, tick: 5 },
+                SupervisorState::Safe {
+                    reason,
+                    tick: 5,
+                    parked_tick: 9,
+                },
+                SupervisorState::ParkFailed { reason, tick: 5 },
+            ] {
+                assert_eq!(WireSupervisor::encode(&s).decode(), s);
+            }
+        }
+        assert_eq!(
+            WireSupervisor::encode(&SupervisorState::Running).decode(),
+            SupervisorState::Running
+        );
+    }
+
+    #[test]
+    fn step_errors_round_trip() {
+        let m = vpp_model::Model::new(
+            &vpp_model::default_config(),
+            vpp_model::ModelKind::Amputee,
+        )
+        .unwrap();
+        for e in [
+            StepError::Diverged {
+                tick: 4,
+                time_s: 0.5,
+            },
+            StepError::BadInput {
+                tick: 4,
+                what: "moment_n_m",
+                value: f64::NAN,
+            },
+        ] {
+            let back = ModelState::of(&m, Some(&e)).error().unwrap();
+            assert_eq!(format!("{back}"), format!("{e}"));
+        }
+    }
+}
