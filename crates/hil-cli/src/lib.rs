@@ -1,5 +1,6 @@
 //! Library side of the `hil-cli` binary: configuration loading, the commands, trace files.
-#![forbid(unsafe_code)]
+// Unsafe code only where iceoryx2 needs it: `ipc::wire` declares its payloads zero-copy safe.
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod bench;

@@ -3,7 +3,8 @@
 //! Exit status: 0 the command ran (a fall is a result, see the summary), 1 a run-time failure
 //! (I/O), 2 bad input (arguments, config file, config values), 3 the model diverged, 4 (`run`)
 //! the safety supervisor stopped the run (its reason is printed), 5 (`replay`) the recording
-//! was not reproduced.
+//! was not reproduced, 6 (`run` and its processes) a process of a multi-process run died or
+//! stopped answering (the others went to their safe state).
 //!
 //! Each subcommand is a file in `cli/` (its arguments and its body, returning
 //! `Result<(), CliError>`); `main` prints an error once and maps it to the exit status
@@ -40,6 +41,14 @@ enum Command {
     Replay(cli::replay::ReplayArgs),
     /// Simulate the walking model alone (no bench).
     Sim(cli::sim::SimArgs),
+    /// A process of a multi-process run: the numerical model.
+    Model(cli::process::ModelArgs),
+    /// A process of a multi-process run: the transfer system (drives the run).
+    Transfer(cli::process::TransferArgs),
+    /// A process of a multi-process run: the virtual bench (platform, sensor, foot).
+    BenchDriver(cli::process::BenchDriverArgs),
+    /// A process of a multi-process run: the recorder (MCAP, CSV).
+    Record(cli::process::RecordProcessArgs),
 }
 
 fn main() -> ExitCode {
@@ -59,5 +68,9 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Report(args) => cli::report::report(args),
         Command::Replay(args) => cli::replay::replay(args),
         Command::Sim(args) => cli::sim::sim(args),
+        Command::Model(args) => cli::process::model(args),
+        Command::Transfer(args) => cli::process::transfer(args),
+        Command::BenchDriver(args) => cli::process::bench_driver(args),
+        Command::Record(args) => cli::process::record(args),
     }
 }

@@ -69,3 +69,4 @@ impl Drop for AtomicFile {
         }
     }
 }
+

@@ -152,7 +152,7 @@ pub fn run_hil_profiled(
     config: &RunConfig,
     stop: StopRule,
     profile: bool,
-    mut sink: impl FnMut(&HilTick),
+    sink: impl FnMut(&HilTick),
 ) -> Result<(RunReport, PartTimes), RunError> {
     let hil = hil_loop(config, |b| b)?;
     run_hil_on(config, hil, stop, profile, sink, |_| None)

@@ -209,6 +209,25 @@ impl Supervisor {
         }
     }
 
+    /// A supervisor as another process reported it (its limits, counters and state): the
+    /// recorder process of a multi-process run rebuilds the transfer process's supervisor of
+    /// each tick with it.
+    pub fn restore(
+        config: SafetyConfig,
+        force_limit_n: f64,
+        held_control_ticks: u32,
+        tracking_error_m: [f64; crate::LEGS],
+        state: SupervisorState,
+    ) -> Self {
+        Self {
+            config,
+            force_limit_n,
+            held_run: held_control_ticks,
+            tracking_error_m,
+            state,
+        }
+    }
+
     /// The limits.
     pub fn config(&self) -> &SafetyConfig {
         &self.config

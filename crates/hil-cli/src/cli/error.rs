@@ -4,6 +4,9 @@
 
 use hil_cli::bench::RecordingBenchError;
 use hil_cli::config::ConfigError;
+use hil_cli::ipc::launch::LaunchError;
+use hil_cli::ipc::serve::ServeError;
+use hil_cli::ipc::IpcError;
 use hil_cli::record::RecordError;
 use hil_cli::report::ReportError;
 use hil_cli::run::RunError;
@@ -31,6 +34,30 @@ pub enum CliError {
         hil_cli::run::end_text(.0, false)
     )]
     SafetyStop(SupervisorState),
+    /// A process of a multi-process run died or stopped answering (exit 6); the others went
+    /// to their safe state, the recording holds everything up to the fault.
+    #[error(
+        "the {process} process of the run died or stopped answering ({why}); the others went \
+         to their safe state"
+    )]
+    ProcessFault {
+        /// Which process.
+        process: transfer::Peer,
+        /// How it ended.
+        why: String,
+    },
+    /// This process of a multi-process run lost a peer (exit 6) and went to its safe state.
+    #[error("the {process} process died or stopped answering ({why}); went to the safe state")]
+    PeerLost {
+        /// Which process.
+        process: transfer::Peer,
+        /// Why it is taken as lost.
+        why: String,
+    },
+    /// The transfer process of a multi-process run ended with this status (its message is
+    /// printed above, by that process).
+    #[error("the transfer process ended with exit status {0}")]
+    Exited(u8),
     /// The replay differs from the recording (exit 5); the first difference was printed.
     #[error(
         "replay of {}: not reproduced ({mismatched_ticks} of {ticks} ticks differ)",
@@ -55,6 +82,8 @@ impl CliError {
             CliError::ModelDiverged(_) => 3,
             CliError::SafetyStop(_) => 4,
             CliError::NotReproduced { .. } => 5,
+            CliError::ProcessFault { .. } | CliError::PeerLost { .. } => 6,
+            CliError::Exited(code) => *code,
         }
     }
 }
@@ -77,6 +106,12 @@ pub enum BadInput {
     /// A recording that is not MCAP, not a hil-cli recording, damaged or incomplete.
     #[error(transparent)]
     Recording(ReportError),
+    /// A run id or payload layout the coupling refuses.
+    #[error(transparent)]
+    Ipc(IpcError),
+    /// A config a process of the run refuses.
+    #[error(transparent)]
+    Serve(ServeError),
     /// A recording that ends early (what could be read was reported).
     #[error("{} was cut: {reason}", path.display())]
     Cut {
@@ -122,6 +157,58 @@ pub enum IoFailure {
     /// A report's CSV or figures could not be written.
     #[error(transparent)]
     Report(ReportError),
+    /// This program's path (to start the run's processes) is not known.
+    #[error("cannot find this program to start the run's processes: {0}")]
+    Exe(std::io::Error),
+    /// The resolved run config does not serialise.
+    #[error("cannot write the run config for the processes: {0}")]
+    ConfigToml(String),
+    /// The processes' shared-memory coupling failed.
+    #[error("iceoryx2 coupling: {0}")]
+    Ipc(IpcError),
+    /// A process of the run could not be started.
+    #[error(transparent)]
+    Launch(LaunchError),
+}
+
+impl From<IpcError> for CliError {
+    fn from(e: IpcError) -> Self {
+        match e {
+            IpcError::PeerLost { peer, why } => CliError::PeerLost {
+                process: peer,
+                why,
+            },
+            IpcError::Interrupted => CliError::PeerLost {
+                process: transfer::Peer::Supervisor,
+                why: "interrupted".into(),
+            },
+            e @ (IpcError::BadRunId(_) | IpcError::LayoutMismatch { .. }) => {
+                BadInput::Ipc(e).into()
+            }
+            e => IoFailure::Ipc(e).into(),
+        }
+    }
+}
+
+impl From<LaunchError> for CliError {
+    fn from(e: LaunchError) -> Self {
+        match e {
+            LaunchError::Ipc(e) => e.into(),
+            e => IoFailure::Launch(e).into(),
+        }
+    }
+}
+
+impl From<ServeError> for CliError {
+    fn from(e: ServeError) -> Self {
+        match e {
+            ServeError::Ipc(e) => e.into(),
+            ServeError::Run(e) => e.into(),
+            ServeError::Record(e) => e.into(),
+            ServeError::Csv { source, .. } => IoFailure::Csv(source).into(),
+            e => BadInput::Serve(e).into(),
+        }
+    }
 }
 
 impl From<ConfigError> for CliError {

@@ -6,6 +6,7 @@ pub mod args;
 pub mod bench;
 pub mod error;
 pub mod outputs;
+pub mod process;
 pub mod replay;
 pub mod report;
 pub mod run;

@@ -3,11 +3,12 @@
 use super::args::{Outputs, RunSetup};
 use super::error::{CliError, IoFailure};
 use super::outputs::{finish_recorder, print_stdout};
+use super::process::CouplingArgs;
 use clap::Args;
-use hil_cli::record::live::{self, LiveServer, BACKLOG_MESSAGES};
-use hil_cli::record::Recorder;
-use hil_cli::record::{default_path, for_run, Outputs as RecordOutputs, Overflow, RecordError};
-use hil_cli::run::{comparison_table, human_summary, run_hil};
+use hil_cli::ipc::launch::{fresh_run_id, launch, LaunchArgs};
+use hil_cli::record::live;
+use hil_cli::record::{default_path, for_run, start_for_run, Overflow, Recorder};
+use hil_cli::run::{comparison_table, human_summary, run_hil, RunReport};
 use hil_cli::run_config::RunConfig;
 use hil_cli::sim::simulate;
 use hil_cli::trace::{write_hil_header, write_hil_row};
@@ -22,9 +23,12 @@ use vpp_model::ModelKind;
 pub struct RunArgs {
     #[command(flatten)]
     setup: RunSetup,
-    /// Accepted for compatibility: the run is in one process.
+    /// Run everything in this one process (the default: the model, the transfer system, the
+    /// bench and the recorder as four processes over iceoryx2, in lockstep).
     #[arg(long)]
     in_process: bool,
+    #[command(flatten)]
+    coupling: CouplingArgs,
     #[command(flatten)]
     outputs: Outputs,
     /// Serve the run live to Foxglove (its WebSocket protocol) at ADDR while it goes on
@@ -50,33 +54,12 @@ fn start_run_recorder(
     live: Option<SocketAddr>,
     wait: bool,
 ) -> Result<Option<Recorder>, CliError> {
-    if record.is_none() && live.is_none() {
-        return Ok(None);
-    }
-    let (info, scene) = for_run(config, strides)?;
-    let server = match live {
-        Some(addr) => Some(
-            LiveServer::start(addr, BACKLOG_MESSAGES, &info.description())
-                .map_err(RecordError::from)?,
-        ),
+    let file = match record {
         None => None,
+        Some(Some(p)) => Some(p),
+        Some(None) => Some(default_path(&for_run(config, strides)?.0)),
     };
-    let outputs = RecordOutputs {
-        file: record.map(|out| out.unwrap_or_else(|| default_path(&info))),
-        live: server,
-    };
-    let r = Recorder::start_outputs(outputs, &info, Some(scene), Overflow::Drop)?;
-    if let Some(l) = r.live() {
-        eprintln!(
-            "live view: {} (Foxglove: Open connection -> Foxglove WebSocket)",
-            l.url()
-        );
-        if wait {
-            eprintln!("waiting for a viewer to subscribe to a channel ...");
-            l.wait_for_subscriber(None);
-        }
-    }
-    Ok(Some(r))
+    Ok(start_for_run(config, strides, file, live, wait, Overflow::Drop)?)
 }
 
 /// Runs the HiL test, writes the outputs, prints the summary and the comparison with the
@@ -84,13 +67,17 @@ fn start_run_recorder(
 pub fn run(args: RunArgs) -> Result<(), CliError> {
     let RunArgs {
         setup,
-        in_process: _,
+        in_process,
+        coupling,
         outputs,
         live,
         live_wait,
     } = args;
     let config = setup.load()?;
     let strides = setup.strides;
+    if !in_process {
+        return run_processes(&config, strides, &coupling, &outputs, live, live_wait);
+    }
     let mut recorder = start_run_recorder(&config, strides, outputs.record_to(), live, live_wait)?;
     // The trace is streamed to a temporary file, renamed only when the run is complete.
     let mut csv = outputs.create_csv()?;
@@ -120,23 +107,34 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     if let Some(e) = write_error {
         return Err(IoFailure::Csv(e).into());
     }
+    let summary = report.summary_json();
+    outputs.commit(csv, &summary)?;
+    let mut text = report_text(&config, &report, strides);
+    if let Some(r) = recorder {
+        text.push_str(&finish_recorder(r, Some(&report.hil.supervisor), &summary)?);
+    }
+    print_stdout(&text)?;
+    outcome(&report)
+}
+
+/// What a HiL run prints: the summary and the table against the numerical twin.
+pub fn report_text(config: &RunConfig, report: &RunReport, strides: u32) -> String {
     let twin = simulate(
         &config.model_config(),
         ModelKind::Amputee,
         StopRule::Strides(strides),
         None,
     );
-    let summary = report.summary_json();
-    outputs.commit(csv, &summary)?;
-    let mut text = human_summary(&report);
+    let mut text = human_summary(report);
     match &twin {
-        Ok(t) => text.push_str(&comparison_table(&report, t)),
+        Ok(t) => text.push_str(&comparison_table(report, t)),
         Err(e) => text.push_str(&format!("(no twin to compare: {e})\n")),
     }
-    if let Some(r) = recorder {
-        text.push_str(&finish_recorder(r, Some(&report.hil.supervisor), &summary)?);
-    }
-    print_stdout(&text)?;
+    text
+}
+
+/// A HiL run's result as the exit status tells it: diverged, safety stop, or fine.
+pub fn outcome(report: &RunReport) -> Result<(), CliError> {
     if let Some(e) = &report.sim.outcome.diverged {
         return Err(CliError::ModelDiverged(e.clone()));
     }
@@ -144,4 +142,44 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         return Err(CliError::SafetyStop(report.hil.supervisor));
     }
     Ok(())
+}
+
+/// The run as four processes ([`launch`]): prints what the transfer process and the recorder
+/// printed; a process that died is named in the error.
+fn run_processes(
+    config: &RunConfig,
+    strides: u32,
+    coupling: &CouplingArgs,
+    outputs: &Outputs,
+    live: Option<SocketAddr>,
+    live_wait: bool,
+) -> Result<(), CliError> {
+    let out = match outputs.record_to() {
+        None => None,
+        Some(Some(p)) => Some(p),
+        Some(None) => Some(default_path(&for_run(config, strides)?.0)),
+    };
+    let exe = std::env::current_exe().map_err(IoFailure::Exe)?;
+    let launched = launch(
+        &exe,
+        &LaunchArgs {
+            config_toml: toml::to_string(config).map_err(|e| IoFailure::ConfigToml(e.to_string()))?,
+            strides,
+            out,
+            csv: outputs.csv.clone(),
+            summary_json: outputs.summary_json.clone(),
+            live,
+            live_wait,
+            ipc: coupling.options(fresh_run_id()),
+        },
+    )?;
+    print_stdout(&launched.transfer_stdout)?;
+    print_stdout(&launched.recorder_stdout)?;
+    if let Some((process, why)) = launched.fault {
+        return Err(CliError::ProcessFault { process, why });
+    }
+    match launched.transfer_code {
+        Some(0) => Ok(()),
+        code => Err(CliError::Exited(code.map_or(1, |c| c.clamp(1, 255) as u8))),
+    }
 }

@@ -31,6 +31,10 @@ pub struct LaunchArgs {
     pub csv: Option<PathBuf>,
     /// The summary JSON.
     pub summary_json: Option<PathBuf>,
+    /// Serve the live view (from the recorder process) here.
+    pub live: Option<std::net::SocketAddr>,
+    /// Wait for a live viewer before the run.
+    pub live_wait: bool,
     /// The coupling options.
     pub ipc: IpcOptions,
 }
@@ -114,7 +118,7 @@ pub fn launch(exe: &Path, args: &LaunchArgs) -> Result<Launched, LaunchError> {
 }
 
 fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched, LaunchError> {
-    let mut link = Link::new(&args.ipc, Peer::Supervisor)?;
+    let link = Link::new(&args.ipc, Peer::Supervisor)?;
     let common = |cmd: &mut Command| {
         cmd.arg("--config")
             .arg(config)
@@ -148,7 +152,7 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
         });
         Ok(())
     };
-    let record = args.out.is_some() || args.csv.is_some();
+    let record = args.out.is_some() || args.csv.is_some() || args.live.is_some();
     spawn(Peer::Bench, "bench-driver", &|_| {})?;
     spawn(Peer::Model, "model", &|_| {})?;
     if record {
@@ -159,6 +163,12 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
             }
             if let Some(o) = &args.csv {
                 c.arg("--csv").arg(o);
+            }
+            if let Some(a) = &args.live {
+                c.arg("--live").arg(a.to_string());
+                if args.live_wait {
+                    c.arg("--live-wait");
+                }
             }
         })?;
     }

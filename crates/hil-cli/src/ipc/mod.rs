@@ -533,9 +533,12 @@ impl Link {
         })
     }
 
-    /// True once the user asked the process to end (Ctrl-C, SIGTERM).
+    /// True once the user asked the process to end (Ctrl-C, SIGTERM). Only the transfer
+    /// process acts on it (it stops the run in order and ends the others); the other
+    /// processes of a run ignore it and follow the transfer process's shutdown, so Ctrl-C
+    /// on the whole process group ends the run the same orderly way.
     pub fn interrupted(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
+        self.me == Peer::Transfer && self.node.wait(Duration::ZERO).is_err()
     }
 
     /// Waits for the next message on `inbox` from `from` that `accept` takes (others are

@@ -26,7 +26,7 @@ use super::proxy::{topic, RemoteBench, RemoteModel};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::wire::{Status, TickRecord, WireSupervisor};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
-use crate::record::{Overflow, RecordError, Recorder};
+use crate::record::{Overflow, RecordError};
 use crate::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
 use crate::run_config::RunConfig;
 
@@ -261,6 +261,10 @@ pub struct RecordArgs {
     pub csv: Option<PathBuf>,
     /// Strides of the run (the file's description).
     pub strides: u32,
+    /// Serve the live view here too.
+    pub live: Option<std::net::SocketAddr>,
+    /// Wait for a live viewer before the run.
+    pub live_wait: bool,
 }
 
 /// The recorder process: writes every tick the transfer process sends (MCAP and CSV, the
@@ -275,13 +279,14 @@ pub fn serve_recorder(
     let ticks = link.inbox::<TickRecord>(topic::RECORD_TICK, 256)?;
     let acks = link.outbox::<Status>(topic::RECORD_ACK)?;
     let end = link.slice_inbox(topic::RUN_END)?;
-    let mut recorder = match &args.out {
-        Some(out) => {
-            let (info, scene) = crate::record::for_run(config, args.strides)?;
-            Some(Recorder::start(out, &info, Some(scene), Overflow::Wait)?)
-        }
-        None => None,
-    };
+    let mut recorder = crate::record::start_for_run(
+        config,
+        args.strides,
+        args.out.clone(),
+        args.live,
+        args.live_wait,
+        Overflow::Wait,
+    )?;
     let mut csv = match &args.csv {
         Some(path) => {
             let mut f = crate::output::AtomicFile::create(path).map_err(|source| {
@@ -364,16 +369,10 @@ pub fn serve_recorder(
     }
     let mut line = String::new();
     if let Some(r) = recorder {
-        let path = r.path().to_path_buf();
+        let path = r.path().map(std::path::Path::to_path_buf);
+        let url = r.live().map(|l| l.url());
         let stats = r.finish(Some(&supervisor), &summary)?;
-        let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-        line = format!(
-            "recorded {} ({} ticks, {} messages, {:.2} MB)\n",
-            path.display(),
-            stats.ticks,
-            stats.messages,
-            size as f64 / 1e6
-        );
+        line = stats.closing_text(path.as_deref(), url.as_deref());
     }
     if let Some((f, path)) = csv {
         if let Some(source) = csv_error {
@@ -407,6 +406,8 @@ pub struct TransferEnd {
     pub report: RunReport,
     /// The peer whose loss stopped the run, if one did.
     pub lost: Option<(Peer, String)>,
+    /// The summary JSON (the in-process run's, plus `fault` when a peer was lost).
+    pub summary: serde_json::Value,
 }
 
 /// The transfer process: connects to the bench and model processes (and the recorder when
@@ -533,10 +534,23 @@ pub fn run_transfer(
             lost_peer = Some((process, "the supervisor reported it lost".into()));
         }
     }
+    let mut summary = report.summary_json();
+    if let Some((p, why)) = &lost_peer {
+        let stop_tick = match report.hil.supervisor {
+            SupervisorState::Safe { tick, .. } | SupervisorState::ParkFailed { tick, .. } => tick,
+            _ => 0,
+        };
+        summary["fault"] = serde_json::json!({
+            "process": p.name(),
+            "why": why,
+            "model_tick": report.sim.outcome.ticks,
+            "bench_stop_tick": stop_tick,
+        });
+    }
     if record && lost.get() != Some(Peer::Recorder) {
         let msg = RunEnd {
             supervisor: WireSupervisor::encode(&report.hil.supervisor),
-            summary: report.summary_json(),
+            summary: summary.clone(),
         };
         let bytes = serde_json::to_vec(&msg).expect("the end message serialises");
         end.send(&bytes)?;
@@ -558,6 +572,7 @@ pub fn run_transfer(
     Ok(TransferEnd {
         report,
         lost: lost_peer,
+        summary,
     })
 }
 

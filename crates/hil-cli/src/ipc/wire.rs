@@ -18,7 +18,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 use stewart::PlatformTick;
 use transfer::{Adapted, LegCommands, Peer, SagittalPose, SensorFrame, StopReason};
-use transfer::{SupervisorState, NON_FINITE_INPUTS};
+use transfer::{SafetyConfig, Supervisor, SupervisorState, NON_FINITE_INPUTS};
 use vpp_model::{EventKind, GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegPhase};
 use vpp_model::{Sample, StepError};
 
@@ -186,6 +186,51 @@ pub struct TickRecord {
     pub force_correction_n: f64,
     /// The controller's output on control ticks.
     pub control: Option<PlatformTick>,
+    /// The supervisor after the tick's checks.
+    pub supervisor: WireSupervisorTick,
+}
+
+/// The supervisor of a tick on the wire ([`transfer::Supervisor`] without references).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct WireSupervisorTick {
+    /// Its limits.
+    pub config: SafetyConfig,
+    /// The force limit, N.
+    pub force_limit_n: f64,
+    /// Consecutive held control ticks.
+    pub held_control_ticks: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+    /// Tracking error per leg at the last control tick, m.
+    pub tracking_error_m: [f64; 6],
+    /// The state.
+    pub state: WireSupervisor,
+}
+
+impl WireSupervisorTick {
+    /// Encodes `s`.
+    pub fn encode(s: &Supervisor) -> Self {
+        Self {
+            config: *s.config(),
+            force_limit_n: s.force_limit_n(),
+            held_control_ticks: s.held_control_ticks(),
+            reserved: 0,
+            tracking_error_m: s.tracking_error_m(),
+            state: WireSupervisor::encode(&s.state()),
+        }
+    }
+
+    /// Decodes it.
+    pub fn decode(&self) -> Supervisor {
+        Supervisor::restore(
+            self.config,
+            self.force_limit_n,
+            self.held_control_ticks,
+            self.tracking_error_m,
+            self.state.decode(),
+        )
+    }
 }
 
 /// The supervisor's end state on the wire (inside the run's end message, JSON).
@@ -489,12 +534,14 @@ impl TickRecord {
             poses: [t.foot_command, t.foot_desired, t.foot_limited, t.foot_actual],
             force_correction_n: t.force_correction_n,
             control: t.control.copied(),
+            supervisor: WireSupervisorTick::encode(t.supervisor),
         }
     }
 
     /// Hands the tick to `f` as a [`transfer::HilTick`].
     pub fn with_tick<R>(&self, f: impl FnOnce(&transfer::HilTick) -> R) -> R {
         let events = decode_events(&self.events);
+        let supervisor = self.supervisor.decode();
         let t = transfer::HilTick {
             sample: &self.sample,
             events: &events,
@@ -506,6 +553,7 @@ impl TickRecord {
             foot_actual: self.poses[3],
             force_correction_n: self.force_correction_n,
             control: self.control.as_ref(),
+            supervisor: &supervisor,
         };
         f(&t)
     }

@@ -1002,3 +1002,40 @@ pub fn parse_stop(text: &str) -> Option<vpp_model::sim::StopRule> {
         _ => None,
     }
 }
+
+/// Starts the recorder of a HiL run of `config`: its file (if `file`) and/or its live view at
+/// `live` (printing the viewer's URL, and waiting for a viewer to subscribe if `wait`);
+/// `None` for neither. One way for `run --in-process` and the recorder process.
+pub fn start_for_run(
+    config: &crate::run_config::RunConfig,
+    strides: u32,
+    file: Option<PathBuf>,
+    live: Option<std::net::SocketAddr>,
+    wait: bool,
+    overflow: Overflow,
+) -> Result<Option<Recorder>, RecordError> {
+    if file.is_none() && live.is_none() {
+        return Ok(None);
+    }
+    let (info, scene) = for_run(config, strides)?;
+    let server = match live {
+        Some(addr) => Some(live::LiveServer::start(
+            addr,
+            live::BACKLOG_MESSAGES,
+            &info.description(),
+        )?),
+        None => None,
+    };
+    let r = Recorder::start_outputs(Outputs { file, live: server }, &info, Some(scene), overflow)?;
+    if let Some(l) = r.live() {
+        eprintln!(
+            "live view: {} (Foxglove: Open connection -> Foxglove WebSocket)",
+            l.url()
+        );
+        if wait {
+            eprintln!("waiting for a viewer to subscribe to a channel ...");
+            l.wait_for_subscriber(None);
+        }
+    }
+    Ok(Some(r))
+}

@@ -1,0 +1,200 @@
+//! The processes of a multi-process run, each a subcommand: `model`, `transfer`,
+//! `bench-driver`, `record`. `hil-cli run` starts and supervises them; each can also be
+//! started by hand with the same `--run-id` (a real bench's driver then takes the place of
+//! `bench-driver`).
+
+use super::error::CliError;
+use super::outputs::{print_stdout, write_summary};
+use clap::{Args, ValueEnum};
+use hil_cli::ipc::serve::{self, Ended, RecordArgs};
+use hil_cli::ipc::{IpcOptions, WaitStrategy};
+use hil_cli::run_config::RunConfig;
+use std::path::PathBuf;
+use vpp_model::sim::StopRule;
+
+/// How a process waits for its next message.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum WaitArg {
+    /// Busy-poll (lowest latency; a core per waiting process).
+    Spin,
+    /// Busy-poll briefly, then yield the core between polls.
+    SpinThenYield,
+    /// Sleep on an iceoryx2 event until the sender notifies.
+    Event,
+}
+
+impl From<WaitArg> for WaitStrategy {
+    fn from(w: WaitArg) -> Self {
+        match w {
+            WaitArg::Spin => WaitStrategy::Spin,
+            WaitArg::SpinThenYield => WaitStrategy::SpinThenYield,
+            WaitArg::Event => WaitStrategy::Event,
+        }
+    }
+}
+
+/// The coupling's options, shared by `run` and the process subcommands.
+#[derive(Args, Clone)]
+pub struct CouplingArgs {
+    /// How each process waits for its next message (see docs/PERFORMANCE.md for the
+    /// measurement behind the default).
+    #[arg(long, value_enum, default_value = "spin-then-yield")]
+    pub wait: WaitArg,
+    /// A peer that does not answer for this long is taken as lost, s (wall clock).
+    #[arg(long, default_value_t = 10.0, value_parser = parse_timeout)]
+    pub peer_timeout_s: f64,
+}
+
+fn parse_timeout(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number; valid is 0.1 to 600 s"))?;
+    if (0.1..=600.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is out of range; valid is 0.1 to 600 s"))
+    }
+}
+
+impl CouplingArgs {
+    /// The options of run `run_id`.
+    pub fn options(&self, run_id: String) -> IpcOptions {
+        IpcOptions {
+            run_id,
+            wait: self.wait.into(),
+            peer_timeout_s: self.peer_timeout_s,
+        }
+    }
+}
+
+/// What every process subcommand takes.
+#[derive(Args)]
+pub struct ProcessArgs {
+    /// The run to join (service prefix `hil/<run-id>/`).
+    #[arg(long)]
+    run_id: String,
+    /// The run config (TOML); the embedded configs/run-default.toml when omitted.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    #[command(flatten)]
+    coupling: CouplingArgs,
+}
+
+impl ProcessArgs {
+    fn load(&self) -> Result<(IpcOptions, RunConfig), CliError> {
+        let config = RunConfig::load(self.config.as_deref())?;
+        Ok((self.coupling.options(self.run_id.clone()), config))
+    }
+}
+
+/// `hil-cli model`.
+#[derive(Args)]
+pub struct ModelArgs {
+    #[command(flatten)]
+    process: ProcessArgs,
+}
+
+/// `hil-cli bench-driver`.
+#[derive(Args)]
+pub struct BenchDriverArgs {
+    #[command(flatten)]
+    process: ProcessArgs,
+}
+
+/// `hil-cli record`.
+#[derive(Args)]
+pub struct RecordProcessArgs {
+    #[command(flatten)]
+    process: ProcessArgs,
+    /// Strides of the run (the file's description).
+    #[arg(long, default_value_t = 1)]
+    strides: u32,
+    /// The MCAP file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The CSV trace.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Serve the live view at this address too.
+    #[arg(long)]
+    live: Option<std::net::SocketAddr>,
+    /// With --live: wait until a viewer subscribes before the run.
+    #[arg(long, requires = "live")]
+    live_wait: bool,
+}
+
+/// `hil-cli transfer`.
+#[derive(Args)]
+pub struct TransferArgs {
+    #[command(flatten)]
+    process: ProcessArgs,
+    /// Gait cycles to run.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    strides: u32,
+    /// No recorder process takes part.
+    #[arg(long)]
+    no_record: bool,
+    /// Write the summary here (JSON).
+    #[arg(long)]
+    summary_json: Option<PathBuf>,
+}
+
+fn ended(e: Ended) -> Result<(), CliError> {
+    match e {
+        Ended::Done => Ok(()),
+        Ended::Safe { lost, why, .. } => Err(CliError::PeerLost {
+            process: lost,
+            why,
+        }),
+    }
+}
+
+/// The model process.
+pub fn model(args: ModelArgs) -> Result<(), CliError> {
+    let (options, config) = args.process.load()?;
+    ended(serve::serve_model(&options, &config)?)
+}
+
+/// The bench process (the virtual bench).
+pub fn bench_driver(args: BenchDriverArgs) -> Result<(), CliError> {
+    let (options, config) = args.process.load()?;
+    ended(serve::serve_bench(&options, &config)?)
+}
+
+/// The recorder process.
+pub fn record(args: RecordProcessArgs) -> Result<(), CliError> {
+    let (options, config) = args.process.load()?;
+    let (e, line) = serve::serve_recorder(
+        &options,
+        &config,
+        &RecordArgs {
+            out: args.out,
+            csv: args.csv,
+            strides: args.strides,
+            live: args.live,
+            live_wait: args.live_wait,
+        },
+    )?;
+    print_stdout(&line)?;
+    ended(e)
+}
+
+/// The transfer process: runs the HiL loop over the other processes, prints the run's summary
+/// and table like `run --in-process`.
+pub fn transfer(args: TransferArgs) -> Result<(), CliError> {
+    let (options, config) = args.process.load()?;
+    let end = serve::run_transfer(
+        &options,
+        &config,
+        StopRule::Strides(args.strides),
+        !args.no_record,
+    )?;
+    if let Some(path) = &args.summary_json {
+        write_summary(path, &end.summary)?;
+    }
+    print_stdout(&super::run::report_text(&config, &end.report, args.strides))?;
+    if let Some((process, why)) = end.lost {
+        return Err(CliError::PeerLost { process, why });
+    }
+    super::run::outcome(&end.report)
+}
