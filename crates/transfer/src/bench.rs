@@ -103,6 +103,9 @@ pub enum BenchError {
     /// A real bench lost its hardware link or its safety chain opened.
     #[error("bench hardware fault: {0}")]
     Hardware(String),
+    /// The bench runs in another process, which died or stopped answering.
+    #[error("the bench process died or stopped answering: {0}")]
+    Lost(String),
 }
 
 /// A HiL test bench as the transfer system drives it: six force-commanded leg

@@ -217,6 +217,17 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     tare_bias: [f64; 6],
 }
 
+/// The stop reason of a bench error: a lost bench process is a lost peer, anything else a
+/// bench fault.
+fn bench_stop(e: &BenchError) -> StopReason {
+    match e {
+        BenchError::Lost(_) => StopReason::PeerLost {
+            process: crate::supervisor::Peer::Bench,
+        },
+        _ => StopReason::BenchFault,
+    }
+}
+
 fn min_jerk(tau: f64) -> f64 {
     let t = tau.clamp(0.0, 1.0);
     t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
@@ -621,7 +632,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             let mounting = &self.mounting;
             self.platform
                 .step(|| mounting.plate_pose(&desired))
-                .map_err(|_| StopReason::BenchFault)?;
+                .map_err(|e| bench_stop(&e))?;
             return Ok((desired, None));
         }
         let desired = self.delay.compensate(target);
@@ -631,7 +642,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         let control = self
             .platform
             .step(|| pose)
-            .map_err(|_| StopReason::BenchFault)?;
+            .map_err(|e| bench_stop(&e))?;
         if let Some(t) = &control {
             let err: [f64; LEGS] =
                 std::array::from_fn(|i| t.limited.leg_lengths_m[i] - measured[i]);

@@ -142,9 +142,21 @@ pub struct TransferArgs {
 fn ended(e: Ended) -> Result<(), CliError> {
     match e {
         Ended::Done => Ok(()),
-        Ended::Safe { lost, why, .. } => Err(CliError::PeerLost {
-            process: lost,
+        Ended::Safe {
+            lost,
             why,
+            tick,
+            parked,
+        } => Err(CliError::PeerLost {
+            process: lost,
+            why: format!(
+                "{why}; noticed at tick {tick}{}",
+                match parked {
+                    Some(true) => ", platform parked",
+                    Some(false) => ", PARK FAILED",
+                    None => "",
+                }
+            ),
         }),
     }
 }

@@ -253,8 +253,8 @@ pub struct Link {
     me: Peer,
     status_out: Outbox<Status>,
     status_in: Inbox<Status>,
-    /// The supervisor reported this peer lost.
-    fault: Option<Peer>,
+    /// The peers the supervisor reported lost, first first.
+    faults: Vec<Peer>,
     /// Peers seen alive (their nodes listed).
     seen: Vec<Peer>,
 }
@@ -296,7 +296,7 @@ impl Link {
             me,
             status_out,
             status_in,
-            fault: None,
+            faults: Vec::new(),
             seen: Vec::new(),
         })
     }
@@ -482,15 +482,18 @@ impl Link {
     }
 
     /// Reads the status messages that arrived; the statuses of others go to `seen`. Returns
-    /// the first fault the supervisor reported.
+    /// the first peer the supervisor reported lost.
     pub fn poll_status(&mut self, mut seen: impl FnMut(&Status)) -> Result<Option<Peer>, IpcError> {
         while let Some(s) = self.status_in.try_receive()? {
-            if s.state == wire::state::FAULT && s.fault_process != u32::MAX && self.fault.is_none() {
-                self.fault = Some(wire::peer_of(s.fault_process));
+            if s.state == wire::state::FAULT && s.fault_process != u32::MAX {
+                let p = wire::peer_of(s.fault_process);
+                if !self.faults.contains(&p) {
+                    self.faults.push(p);
+                }
             }
             seen(&s);
         }
-        Ok(self.fault)
+        Ok(self.faults.first().copied())
     }
 
     /// The first of `peers` whose node is dead (or gone after it was seen alive).
@@ -582,14 +585,15 @@ impl Link {
             let now = Instant::now();
             if now.duration_since(last_check) >= Duration::from_millis(5) {
                 last_check = now;
-                if let Some(p) = self.poll_status(|_| {})? {
+                let mut peers = vec![from];
+                peers.extend_from_slice(watch);
+                self.poll_status(|_| {})?;
+                if let Some(p) = self.faults.iter().find(|p| peers.contains(p)) {
                     return Err(IpcError::PeerLost {
-                        peer: p,
+                        peer: *p,
                         why: "the supervisor reported it lost".into(),
                     });
                 }
-                let mut peers = vec![from];
-                peers.extend_from_slice(watch);
                 if let Some(p) = self.dead_peer(&peers) {
                     return Err(IpcError::PeerLost {
                         peer: p,

@@ -128,14 +128,14 @@ impl Bench for RemoteBench {
 
     fn step(&mut self) -> Result<(), BenchError> {
         if self.lost.is_some() {
-            return Err(BenchError::Hardware("the bench process is lost".into()));
+            return Err(BenchError::Lost("lost earlier in the run".into()));
         }
         let r = match self.exchange(kind::STEP, false) {
             Ok(r) => r,
             Err(e) => {
                 let text = e.to_string();
                 self.lost = Some(e);
-                return Err(BenchError::Hardware(text));
+                return Err(BenchError::Lost(text));
             }
         };
         self.frame = r.frame;

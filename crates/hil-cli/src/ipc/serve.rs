@@ -149,7 +149,7 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
                     Err(transfer::BenchError::Diverged { .. }) => {
                         reply.error = wire::bench_error::DIVERGED;
                     }
-                    Err(transfer::BenchError::Hardware(_)) => {
+                    Err(transfer::BenchError::Hardware(_) | transfer::BenchError::Lost(_)) => {
                         reply.error = wire::bench_error::HARDWARE;
                     }
                 }
@@ -303,7 +303,6 @@ pub fn serve_recorder(
         }
         None => None,
     };
-    link.status(state::READY, 0, None)?;
     let mut last_tick = 0;
     let mut received = 0u64;
     let mut csv_error = None;
@@ -315,6 +314,13 @@ pub fn serve_recorder(
             Ok(end.try_receive()?.map(Err))
         });
         match got {
+            Ok(Ok(t)) if t.header.kind == kind::HELLO => {
+                link.check_layout(Peer::Transfer, &t.header)?;
+                acks.send(Status {
+                    header: Header::new(kind::HELLO, t.header.seq),
+                    ..Default::default()
+                })?;
+            }
             Ok(Ok(t)) => {
                 received += 1;
                 last_tick = t.sample.tick;
@@ -431,7 +437,10 @@ pub fn run_transfer(
     )?;
     let mut bench = RemoteBench::connect(link.clone())?;
     if record {
-        wait_ready(&link, Peer::Recorder)?;
+        let hello = link.borrow().hello(&ticks, TickRecord::hello(0), &acks, Peer::Recorder, |a| {
+            a.header.kind == kind::HELLO
+        })?;
+        link.borrow().check_layout(Peer::Recorder, &hello.header)?;
     }
     // The mounting is the bench config's (a virtual bench built here only to read it).
     let local = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
@@ -605,11 +614,6 @@ fn wait_state(link: &Rc<RefCell<Link>>, peer: Peer, states: &[u32]) -> Result<()
         }
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
-}
-
-/// Waits until `peer` reported that its ports are up.
-fn wait_ready(link: &Rc<RefCell<Link>>, peer: Peer) -> Result<(), IpcError> {
-    wait_state(link, peer, &[state::READY])
 }
 
 /// A borrowed [`RemoteModel`] as the loop's numerical model.

@@ -170,7 +170,7 @@ pub struct ModelReply {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct TickRecord {
-    /// Header; `kind` 0.
+    /// Header; `kind` 0, or [`kind::HELLO`] for the connection's hello.
     pub header: Header,
     /// The model's sample.
     pub sample: Sample,
@@ -535,6 +535,20 @@ impl TickRecord {
             force_correction_n: t.force_correction_n,
             control: t.control.copied(),
             supervisor: WireSupervisorTick::encode(t.supervisor),
+        }
+    }
+
+    /// The hello of the recorder's connection (no tick).
+    pub fn hello(seq: u64) -> Self {
+        Self {
+            header: Header::new(kind::HELLO, seq),
+            sample: Sample::default(),
+            events: Default::default(),
+            frame: SensorFrame::default(),
+            adapted: Adapted::default(),
+            poses: Default::default(),
+            force_correction_n: 0.0,
+            control: None,
         }
     }
 
