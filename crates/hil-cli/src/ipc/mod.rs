@@ -206,6 +206,26 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     }
 }
 
+/// `open_or_create` of a service, tried again for up to a second: when two processes create
+/// the same service at the same moment, iceoryx2 can refuse the one that came second while
+/// the first is still writing it (it "does not exist" yet, or is "being created").
+fn retry_open<R, E: std::error::Error + Send + Sync + 'static>(
+    topic: &str,
+    mut open: impl FnMut() -> Result<R, E>,
+) -> Result<R, IpcError> {
+    let mut tries = 0;
+    loop {
+        match open() {
+            Ok(r) => return Ok(r),
+            Err(e) if tries >= 200 => return Err(ice(format!("open service {topic}"))(e)),
+            Err(_) => {
+                tries += 1;
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+    }
+}
+
 /// A publisher of byte strings (the run's summary JSON), up to [`MAX_SLICE_BYTES`].
 pub struct SliceOutbox {
     publisher: Publisher<ipc::Service, [u8], ()>,
@@ -257,7 +277,14 @@ pub struct Link {
     faults: Vec<Peer>,
     /// Peers seen alive (their nodes listed).
     seen: Vec<Peer>,
+    /// Calls of [`Link::heartbeat`].
+    beats: u64,
+    /// When the last heartbeat went out.
+    last_beat: Instant,
 }
+
+/// How often a busy process says it is alive (a peer waiting for it resets its timeout).
+pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(20);
 
 /// The node name of `peer` in the run `run_id`.
 pub fn node_name(run_id: &str, peer: Peer) -> String {
@@ -298,6 +325,8 @@ impl Link {
             status_in,
             faults: Vec::new(),
             seen: Vec::new(),
+            beats: 0,
+            last_beat: Instant::now(),
         })
     }
 
@@ -324,16 +353,18 @@ impl Link {
         topic: &str,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError>
     {
-        node.service_builder(&Self::service_name(options, topic)?)
-            .publish_subscribe::<T>()
-            .max_publishers(8)
-            .max_subscribers(8)
-            .max_nodes(8)
-            .subscriber_max_buffer_size(256)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(ice(format!("open service {topic}")))
+        let name = Self::service_name(options, topic)?;
+        retry_open(topic, || {
+            node.service_builder(&name)
+                .publish_subscribe::<T>()
+                .max_publishers(8)
+                .max_subscribers(8)
+                .max_nodes(8)
+                .subscriber_max_buffer_size(256)
+                .history_size(0)
+                .enable_safe_overflow(true)
+                .open_or_create()
+        })
     }
 
     fn event(
@@ -341,13 +372,15 @@ impl Link {
         options: &IpcOptions,
         topic: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
-        node.service_builder(&Self::service_name(options, &format!("{topic}/event"))?)
-            .event()
-            .max_notifiers(8)
-            .max_listeners(8)
-            .max_nodes(8)
-            .open_or_create()
-            .map_err(ice(format!("open event service {topic}")))
+        let name = Self::service_name(options, &format!("{topic}/event"))?;
+        retry_open(topic, || {
+            node.service_builder(&name)
+                .event()
+                .max_notifiers(8)
+                .max_listeners(8)
+                .max_nodes(8)
+                .open_or_create()
+        })
     }
 
     fn outbox_of<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
@@ -426,19 +459,41 @@ impl Link {
         topic: &str,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>, IpcError>
     {
-        self.node
-            .service_builder(&Self::service_name(&self.options, topic)?)
-            .publish_subscribe::<[u8]>()
-            .max_publishers(4)
-            .max_subscribers(8)
-            .max_nodes(8)
-            .subscriber_max_buffer_size(4)
-            .history_size(0)
-            .open_or_create()
-            .map_err(ice(format!("open service {topic}")))
+        let name = Self::service_name(&self.options, topic)?;
+        retry_open(topic, || {
+            self.node
+                .service_builder(&name)
+                .publish_subscribe::<[u8]>()
+                .max_publishers(4)
+                .max_subscribers(8)
+                .max_nodes(8)
+                .subscriber_max_buffer_size(4)
+                .history_size(0)
+                .open_or_create()
+        })
     }
 
-    /// A publisher of byte strings on `topic`.
+    /// `open_or_create` of a service, tried again for up to a second: when two processes create
+/// the same service at the same moment, iceoryx2 can refuse the one that came second while
+/// the first is still writing it (it "does not exist" yet, or is "being created").
+fn retry_open<R, E: std::error::Error + Send + Sync + 'static>(
+    topic: &str,
+    mut open: impl FnMut() -> Result<R, E>,
+) -> Result<R, IpcError> {
+    let mut tries = 0;
+    loop {
+        match open() {
+            Ok(r) => return Ok(r),
+            Err(e) if tries >= 200 => return Err(ice(format!("open service {topic}"))(e)),
+            Err(_) => {
+                tries += 1;
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+    }
+}
+
+/// A publisher of byte strings on `topic`.
     pub fn slice_outbox(&self, topic: &str) -> Result<SliceOutbox, IpcError> {
         let publisher = self
             .slices(topic)?
@@ -464,6 +519,21 @@ impl Link {
             subscriber,
             name: topic.to_string(),
         })
+    }
+
+    /// Publishes a heartbeat (status `running` at `tick`) if the last one is older than
+    /// [`HEARTBEAT_PERIOD`]; cheap to call every tick.
+    pub fn heartbeat(&mut self, tick: u64) -> Result<(), IpcError> {
+        self.beats += 1;
+        if self.beats % 64 != 0 {
+            return Ok(());
+        }
+        let now = Instant::now();
+        if now.duration_since(self.last_beat) < HEARTBEAT_PERIOD {
+            return Ok(());
+        }
+        self.last_beat = now;
+        self.status(wire::state::RUNNING, tick, None)
     }
 
     /// Publishes this process's status.
@@ -576,8 +646,10 @@ impl Link {
     ) -> Result<R, IpcError> {
         let start = Instant::now();
         let mut last_check = start;
+        let mut last_heard = start;
         let mut spins = 0;
         let timeout = Duration::from_secs_f64(self.options.peer_timeout_s);
+        let from_code = Peer::ALL.iter().position(|q| *q == from).unwrap_or(0) as u32;
         loop {
             if let Some(r) = poll()? {
                 return Ok(r);
@@ -587,7 +659,12 @@ impl Link {
                 last_check = now;
                 let mut peers = vec![from];
                 peers.extend_from_slice(watch);
-                self.poll_status(|_| {})?;
+                // A heartbeat of the peer we wait for: it is busy, not gone.
+                self.poll_status(|s| {
+                    if s.process == from_code {
+                        last_heard = now;
+                    }
+                })?;
                 if let Some(p) = self.faults.iter().find(|p| peers.contains(p)) {
                     return Err(IpcError::PeerLost {
                         peer: *p,
@@ -603,7 +680,7 @@ impl Link {
                 if self.interrupted() {
                     return Err(IpcError::Interrupted);
                 }
-                if now.duration_since(start) >= timeout {
+                if now.duration_since(last_heard) >= timeout {
                     return Err(IpcError::PeerLost {
                         peer: from,
                         why: format!(

@@ -130,6 +130,11 @@ impl Bench for RemoteBench {
         if self.lost.is_some() {
             return Err(BenchError::Lost("lost earlier in the run".into()));
         }
+        // The transfer process drives every tick through here: its heartbeat.
+        if let Err(e) = self.link.borrow_mut().heartbeat(self.frame.tick) {
+            self.lost = Some(e);
+            return Err(BenchError::Lost("the status service failed".into()));
+        }
         let r = match self.exchange(kind::STEP, false) {
             Ok(r) => r,
             Err(e) => {
