@@ -49,6 +49,9 @@ enum Command {
     BenchDriver(cli::process::BenchDriverArgs),
     /// A process of a multi-process run: the recorder (MCAP, CSV).
     Record(cli::process::RecordProcessArgs),
+    /// The echo peer of `bench ipc` (started by it).
+    #[command(hide = true)]
+    BenchEcho(cli::process::EchoArgs),
 }
 
 fn main() -> ExitCode {
@@ -72,5 +75,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Transfer(args) => cli::process::transfer(args),
         Command::BenchDriver(args) => cli::process::bench_driver(args),
         Command::Record(args) => cli::process::record(args),
+        Command::BenchEcho(args) => cli::process::bench_echo(args),
     }
 }

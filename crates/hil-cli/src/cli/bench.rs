@@ -8,9 +8,23 @@ use clap::Args;
 use hil_cli::bench::{bench as bench_stride, bench_recording};
 use std::path::PathBuf;
 
+/// What to benchmark besides the stride.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum BenchKind {
+    /// The coupling: hop latency over iceoryx2, UDP and in-process; the stride in four
+    /// processes against one.
+    Ipc,
+}
+
 /// The arguments of `bench`.
 #[derive(Args)]
 pub struct BenchArgs {
+    /// `ipc`: benchmark the processes' coupling instead of the stride.
+    #[arg(value_enum)]
+    kind: Option<BenchKind>,
+    /// Round trips per transport (`bench ipc`).
+    #[arg(long, default_value_t = 20000, value_parser = clap::value_parser!(u32).range(100..=10_000_000))]
+    round_trips: u32,
     #[command(flatten)]
     setup: RunSetup,
     /// Write the figures here (JSON).
@@ -26,7 +40,21 @@ pub struct BenchArgs {
 pub fn bench(args: BenchArgs) -> Result<(), CliError> {
     let config = args.setup.load()?;
     let strides = args.setup.strides;
-    let table = if args.recording {
+    let table = if let Some(BenchKind::Ipc) = args.kind {
+        let exe = std::env::current_exe().map_err(super::error::IoFailure::Exe)?;
+        let report = hil_cli::ipc::bench::bench_ipc(
+            &exe,
+            &config,
+            strides,
+            args.round_trips as usize,
+            3,
+        )
+        .map_err(|e| super::error::IoFailure::IpcBench(e.to_string()))?;
+        if let Some(path) = &args.summary_json {
+            write_summary(path, &report)?;
+        }
+        report.table()
+    } else if args.recording {
         let dir = std::env::temp_dir().join(format!("hil-cli-bench-{}", std::process::id()));
         let report = bench_recording(&config, strides, 3, &dir);
         let _ = std::fs::remove_dir_all(&dir);

@@ -169,6 +169,9 @@ pub enum IoFailure {
     /// A process of the run could not be started.
     #[error(transparent)]
     Launch(LaunchError),
+    /// The coupling benchmark failed.
+    #[error("bench ipc: {0}")]
+    IpcBench(String),
 }
 
 impl From<IpcError> for CliError {

@@ -210,3 +210,29 @@ pub fn transfer(args: TransferArgs) -> Result<(), CliError> {
     }
     super::run::outcome(&end.report)
 }
+
+/// `hil-cli bench-echo` (the echo peer of `bench ipc`).
+#[derive(Args)]
+pub struct EchoArgs {
+    /// Echo over iceoryx2 in this run.
+    #[arg(long, conflicts_with = "udp")]
+    run_id: Option<String>,
+    /// Echo over UDP on this loopback port instead.
+    #[arg(long)]
+    udp: Option<u16>,
+    #[command(flatten)]
+    coupling: CouplingArgs,
+}
+
+/// The echo peer of `bench ipc`.
+pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
+    match (args.udp, args.run_id) {
+        (Some(port), _) => hil_cli::ipc::bench::echo_udp(port)
+            .map_err(|e| super::error::IoFailure::IpcBench(format!("UDP echo: {e}")).into()),
+        (None, Some(id)) => Ok(hil_cli::ipc::bench::echo_iceoryx(&args.coupling.options(id))?),
+        (None, None) => Err(super::error::IoFailure::IpcBench(
+            "bench-echo needs --run-id or --udp".into(),
+        )
+        .into()),
+    }
+}

@@ -27,6 +27,7 @@
 //! whether the peer's node is dead and whether the supervisor reported a fault, and gives up
 //! after the peer timeout: the fault paths of [`serve`] then bring it to its safe state.
 
+pub mod bench;
 pub mod launch;
 pub mod proxy;
 pub mod recover;
@@ -473,27 +474,7 @@ impl Link {
         })
     }
 
-    /// `open_or_create` of a service, tried again for up to a second: when two processes create
-/// the same service at the same moment, iceoryx2 can refuse the one that came second while
-/// the first is still writing it (it "does not exist" yet, or is "being created").
-fn retry_open<R, E: std::error::Error + Send + Sync + 'static>(
-    topic: &str,
-    mut open: impl FnMut() -> Result<R, E>,
-) -> Result<R, IpcError> {
-    let mut tries = 0;
-    loop {
-        match open() {
-            Ok(r) => return Ok(r),
-            Err(e) if tries >= 200 => return Err(ice(format!("open service {topic}"))(e)),
-            Err(_) => {
-                tries += 1;
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        }
-    }
-}
-
-/// A publisher of byte strings on `topic`.
+    /// A publisher of byte strings on `topic`.
     pub fn slice_outbox(&self, topic: &str) -> Result<SliceOutbox, IpcError> {
         let publisher = self
             .slices(topic)?

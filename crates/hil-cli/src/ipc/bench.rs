@@ -1,0 +1,405 @@
+//! `hil-cli bench ipc`: what the coupling costs, measured in one run.
+//!
+//! - the one-way hop latency (half the round trip of a sensor-frame-sized message to an echo
+//!   process and back) over iceoryx2 with each wait strategy, over a UDP loopback socket
+//!   (what a Simulink or dSPACE set-up would otherwise use), and as an in-process call;
+//! - the HiL stride's wall time as four lockstep processes against one process.
+
+use std::net::UdpSocket;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use transfer::Peer;
+
+use super::wire::{kind, BenchReply, BenchRequest, Header};
+use super::{IpcError, IpcOptions, Link, WaitStrategy};
+
+const PING: &str = "echo/ping";
+const PONG: &str = "echo/pong";
+
+/// Percentiles of a latency sample, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Latency {
+    /// Samples.
+    pub samples: usize,
+    /// Median, µs.
+    pub p50_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// 99.9th percentile, µs.
+    pub p999_us: f64,
+    /// Largest, µs.
+    pub max_us: f64,
+}
+
+impl Latency {
+    /// The percentiles of `values_s` (seconds).
+    pub fn of(values_s: &mut [f64]) -> Self {
+        values_s.sort_by(f64::total_cmp);
+        let n = values_s.len();
+        let at = |q: f64| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                1e6 * values_s[((q * n as f64).ceil() as usize).clamp(1, n) - 1]
+            }
+        };
+        Latency {
+            samples: n,
+            p50_us: at(0.5),
+            p99_us: at(0.99),
+            p999_us: at(0.999),
+            max_us: at(1.0),
+        }
+    }
+}
+
+/// Why the benchmark failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcBenchError {
+    /// The coupling failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// A socket or a process failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What.
+        what: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The stride could not run.
+    #[error(transparent)]
+    Run(#[from] crate::run::RunError),
+    /// The multi-process stride failed.
+    #[error("the multi-process stride failed: {0}")]
+    Launch(String),
+}
+
+fn io(what: &str) -> impl FnOnce(std::io::Error) -> IpcBenchError + '_ {
+    move |source| IpcBenchError::Io {
+        what: what.to_string(),
+        source,
+    }
+}
+
+/// The echo process over iceoryx2: answers every ping with a pong of its sequence number.
+pub fn echo_iceoryx(options: &IpcOptions) -> Result<(), IpcError> {
+    let mut link = Link::new(options, Peer::Bench)?;
+    let ping = link.inbox::<BenchRequest>(PING, 16)?;
+    let pong = link.outbox::<BenchReply>(PONG)?;
+    loop {
+        let r = link.wait_for(&ping, Peer::Transfer, &[], |_| true)?;
+        if r.header.kind == kind::SHUTDOWN {
+            return Ok(());
+        }
+        pong.send(BenchReply {
+            header: Header::new(r.header.kind, r.header.seq),
+            ..Default::default()
+        })?;
+    }
+}
+
+/// The echo process over UDP on `127.0.0.1:port`: sends every datagram back; a 1-byte one
+/// ends it.
+pub fn echo_udp(port: u16) -> std::io::Result<()> {
+    let socket = UdpSocket::bind(("127.0.0.1", port))?;
+    let mut buf = vec![0u8; 65536];
+    loop {
+        let (n, from) = socket.recv_from(&mut buf)?;
+        if n <= 1 {
+            return Ok(());
+        }
+        socket.send_to(&buf[..n], from)?;
+    }
+}
+
+fn spawn_echo(exe: &Path, args: &[String]) -> Result<Child, IpcBenchError> {
+    Command::new(exe)
+        .arg("bench-echo")
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .map_err(io("cannot start the echo process"))
+}
+
+/// One-way hop latency over iceoryx2 with `wait`: `n` round trips to an echo process, halved.
+pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, IpcBenchError> {
+    let options = IpcOptions {
+        run_id: format!("{}-echo-{}", super::launch::fresh_run_id(), wait.name()),
+        wait,
+        peer_timeout_s: 10.0,
+    };
+    let mut child = spawn_echo(
+        exe,
+        &[
+            "--run-id".into(),
+            options.run_id.clone(),
+            "--wait".into(),
+            wait.name().into(),
+        ],
+    )?;
+    let result = (|| {
+        let mut link = Link::new(&options, Peer::Transfer)?;
+        let ping = link.outbox::<BenchRequest>(PING)?;
+        let pong = link.inbox::<BenchReply>(PONG, 16)?;
+        let hello = BenchRequest {
+            header: Header::new(kind::HELLO, 0),
+            ..Default::default()
+        };
+        link.hello(&ping, hello, &pong, Peer::Bench, |r| r.header.seq == 0)?;
+        let mut times = Vec::with_capacity(n);
+        for seq in 1..=n as u64 {
+            let t = Instant::now();
+            ping.send(BenchRequest {
+                header: Header::new(kind::STEP, seq),
+                ..Default::default()
+            })?;
+            link.wait_for(&pong, Peer::Bench, &[], |r| r.header.seq == seq)?;
+            times.push(t.elapsed().as_secs_f64() / 2.0);
+        }
+        ping.send(BenchRequest {
+            header: Header::new(kind::SHUTDOWN, 0),
+            ..Default::default()
+        })?;
+        Ok::<_, IpcBenchError>(Latency::of(&mut times))
+    })();
+    if result.is_err() {
+        let _ = child.kill();
+    }
+    let _ = child.wait();
+    result
+}
+
+/// One-way hop latency over a UDP loopback socket: `n` round trips of a sensor-frame-sized
+/// datagram to an echo process, halved.
+pub fn hop_udp(exe: &Path, n: usize) -> Result<Latency, IpcBenchError> {
+    let socket = UdpSocket::bind("127.0.0.1:0").map_err(io("UDP socket"))?;
+    // A free port for the echo process: bind, read it, release.
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map_err(io("UDP port"))?
+        .port();
+    let mut child = spawn_echo(exe, &["--udp".into(), port.to_string()])?;
+    let size = std::mem::size_of::<BenchReply>();
+    let result = (|| {
+        socket
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .map_err(io("UDP timeout"))?;
+        let msg = vec![7u8; size];
+        let mut buf = vec![0u8; size + 16];
+        // Until the echo process listens.
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            socket
+                .send_to(&msg, ("127.0.0.1", port))
+                .map_err(io("UDP send"))?;
+            if socket.recv(&mut buf).is_ok() {
+                break;
+            }
+            if Instant::now() > deadline {
+                return Err(IpcBenchError::Launch("the UDP echo did not answer".into()));
+            }
+        }
+        socket
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .map_err(io("UDP timeout"))?;
+        let mut times = Vec::with_capacity(n);
+        for _ in 0..n {
+            let t = Instant::now();
+            socket
+                .send_to(&msg, ("127.0.0.1", port))
+                .map_err(io("UDP send"))?;
+            socket.recv(&mut buf).map_err(io("UDP receive"))?;
+            times.push(t.elapsed().as_secs_f64() / 2.0);
+        }
+        let _ = socket.send_to(&[0u8], ("127.0.0.1", port));
+        Ok(Latency::of(&mut times))
+    })();
+    if result.is_err() {
+        let _ = child.kill();
+    }
+    let _ = child.wait();
+    result
+}
+
+#[inline(never)]
+fn echo_call(r: &BenchRequest) -> BenchReply {
+    BenchReply {
+        header: Header::new(r.header.kind, r.header.seq),
+        ..Default::default()
+    }
+}
+
+/// The same hop as an in-process call (the echo as a function, not inlined).
+pub fn hop_in_process(n: usize) -> Latency {
+    let mut times = Vec::with_capacity(n);
+    for seq in 1..=n as u64 {
+        let t = Instant::now();
+        let r = std::hint::black_box(echo_call(std::hint::black_box(&BenchRequest {
+            header: Header::new(kind::STEP, seq),
+            ..Default::default()
+        })));
+        std::hint::black_box(r);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    Latency::of(&mut times)
+}
+
+/// A stride's wall time in one process and as four lockstep processes.
+#[derive(Debug, Clone, Serialize)]
+pub struct StrideTimes {
+    /// Wait strategy of the processes.
+    pub wait: &'static str,
+    /// One process, s (best of the repeats).
+    pub in_process_s: f64,
+    /// Four processes, s (best of the repeats, process start included).
+    pub multi_process_s: f64,
+    /// `in_process_s / multi_process_s` (1: as fast; the goal is at least 0.5).
+    pub speed_ratio: f64,
+}
+
+/// Everything `hil-cli bench ipc` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct IpcBench {
+    /// Round trips per transport.
+    pub round_trips: usize,
+    /// Payload bytes of a hop (one sensor frame reply).
+    pub payload_bytes: usize,
+    /// One-way hop over iceoryx2, per wait strategy.
+    pub iceoryx2: Vec<(&'static str, Latency)>,
+    /// One-way hop over UDP loopback.
+    pub udp: Latency,
+    /// The hop as an in-process call.
+    pub in_process: Latency,
+    /// UDP p50 over the best iceoryx2 p50 (the goal is at least 10).
+    pub udp_over_iceoryx2_p50: f64,
+    /// The stride, multi-process against in-process, per wait strategy.
+    pub stride: Vec<StrideTimes>,
+}
+
+/// Runs the hop and stride measurements; the stride runs `config` for `strides` strides,
+/// `repeats` times each way.
+pub fn bench_ipc(
+    exe: &Path,
+    config: &crate::run_config::RunConfig,
+    strides: u32,
+    round_trips: usize,
+    repeats: usize,
+) -> Result<IpcBench, IpcBenchError> {
+    let waits = [
+        WaitStrategy::Spin,
+        WaitStrategy::SpinThenYield,
+        WaitStrategy::Event,
+    ];
+    let mut iceoryx2 = Vec::new();
+    for w in waits {
+        iceoryx2.push((w.name(), hop_iceoryx(exe, w, round_trips)?));
+    }
+    let udp = hop_udp(exe, round_trips)?;
+    let in_process = hop_in_process(round_trips);
+    let best = iceoryx2
+        .iter()
+        .map(|(_, l)| l.p50_us)
+        .fold(f64::INFINITY, f64::min);
+    let mut stride = Vec::new();
+    let config_toml = toml::to_string(config).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
+    let mut single = f64::INFINITY;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        crate::run::run_hil(config, vpp_model::sim::StopRule::Strides(strides), |_| {})?;
+        single = single.min(t.elapsed().as_secs_f64());
+    }
+    // Spin is left out of the stride: four spinning processes on two cores starve each other
+    // (measured: about 60 times slower), which the hop figures already show the reason for.
+    for w in [WaitStrategy::SpinThenYield, WaitStrategy::Event] {
+        let mut multi = f64::INFINITY;
+        for _ in 0..repeats {
+            let args = super::launch::LaunchArgs {
+                config_toml: config_toml.clone(),
+                strides,
+                out: None,
+                csv: None,
+                summary_json: None,
+                ipc: IpcOptions {
+                    run_id: super::launch::fresh_run_id(),
+                    wait: w,
+                    peer_timeout_s: 10.0,
+                },
+            };
+            let t = Instant::now();
+            let l = super::launch::launch(exe, &args)
+                .map_err(|e| IpcBenchError::Launch(e.to_string()))?;
+            if l.fault.is_some() || l.transfer_code != Some(0) {
+                return Err(IpcBenchError::Launch(format!(
+                    "{:?} (transfer exit {:?})",
+                    l.fault, l.transfer_code
+                )));
+            }
+            multi = multi.min(t.elapsed().as_secs_f64());
+        }
+        stride.push(StrideTimes {
+            wait: w.name(),
+            in_process_s: single,
+            multi_process_s: multi,
+            speed_ratio: single / multi,
+        });
+    }
+    Ok(IpcBench {
+        round_trips,
+        payload_bytes: std::mem::size_of::<BenchReply>(),
+        iceoryx2,
+        udp,
+        in_process,
+        udp_over_iceoryx2_p50: udp.p50_us / best,
+        stride,
+    })
+}
+
+impl IpcBench {
+    /// The table printed by `hil-cli bench ipc`.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "one-way hop, {} B payload, {} round trips each (half the round trip), us\n",
+            self.payload_bytes, self.round_trips
+        );
+        s.push_str(&format!(
+            "{:<28} {:>9} {:>9} {:>9} {:>9}\n",
+            "transport", "p50", "p99", "p99.9", "max"
+        ));
+        let row = |name: &str, l: &Latency| {
+            format!(
+                "{:<28} {:>9.2} {:>9.2} {:>9.2} {:>9.1}\n",
+                name, l.p50_us, l.p99_us, l.p999_us, l.max_us
+            )
+        };
+        for (w, l) in &self.iceoryx2 {
+            s.push_str(&row(&format!("iceoryx2 ({w})"), l));
+        }
+        s.push_str(&row("UDP loopback", &self.udp));
+        s.push_str(&row("in-process call", &self.in_process));
+        s.push_str(&format!(
+            "UDP p50 / best iceoryx2 p50: {:.1}x (goal >= 10)\n",
+            self.udp_over_iceoryx2_p50
+        ));
+        s.push_str(&format!(
+            "{:<28} {:>12} {:>14} {:>12}\n",
+            "stride (no recording)", "in-process s", "4 processes s", "speed ratio"
+        ));
+        for t in &self.stride {
+            s.push_str(&format!(
+                "{:<28} {:>12.3} {:>14.3} {:>12.2}\n",
+                format!("lockstep, {}", t.wait),
+                t.in_process_s,
+                t.multi_process_s,
+                t.speed_ratio
+            ));
+        }
+        s.push_str("(speed ratio: in-process wall time / multi-process wall time; goal >= 0.5)\n");
+        s
+    }
+}
