@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod config;
+pub mod ipc;
 pub mod output;
 pub mod plots;
 pub mod record;
@@ -13,4 +14,3 @@ pub mod run;
 pub mod run_config;
 pub mod sim;
 pub mod trace;
-pub mod ipc;

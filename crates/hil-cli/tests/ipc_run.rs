@@ -64,7 +64,11 @@ fn lockstep_processes_record_what_the_single_process_records_byte_for_byte() {
     for wait in ["event", "spin-then-yield"] {
         let (multi, multi_mcap, multi_json) = run(dir.path(), wait, &["--wait", wait]);
         assert_ok(&multi);
-        assert_eq!(first_difference(&single_mcap, &multi_mcap), None, "--wait {wait}");
+        assert_eq!(
+            first_difference(&single_mcap, &multi_mcap),
+            None,
+            "--wait {wait}"
+        );
         assert_eq!(
             std::fs::read(&single_mcap).unwrap(),
             std::fs::read(&multi_mcap).unwrap(),
@@ -197,7 +201,10 @@ fn a_killed_process_brings_the_others_to_their_safe_state_and_the_recording_is_k
                     String::from_utf8_lossy(&o.stderr)
                 );
             }
-            assert!(start.elapsed() < Duration::from_secs(120), "{sub}: no recording");
+            assert!(
+                start.elapsed() < Duration::from_secs(120),
+                "{sub}: no recording"
+            );
             std::thread::sleep(Duration::from_millis(2));
         }
         let pid = child_pid(child.id(), sub).unwrap_or_else(|| panic!("no {sub} process"));

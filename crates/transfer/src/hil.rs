@@ -247,7 +247,15 @@ impl<B: Bench> HilLoop<B> {
     ) -> Result<Self, HilError> {
         model_config.validate()?;
         let model = Model::new(model_config, ModelKind::Amputee)?;
-        HilLoop::with_model(model, model_config, transfer, stewart, bench, mounting, foot)
+        HilLoop::with_model(
+            model,
+            model_config,
+            transfer,
+            stewart,
+            bench,
+            mounting,
+            foot,
+        )
     }
 }
 
@@ -639,10 +647,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         self.last_desired = desired;
         let pose = self.mounting.plate_pose(&desired);
         let measured = self.platform.frame().leg_length_m;
-        let control = self
-            .platform
-            .step(|| pose)
-            .map_err(|e| bench_stop(&e))?;
+        let control = self.platform.step(|| pose).map_err(|e| bench_stop(&e))?;
         if let Some(t) = &control {
             let err: [f64; LEGS] =
                 std::array::from_fn(|i| t.limited.leg_lengths_m[i] - measured[i]);

@@ -54,4 +54,6 @@ pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
 pub use hil::{park, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts};
 pub use model_port::{ModelFault, NumericalModel};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
-pub use supervisor::{Peer, SafetyConfig, StopReason, Supervisor, SupervisorState, NON_FINITE_INPUTS};
+pub use supervisor::{
+    Peer, SafetyConfig, StopReason, Supervisor, SupervisorState, NON_FINITE_INPUTS,
+};

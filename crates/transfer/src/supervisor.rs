@@ -117,7 +117,8 @@ impl std::fmt::Display for Peer {
 }
 
 /// The bench inputs [`non_finite`] names (index = wire code).
-pub const NON_FINITE_INPUTS: [&str; 4] = ["sensor wrench", "leg length", "leg speed", "drive force"];
+pub const NON_FINITE_INPUTS: [&str; 4] =
+    ["sensor wrench", "leg length", "leg speed", "drive force"];
 
 impl std::fmt::Display for StopReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

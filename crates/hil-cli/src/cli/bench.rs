@@ -42,14 +42,9 @@ pub fn bench(args: BenchArgs) -> Result<(), CliError> {
     let strides = args.setup.strides;
     let table = if let Some(BenchKind::Ipc) = args.kind {
         let exe = std::env::current_exe().map_err(super::error::IoFailure::Exe)?;
-        let report = hil_cli::ipc::bench::bench_ipc(
-            &exe,
-            &config,
-            strides,
-            args.round_trips as usize,
-            3,
-        )
-        .map_err(|e| super::error::IoFailure::IpcBench(e.to_string()))?;
+        let report =
+            hil_cli::ipc::bench::bench_ipc(&exe, &config, strides, args.round_trips as usize, 3)
+                .map_err(|e| super::error::IoFailure::IpcBench(e.to_string()))?;
         if let Some(path) = &args.summary_json {
             write_summary(path, &report)?;
         }

@@ -177,10 +177,7 @@ pub enum IoFailure {
 impl From<IpcError> for CliError {
     fn from(e: IpcError) -> Self {
         match e {
-            IpcError::PeerLost { peer, why } => CliError::PeerLost {
-                process: peer,
-                why,
-            },
+            IpcError::PeerLost { peer, why } => CliError::PeerLost { process: peer, why },
             IpcError::Interrupted => CliError::PeerLost {
                 process: transfer::Peer::Supervisor,
                 why: "interrupted".into(),

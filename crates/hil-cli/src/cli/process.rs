@@ -229,7 +229,9 @@ pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
     match (args.udp, args.run_id) {
         (Some(port), _) => hil_cli::ipc::bench::echo_udp(port)
             .map_err(|e| super::error::IoFailure::IpcBench(format!("UDP echo: {e}")).into()),
-        (None, Some(id)) => Ok(hil_cli::ipc::bench::echo_iceoryx(&args.coupling.options(id))?),
+        (None, Some(id)) => Ok(hil_cli::ipc::bench::echo_iceoryx(
+            &args.coupling.options(id),
+        )?),
         (None, None) => Err(super::error::IoFailure::IpcBench(
             "bench-echo needs --run-id or --udp".into(),
         )

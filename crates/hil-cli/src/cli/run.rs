@@ -59,7 +59,14 @@ fn start_run_recorder(
         Some(Some(p)) => Some(p),
         Some(None) => Some(default_path(&for_run(config, strides)?.0)),
     };
-    Ok(start_for_run(config, strides, file, live, wait, Overflow::Drop)?)
+    Ok(start_for_run(
+        config,
+        strides,
+        file,
+        live,
+        wait,
+        Overflow::Drop,
+    )?)
 }
 
 /// Runs the HiL test, writes the outputs, prints the summary and the comparison with the
@@ -163,7 +170,8 @@ fn run_processes(
     let launched = launch(
         &exe,
         &LaunchArgs {
-            config_toml: toml::to_string(config).map_err(|e| IoFailure::ConfigToml(e.to_string()))?,
+            config_toml: toml::to_string(config)
+                .map_err(|e| IoFailure::ConfigToml(e.to_string()))?,
             strides,
             out,
             csv: outputs.csv.clone(),

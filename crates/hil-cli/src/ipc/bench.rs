@@ -325,6 +325,8 @@ pub fn bench_ipc(
                 out: None,
                 csv: None,
                 summary_json: None,
+                live: None,
+                live_wait: false,
                 ipc: IpcOptions {
                     run_id: super::launch::fresh_run_id(),
                     wait: w,

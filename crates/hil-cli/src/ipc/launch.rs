@@ -130,28 +130,29 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
             .arg(args.ipc.peer_timeout_s.to_string());
     };
     let mut procs: Vec<Proc> = Vec::new();
-    let mut spawn = |peer: Peer, sub: &str, extra: &dyn Fn(&mut Command)| -> Result<(), LaunchError> {
-        let mut cmd = Command::new(exe);
-        cmd.arg(sub);
-        common(&mut cmd);
-        extra(&mut cmd);
-        cmd.stdin(Stdio::null())
-            .stdout(if matches!(peer, Peer::Transfer | Peer::Recorder) {
-                Stdio::piped()
-            } else {
-                Stdio::null()
-            })
-            .stderr(Stdio::inherit());
-        let child = cmd
-            .spawn()
-            .map_err(|source| LaunchError::Spawn { peer, source })?;
-        procs.push(Proc {
-            peer,
-            child,
-            status: None,
-        });
-        Ok(())
-    };
+    let mut spawn =
+        |peer: Peer, sub: &str, extra: &dyn Fn(&mut Command)| -> Result<(), LaunchError> {
+            let mut cmd = Command::new(exe);
+            cmd.arg(sub);
+            common(&mut cmd);
+            extra(&mut cmd);
+            cmd.stdin(Stdio::null())
+                .stdout(if matches!(peer, Peer::Transfer | Peer::Recorder) {
+                    Stdio::piped()
+                } else {
+                    Stdio::null()
+                })
+                .stderr(Stdio::inherit());
+            let child = cmd
+                .spawn()
+                .map_err(|source| LaunchError::Spawn { peer, source })?;
+            procs.push(Proc {
+                peer,
+                child,
+                status: None,
+            });
+            Ok(())
+        };
     let record = args.out.is_some() || args.csv.is_some() || args.live.is_some();
     spawn(Peer::Bench, "bench-driver", &|_| {})?;
     spawn(Peer::Model, "model", &|_| {})?;
@@ -203,7 +204,10 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
             if let Ok(Some(s)) = p.child.try_wait() {
                 p.status = Some(s);
-                if !s.success() && fault.is_none() && !(p.peer == Peer::Transfer && s.code().is_some()) {
+                if !s.success()
+                    && fault.is_none()
+                    && !(p.peer == Peer::Transfer && s.code().is_some())
+                {
                     fault = Some((p.peer, describe(&s)));
                     fault_at = Some(Instant::now());
                     let _ = link.status(state::FAULT, 0, Some(p.peer));
@@ -243,12 +247,14 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
         .find(|p| p.peer == Peer::Transfer)
         .and_then(|p| p.status.and_then(|s| s.code()));
     if fault.as_ref().is_some_and(|(p, _)| *p == Peer::Recorder) {
-        if let (Some(out), Some(rec)) = (
-            &args.out,
-            procs.iter().find(|p| p.peer == Peer::Recorder),
-        ) {
+        if let (Some(out), Some(rec)) = (&args.out, procs.iter().find(|p| p.peer == Peer::Recorder))
+        {
             let tmp = crate::record::tmp_path_for(out, rec.child.id());
-            if let Ok(line) = super::recover::recover(&tmp, out, fault.as_ref().map(|(p, w)| (p.name(), w.as_str()))) {
+            if let Ok(line) = super::recover::recover(
+                &tmp,
+                out,
+                fault.as_ref().map(|(p, w)| (p.name(), w.as_str())),
+            ) {
                 recorder_stdout = line;
             }
         }

@@ -139,7 +139,9 @@ pub enum IpcError {
     Interrupted,
 }
 
-fn ice<E: std::error::Error + Send + Sync + 'static>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
+fn ice<E: std::error::Error + Send + Sync + 'static>(
+    what: impl Into<String>,
+) -> impl FnOnce(E) -> IpcError {
     let what = what.into();
     move |e| IpcError::Iceoryx {
         what,
@@ -162,7 +164,8 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
             .send_copy(value)
             .map_err(ice(format!("send on {}", self.name)))?;
         if let Some(n) = &self.notifier {
-            n.notify().map_err(ice(format!("notify on {}", self.name)))?;
+            n.notify()
+                .map_err(ice(format!("notify on {}", self.name)))?;
         }
         Ok(n)
     }
@@ -352,8 +355,10 @@ impl Link {
         node: &Node<ipc::Service>,
         options: &IpcOptions,
         topic: &str,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError>
-    {
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        IpcError,
+    > {
         let name = Self::service_name(options, topic)?;
         retry_open(topic, || {
             node.service_builder(&name)
@@ -458,8 +463,10 @@ impl Link {
     fn slices(
         &self,
         topic: &str,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>, IpcError>
-    {
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+        IpcError,
+    > {
         let name = Self::service_name(&self.options, topic)?;
         retry_open(topic, || {
             self.node

@@ -182,7 +182,11 @@ pub struct RemoteModel {
 impl RemoteModel {
     /// Connects to the model process (hello, layout check, its start state). `time_step_s`
     /// and `body_weight_n` are those of the run's model config.
-    pub fn connect(link: SharedLink, time_step_s: f64, body_weight_n: f64) -> Result<Self, IpcError> {
+    pub fn connect(
+        link: SharedLink,
+        time_step_s: f64,
+        body_weight_n: f64,
+    ) -> Result<Self, IpcError> {
         let (request, reply) = {
             let l = link.borrow();
             (
@@ -209,7 +213,9 @@ impl RemoteModel {
         let r = m
             .link
             .borrow()
-            .hello(&m.request, hello, &m.reply, Peer::Model, |r| r.header.seq == seq)?;
+            .hello(&m.request, hello, &m.reply, Peer::Model, |r| {
+                r.header.seq == seq
+            })?;
         m.link.borrow().check_layout(Peer::Model, &r.header)?;
         m.state = r.state;
         Ok(m)

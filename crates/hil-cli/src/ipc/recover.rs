@@ -59,7 +59,12 @@ pub fn recover(tmp: &Path, out: &Path, fault: Option<(&str, &str)>) -> Result<St
         )
         .map_err(mcap_err)?;
     }
-    let last_ns = rec.messages.iter().map(|m| m.log_time_ns).max().unwrap_or(0);
+    let last_ns = rec
+        .messages
+        .iter()
+        .map(|m| m.log_time_ns)
+        .max()
+        .unwrap_or(0);
     let (process, why) = fault.unwrap_or(("recorder", "unknown"));
     let summary = serde_json::json!({
         "fault": {

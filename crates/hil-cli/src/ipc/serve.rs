@@ -114,7 +114,9 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
                 let ended = lost_of(e, tick)?;
                 let parked = park_alone(bench, config, hanging)?;
                 let ended = match ended {
-                    Ended::Safe { lost, why, tick, .. } => Ended::Safe {
+                    Ended::Safe {
+                        lost, why, tick, ..
+                    } => Ended::Safe {
                         lost,
                         why,
                         tick,
@@ -289,12 +291,11 @@ pub fn serve_recorder(
     )?;
     let mut csv = match &args.csv {
         Some(path) => {
-            let mut f = crate::output::AtomicFile::create(path).map_err(|source| {
-                ServeError::Csv {
+            let mut f =
+                crate::output::AtomicFile::create(path).map_err(|source| ServeError::Csv {
                     path: path.clone(),
                     source,
-                }
-            })?;
+                })?;
             crate::trace::write_hil_header(f.writer()).map_err(|source| ServeError::Csv {
                 path: path.clone(),
                 source,
@@ -356,7 +357,10 @@ pub fn serve_recorder(
         Ok(e) => (e.supervisor.decode(), e.summary, Ended::Done),
         Err(e) => {
             let ended = lost_of(e, last_tick)?;
-            let Ended::Safe { lost, why, tick, .. } = &ended else {
+            let Ended::Safe {
+                lost, why, tick, ..
+            } = &ended
+            else {
                 unreachable!("lost_of gives Safe")
             };
             let s = SupervisorState::Stopping {
@@ -370,7 +374,10 @@ pub fn serve_recorder(
         }
     };
     let mut summary = summary;
-    if let Ended::Safe { lost, why, tick, .. } = &ended {
+    if let Ended::Safe {
+        lost, why, tick, ..
+    } = &ended
+    {
         summary["fault"] = fault_json(*lost, why, *tick, received);
     }
     let mut line = String::new();
@@ -437,9 +444,19 @@ pub fn run_transfer(
     )?;
     let mut bench = RemoteBench::connect(link.clone())?;
     if record {
-        let hello = link.borrow().hello(&ticks, TickRecord::hello(0), &acks, Peer::Recorder, |a| {
-            a.header.kind == kind::HELLO
-        })?;
+        let hello = link.borrow().hello(
+            &ticks,
+            TickRecord::hello(
+                0,
+                &transfer::Supervisor::new(
+                    &config.transfer.safety,
+                    m.body.mass_kg * m.body.gravity_mps2,
+                ),
+            ),
+            &acks,
+            Peer::Recorder,
+            |a| a.header.kind == kind::HELLO,
+        )?;
         link.borrow().check_layout(Peer::Recorder, &hello.header)?;
     }
     // The mounting is the bench config's (a virtual bench built here only to read it).
@@ -524,10 +541,8 @@ pub fn run_transfer(
     };
     let mut lost_peer = lost.get().map(|p| (p, why.borrow().clone()));
     if lost_peer.is_none() {
-        if let Some(e) = model.lost().or(bench.lost()) {
-            if let IpcError::PeerLost { peer, why } = e {
-                lost_peer = Some((*peer, why.clone()));
-            }
+        if let Some(IpcError::PeerLost { peer, why }) = model.lost().or(bench.lost()) {
+            lost_peer = Some((*peer, why.clone()));
         }
     }
     if lost_peer.is_none() {

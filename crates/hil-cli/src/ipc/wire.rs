@@ -436,7 +436,10 @@ fn encode_reason(r: Option<StopReason>) -> (u32, [f64; 3], u64) {
         Some(StopReason::NonFiniteInput { what }) => (
             4,
             [0.0; 3],
-            NON_FINITE_INPUTS.iter().position(|w| *w == what).unwrap_or(0) as u64,
+            NON_FINITE_INPUTS
+                .iter()
+                .position(|w| *w == what)
+                .unwrap_or(0) as u64,
         ),
         Some(StopReason::BenchFault) => (5, [0.0; 3], 0),
         Some(StopReason::ForwardKinematics) => (6, [0.0; 3], 0),
@@ -531,15 +534,20 @@ impl TickRecord {
             events: encode_events(t.events),
             frame: *t.frame,
             adapted: *t.adapted,
-            poses: [t.foot_command, t.foot_desired, t.foot_limited, t.foot_actual],
+            poses: [
+                t.foot_command,
+                t.foot_desired,
+                t.foot_limited,
+                t.foot_actual,
+            ],
             force_correction_n: t.force_correction_n,
             control: t.control.copied(),
             supervisor: WireSupervisorTick::encode(t.supervisor),
         }
     }
 
-    /// The hello of the recorder's connection (no tick).
-    pub fn hello(seq: u64) -> Self {
+    /// The hello of the recorder's connection (no tick; `supervisor` the run's, at its start).
+    pub fn hello(seq: u64, supervisor: &Supervisor) -> Self {
         Self {
             header: Header::new(kind::HELLO, seq),
             sample: Sample::default(),
@@ -549,6 +557,7 @@ impl TickRecord {
             poses: Default::default(),
             force_correction_n: 0.0,
             control: None,
+            supervisor: WireSupervisorTick::encode(supervisor),
         }
     }
 
@@ -643,11 +652,8 @@ mod tests {
 
     #[test]
     fn step_errors_round_trip() {
-        let m = vpp_model::Model::new(
-            &vpp_model::default_config(),
-            vpp_model::ModelKind::Amputee,
-        )
-        .unwrap();
+        let m = vpp_model::Model::new(&vpp_model::default_config(), vpp_model::ModelKind::Amputee)
+            .unwrap();
         for e in [
             StepError::Diverged {
                 tick: 4,
