@@ -54,9 +54,9 @@ pub enum CliError {
         /// Why it is taken as lost.
         why: String,
     },
-    /// The transfer process of a multi-process run ended with this status (its message is
-    /// printed above, by that process).
-    #[error("the transfer process ended with exit status {0}")]
+    /// A process of a multi-process run ended with this status and printed its own error
+    /// above (the run's result, a refused config, an output that could not be written).
+    #[error("a process of the run ended with exit status {0} (its message is above)")]
     Exited(u8),
     /// The replay differs from the recording (exit 5); the first difference was printed.
     #[error(

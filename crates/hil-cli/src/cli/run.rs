@@ -183,6 +183,9 @@ fn run_processes(
     )?;
     print_stdout(&launched.transfer_stdout)?;
     print_stdout(&launched.recorder_stdout)?;
+    if let Some(code) = launched.failed {
+        return Err(CliError::Exited(code));
+    }
     if let Some((process, why)) = launched.fault {
         return Err(CliError::ProcessFault { process, why });
     }

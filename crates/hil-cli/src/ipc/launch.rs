@@ -50,6 +50,9 @@ pub struct Launched {
     pub transfer_code: Option<i32>,
     /// The first process that ended abnormally, with its status.
     pub fault: Option<(Peer, String)>,
+    /// That process's exit status if it ended with an error of its own (1 or 2: it printed
+    /// it), not killed and not from a lost peer.
+    pub failed: Option<u8>,
 }
 
 /// Why launching failed.
@@ -198,6 +201,7 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
         }
     }
     let mut fault: Option<(Peer, String)> = None;
+    let mut failed: Option<u8> = None;
     let mut fault_at: Option<Instant> = None;
     let mut interrupted = false;
     loop {
@@ -208,6 +212,12 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
                     && fault.is_none()
                     && !(p.peer == Peer::Transfer && s.code().is_some())
                 {
+                    // A process that ends with its own error (bad input 2, I/O 1) has printed
+                    // it: the run's status is that process's; a killed one, or one that lost a
+                    // peer (6), is a fault.
+                    if let Some(c @ (1 | 2)) = s.code() {
+                        failed = Some(c as u8);
+                    }
                     fault = Some((p.peer, describe(&s)));
                     fault_at = Some(Instant::now());
                     let _ = link.status(state::FAULT, 0, Some(p.peer));
@@ -264,5 +274,6 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
         recorder_stdout,
         transfer_code,
         fault,
+        failed,
     })
 }
