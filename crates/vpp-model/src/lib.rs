@@ -27,7 +27,7 @@ pub use model::{
     cop_shift_x_m, ground_angle_rad, Energy, EventKind, GaitEvent, InterfaceCommand,
     InterfaceWrench, Leg, LegPhase, LegSample, Model, ModelKind, Sample, StepError,
 };
-pub use params::{ModelConfig, ParamError};
+pub use params::{ModelConfig, ParamError, StabiliserConfig};
 
 /// The default model parameters (those of `configs/default.toml`), for docs and tests.
 pub fn default_config() -> ModelConfig {

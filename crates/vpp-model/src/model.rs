@@ -32,6 +32,7 @@ mod kinematics;
 mod params;
 mod phases;
 mod sample;
+mod stabiliser;
 mod state;
 mod vec2;
 
@@ -43,6 +44,7 @@ pub use sample::{Energy, LegSample, Sample};
 use crate::params::ModelConfig;
 use kinematics::Kinematics;
 use params::Params;
+use stabiliser::{MidstanceMemory, SwingAngle};
 use state::State;
 
 /// Which model runs.
@@ -103,6 +105,14 @@ impl LegPhase {
     pub fn is_stance(&self) -> bool {
         matches!(self, LegPhase::Stance { .. })
     }
+
+    /// x_FP in stance, None in swing, m.
+    pub fn foot_point_x_m(&self) -> Option<f64> {
+        match *self {
+            LegPhase::Stance { foot_point_x_m } => Some(foot_point_x_m),
+            LegPhase::Swing => None,
+        }
+    }
 }
 
 /// Why the model could not step.
@@ -143,6 +153,10 @@ pub struct Model {
     fallen: bool,
     /// Tick of each leg's last take-off (left, right), for the minimum swing.
     last_take_off: [Option<u64>; 2],
+    /// Each leg's angle of attack in swing (left, right): alpha_0, or the stabiliser's.
+    swing_angle: [SwingAngle; 2],
+    /// The stabiliser's midstance detection (unused without it).
+    midstance: MidstanceMemory,
     /// Hip and VPP of the current state (computed once per step).
     kin: Kinematics,
     /// Interface command of the current state and phases (computed once per step).
@@ -167,6 +181,11 @@ impl Model {
             vu: 0.0,
         };
         let kin = Kinematics::of(&p, &s);
+        let mut swing_angle = [p.touchdown; 2];
+        if let Some(law) = p.stabiliser {
+            // The run starts at left midstance: the right leg's angle from the start speed.
+            swing_angle[Leg::Right as usize] = law.angle(Leg::Left as usize, s.vx);
+        }
         let mut model = Model {
             kind,
             p,
@@ -181,6 +200,8 @@ impl Model {
             dissipated_j: 0.0,
             fallen: false,
             last_take_off: [None; 2],
+            swing_angle,
+            midstance: MidstanceMemory::default(),
             kin,
             command: InterfaceCommand::default(),
         };
@@ -219,6 +240,12 @@ impl Model {
     /// CoM position, m.
     pub fn com_m(&self) -> [f64; 2] {
         [self.s.x, self.s.y]
+    }
+
+    /// The angle of attack `leg` is held at in swing and lands with, rad: alpha_0, or the
+    /// stabiliser's alpha_td.
+    pub fn swing_angle_rad(&self, leg: Leg) -> f64 {
+        self.swing_angle[leg as usize].rad
     }
 
     /// Whether the fall criteria of the config were met (the model keeps stepping if asked).
@@ -275,6 +302,15 @@ impl Model {
         let mut events = [None; 4];
         let right_before = self.right;
         self.update_phases(input, &mut events);
+        if let Some(law) = self.p.stabiliser {
+            let feet = [self.left.foot_point_x_m(), self.right.foot_point_x_m()];
+            let hits = self.midstance.update(&self.s, feet);
+            for (leg, v_mid) in hits.iter().enumerate() {
+                if let Some(v_mid) = *v_mid {
+                    self.swing_angle[1 - leg] = law.angle(leg, v_mid);
+                }
+            }
+        }
         if self.kind == ModelKind::Amputee && self.right != right_before {
             self.command = self.compute_command();
         }

@@ -142,6 +142,95 @@ pub struct IntegrationConfig {
     pub time_step_s: f64,
 }
 
+/// The stride-to-stride stabiliser (`[model.stabiliser]`; absent: `kind = "none"`). Not in the
+/// paper, which walked one stride: the foot-placement rule of walking models, which sets each
+/// leg's next angle of attack from the forward speed measured at the other leg's midstance
+/// (Raibert 1986, *Legged Robots That Balance*, ch. 2, for hopping; applied to the angle of
+/// attack of spring-mass and VPP walkers, e.g. Seyfarth et al. 2003, J. Biomech. 36:469, and
+/// Maus et al. 2010, J. Theor. Biol. 264:152 for the VPP model).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum StabiliserConfig {
+    /// Every swing leg is held at alpha_0 (the paper's model).
+    #[default]
+    None,
+    /// Foot placement from the midstance speed:
+    /// `alpha_td,other = alpha_0 + k_v (v_mid,j - v_ref,j)`, limited to `alpha_0 +- max`, set
+    /// when the CoM passes over the foot point of the stance leg `j` (its midstance), with
+    /// `v_mid,j` the forward CoM speed there (interpolated between the two ticks around the
+    /// crossing); it applies to the other leg's next touch-down (at once if it swings). At the
+    /// run's start (left midstance) the right leg's angle is set from the initial speed.
+    FootPlacement {
+        /// k_v: change of the angle of attack per m/s of speed above the reference,
+        /// deg/(m/s). Positive: a faster walker lands the next leg steeper.
+        speed_gain_deg_per_mps: f64,
+        /// v_ref at left midstance (sets the right leg's next angle), m/s.
+        left_midstance_speed_mps: f64,
+        /// v_ref at right midstance (sets the left leg's next angle), m/s.
+        right_midstance_speed_mps: f64,
+        /// The largest change of the angle of attack from alpha_0, deg.
+        max_angle_change_deg: f64,
+    },
+}
+
+impl StabiliserConfig {
+    /// True for `kind = "none"` (the default, not written out when a config is serialised).
+    pub fn is_none(&self) -> bool {
+        matches!(self, StabiliserConfig::None)
+    }
+
+    /// Checks the values (ranges, and alpha_0 +- the largest change inside (0, 90) deg).
+    fn validate(&self, touchdown_angle_deg: f64) -> Result<(), ParamError> {
+        let StabiliserConfig::FootPlacement {
+            speed_gain_deg_per_mps,
+            left_midstance_speed_mps,
+            right_midstance_speed_mps,
+            max_angle_change_deg,
+        } = *self
+        else {
+            return Ok(());
+        };
+        for (key, value, range) in [
+            (
+                "model.stabiliser.speed_gain_deg_per_mps",
+                speed_gain_deg_per_mps,
+                Range::closed(-200.0, 200.0, "deg/(m/s)"),
+            ),
+            (
+                "model.stabiliser.left_midstance_speed_mps",
+                left_midstance_speed_mps,
+                Range::positive(5.0, "m/s"),
+            ),
+            (
+                "model.stabiliser.right_midstance_speed_mps",
+                right_midstance_speed_mps,
+                Range::positive(5.0, "m/s"),
+            ),
+            (
+                "model.stabiliser.max_angle_change_deg",
+                max_angle_change_deg,
+                Range::closed(0.0, 30.0, "deg"),
+            ),
+        ] {
+            check(key, value, range)?;
+        }
+        let (lo, hi) = (
+            touchdown_angle_deg - max_angle_change_deg,
+            touchdown_angle_deg + max_angle_change_deg,
+        );
+        if lo <= 0.0 || hi >= 90.0 {
+            return Err(ParamError::Inconsistent {
+                keys: "model.stabiliser.max_angle_change_deg, model.leg.touchdown_angle_deg",
+                reason: format!(
+                    "the angle of attack alpha_0 +- max_angle_change_deg = [{lo}, {hi}] deg must \
+                     stay inside (0, 90) deg"
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// When a run counts as a fall.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -172,6 +261,9 @@ pub struct ModelConfig {
     pub integration: IntegrationConfig,
     /// Fall detection.
     pub fall: FallConfig,
+    /// The stride-to-stride stabiliser (absent: none, the paper's model).
+    #[serde(default, skip_serializing_if = "StabiliserConfig::is_none")]
+    pub stabiliser: StabiliserConfig,
 }
 
 /// One end of a [`Range`].
@@ -483,6 +575,7 @@ impl ModelConfig {
                 self.integration.time_step_s,
             ),
         )?;
+        self.stabiliser.validate(l.touchdown_angle_deg)?;
         Ok(())
     }
 
@@ -560,6 +653,7 @@ impl ModelConfig {
                 min_hip_height_m: 0.5,
                 max_trunk_pitch_rad: 1.0,
             },
+            stabiliser: StabiliserConfig::None,
         }
     }
 }

@@ -9,10 +9,11 @@
 
 use super::kinematics::{ground_angle_rad, Kinematics};
 use super::params::Params;
+use super::stabiliser::SwingAngle;
 use super::state::Accelerations;
 use super::vec2::{cross, dot, norm, perp, scale, sub};
 use super::{
-    Energy, InterfaceCommand, InterfaceWrench, LegPhase, LegSample, Model, ModelKind, Sample,
+    Energy, InterfaceCommand, InterfaceWrench, Leg, LegPhase, LegSample, Model, ModelKind, Sample,
 };
 use core::f64::consts::FRAC_PI_2;
 
@@ -135,15 +136,15 @@ impl Params {
         }
     }
 
-    /// The sample of a leg in swing, of length `length`, held at alpha_0: no force.
-    fn swing_sample(&self, length: f64) -> LegSample {
+    /// The sample of a leg in swing, of length `length`, held at `angle`: no force.
+    fn swing_sample(&self, length: f64, angle: &SwingAngle) -> LegSample {
         let nan = f64::NAN;
         LegSample {
             stance: false,
             foot_point_x_m: nan,
             cop_x_m: nan,
             length_m: length,
-            axis_up: [-self.cos_alpha0, self.sin_alpha0],
+            axis_up: [-angle.cos, angle.sin],
             cop_to_vpp: [nan, nan],
             axial_force_n: 0.0,
             grf_n: [0.0, 0.0],
@@ -157,9 +158,9 @@ impl Model {
     #[inline]
     pub(super) fn evaluate(&self, input: &InterfaceWrench, out: &mut Sample) -> Accelerations {
         let p = &self.p;
-        let left = self.intact_leg(self.left);
+        let left = self.intact_leg(Leg::Left);
         let (right, upper_acc) = match self.kind {
-            ModelKind::Vpp => (self.intact_leg(self.right), 0.0),
+            ModelKind::Vpp => (self.intact_leg(Leg::Right), 0.0),
             ModelKind::Amputee => self.prosthetic_leg(input),
         };
         // Left, then right, onto gravity; a leg in the air adds zeros (exact: no sum here is
@@ -187,14 +188,14 @@ impl Model {
     /// spring force `F_s = k (l_0 - l)` (Eq. (1)) redirected into the VPP, `|GRF| = F_s / cos
     /// gamma` (Eq. (2)).
     #[inline]
-    fn intact_leg(&self, phase: LegPhase) -> LegForces {
+    fn intact_leg(&self, leg: Leg) -> LegForces {
         let p = &self.p;
-        let LegPhase::Stance { foot_point_x_m: fp } = phase else {
+        let LegPhase::Stance { foot_point_x_m: fp } = self.phase(leg) else {
             return LegForces {
                 force: [0.0, 0.0],
                 torque_z: 0.0,
                 spring_j: 0.0,
-                sample: p.swing_sample(p.l0),
+                sample: p.swing_sample(p.l0, &self.swing_angle[leg as usize]),
             };
         };
         let Kinematics { hip, vpp, .. } = self.kin;
@@ -231,7 +232,7 @@ impl Model {
                 force: [0.0, 0.0],
                 torque_z: 0.0,
                 spring_j,
-                sample: p.swing_sample(s.lu + p.h_f),
+                sample: p.swing_sample(s.lu + p.h_f, &self.swing_angle[Leg::Right as usize]),
             };
             return (swing, -f_u / p.m_ifp);
         };

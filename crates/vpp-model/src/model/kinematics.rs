@@ -3,9 +3,10 @@
 //! it depends on the state alone, so a step computes it once, for the new state.
 
 use super::params::Params;
+use super::stabiliser::SwingAngle;
 use super::state::State;
 use super::vec2::{dot, norm, perp, scale, sub};
-use super::{InterfaceCommand, LegPhase, Model};
+use super::{InterfaceCommand, Leg, LegPhase, Model};
 
 /// Hip position, VPP position and hip velocity of a state.
 #[derive(Debug, Clone, Copy)]
@@ -82,10 +83,12 @@ impl Model {
         }
     }
 
-    /// In swing: the leg held at alpha_0; the foot point is where that axis meets the ground.
+    /// In swing: the leg held at its angle of attack (alpha_0, or the stabiliser's); the foot
+    /// point is where that axis meets the ground.
     fn swing_command(&self) -> InterfaceCommand {
         let Kinematics { hip, hip_v, .. } = self.kin;
-        let e_down = self.p.swing_axis_down();
+        let angle = self.swing_angle[Leg::Right as usize];
+        let e_down = angle.axis_down();
         let pos = [
             hip[0] + self.s.lu * e_down[0],
             hip[1] + self.s.lu * e_down[1],
@@ -94,25 +97,25 @@ impl Model {
             hip_v[0] + self.s.vu * e_down[0],
             hip_v[1] + self.s.vu * e_down[1],
         ];
-        let fp = hip[0] + hip[1] * self.p.cot_alpha0;
+        let fp = hip[0] + hip[1] * angle.cot;
         InterfaceCommand {
             position_m: pos,
             velocity_mps: vel,
             axis_down: e_down,
-            leg_angle_rad: self.p.alpha0,
+            leg_angle_rad: angle.rad,
             leg_angle_rate_radps: 0.0,
             upper_length_m: self.s.lu,
             leg_length_m: self.s.lu + self.p.h_f,
             stance: false,
             foot_point_x_m: fp,
-            cop_x_m: self.p.cop(fp, self.p.alpha0),
+            cop_x_m: self.p.cop(fp, angle.rad),
         }
     }
 }
 
-impl Params {
-    /// Swing-leg axis (from the hip to the foot) held at alpha_0.
-    pub(super) fn swing_axis_down(&self) -> [f64; 2] {
-        [self.cos_alpha0, -self.sin_alpha0]
+impl SwingAngle {
+    /// Swing-leg axis (from the hip to the foot) held at this angle.
+    pub(super) fn axis_down(&self) -> [f64; 2] {
+        [self.cos, -self.sin]
     }
 }

@@ -2,8 +2,9 @@
 //! trigonometry of alpha_0 computed once, each field named after the paper's symbol. Built from
 //! a validated [`ModelConfig`] when a [`Model`](super::Model) is created.
 
+use super::stabiliser::{FootPlacement, SwingAngle};
 use super::ModelKind;
-use crate::params::ModelConfig;
+use crate::params::{ModelConfig, StabiliserConfig};
 
 /// Parameters in the form the step uses, SI units, named after the paper's symbols.
 #[derive(Debug, Clone, Copy)]
@@ -22,11 +23,12 @@ pub(super) struct Params {
     pub(super) l0: f64,
     /// k_L, N/m.
     pub(super) k: f64,
-    /// alpha_0, rad, and its sine, cosine and cotangent.
+    /// alpha_0, rad (Eq. (9)'s heel angle, and the swing legs' angle without the stabiliser).
     pub(super) alpha0: f64,
-    pub(super) sin_alpha0: f64,
-    pub(super) cos_alpha0: f64,
-    pub(super) cot_alpha0: f64,
+    /// alpha_0 with its sine, cosine and cotangent, computed once.
+    pub(super) touchdown: SwingAngle,
+    /// The foot-placement stabiliser, if on.
+    pub(super) stabiliser: Option<FootPlacement>,
     /// l_0,u, m.
     pub(super) l0u: f64,
     /// k_u, N/m.
@@ -66,9 +68,21 @@ impl Params {
             l0: c.leg.rest_length_m,
             k: c.leg.stiffness_n_per_m,
             alpha0: c.leg.touchdown_angle_deg.to_radians(),
-            sin_alpha0: c.leg.touchdown_angle_deg.to_radians().sin(),
-            cos_alpha0: c.leg.touchdown_angle_deg.to_radians().cos(),
-            cot_alpha0: 1.0 / c.leg.touchdown_angle_deg.to_radians().tan(),
+            touchdown: SwingAngle::of(c.leg.touchdown_angle_deg.to_radians()),
+            stabiliser: match c.stabiliser {
+                StabiliserConfig::None => None,
+                StabiliserConfig::FootPlacement {
+                    speed_gain_deg_per_mps,
+                    left_midstance_speed_mps,
+                    right_midstance_speed_mps,
+                    max_angle_change_deg,
+                } => Some(FootPlacement {
+                    alpha0_rad: c.leg.touchdown_angle_deg.to_radians(),
+                    gain_rad_per_mps: speed_gain_deg_per_mps.to_radians(),
+                    reference_mps: [left_midstance_speed_mps, right_midstance_speed_mps],
+                    max_change_rad: max_angle_change_deg.to_radians(),
+                }),
+            },
             l0u: c.amputated_leg.upper_rest_length_m,
             ku: c.amputated_leg.upper_stiffness_n_per_m,
             du: c.amputated_leg.upper_damping_n_s_per_m,

@@ -3,10 +3,11 @@
 //!
 //! * **Take-off.** An intact stance leg leaves the ground when its spring is back at rest length
 //!   (`F_s <= 0`); the prosthetic leg when the measured contact ends.
-//! * **Touch-down.** A swing leg is held at alpha_0. It may touch down only while the hip
-//!   descends and the other foot is behind the hip (or the other leg is in the air too), and,
-//!   the **minimum swing**, not before `model.leg.min_swing_time_s` after its own take-off. An
-//!   intact leg touches down when its foot reaches the ground, `y_h <= l_0 sin(alpha_0)`, on the
+//! * **Touch-down.** A swing leg is held at its angle of attack (alpha_0, or the stabiliser's
+//!   alpha_td, `stabiliser.rs`). It may touch down only while the hip descends and the
+//!   other foot is behind the hip (or the other leg is in the air too), and, the **minimum
+//!   swing**, not before `model.leg.min_swing_time_s` after its own take-off. An
+//!   intact leg touches down when its foot reaches the ground, `y_h <= l_0 sin(alpha_td)`, on the
 //!   foot point where the leg is at rest length (the force starts from zero); the prosthetic leg
 //!   when the measured contact begins, on the foot point where the swing axis meets the ground.
 //!
@@ -93,11 +94,13 @@ impl Model {
         if self.is_prosthetic(leg) {
             // The measured contact decides; the foot point is where the swing axis meets
             // the ground.
-            input.contact.then(|| hip[0] + hip[1] * self.p.cot_alpha0)
+            input
+                .contact
+                .then(|| hip[0] + hip[1] * self.swing_angle[leg as usize].cot)
         } else {
             // The foot reached the ground: y_h <= l_0 sin(alpha_0). The foot point is placed
             // where the leg is exactly at rest length, so the force starts from zero.
-            (hip[1] <= self.p.l0 * self.p.sin_alpha0)
+            (hip[1] <= self.p.l0 * self.swing_angle[leg as usize].sin)
                 .then(|| hip[0] + (self.p.l0 * self.p.l0 - hip[1] * hip[1]).max(0.0).sqrt())
         }
     }
