@@ -20,6 +20,7 @@ pub mod foot;
 pub mod metrics;
 pub mod model;
 pub mod params;
+pub mod periodic;
 pub mod sim;
 
 pub use foot::AnalyticFoot;

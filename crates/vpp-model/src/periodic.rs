@@ -1,0 +1,16 @@
+//! Periodic gaits: the stride-to-stride return map on the left-midstance section and its fixed
+//! points (README, "Periodic gaits").
+
+mod find;
+mod parameters;
+mod stride;
+
+pub use find::{
+    find, stability, FindError, FinderSettings, FixedPoint, FreeParameter, MovedParameter,
+    Progress, Stabilised,
+};
+pub use parameters::{canonical_key, get as parameter, parameter_keys, STABILISER_GAIN_KEY};
+pub use stride::{
+    section_scale, start_of, state_at_tick, stride, with_start, SectionState, Stride, StrideError,
+    TickState, SECTION_KEYS, SECTION_NAMES,
+};
