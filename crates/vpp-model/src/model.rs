@@ -177,8 +177,8 @@ impl Model {
             vx: i.vx_mps,
             vy: i.vy_mps,
             w: i.pitch_rate_radps,
-            lu: p.l0u,
-            vu: 0.0,
+            lu: i.upper_length_m.unwrap_or(p.l0u),
+            vu: i.upper_rate_mps.unwrap_or(0.0),
         };
         let kin = Kinematics::of(&p, &s);
         let mut swing_angle = [p.touchdown; 2];

@@ -132,6 +132,14 @@ pub struct InitialConfig {
     pub pitch_rad: f64,
     /// dphi_VPP,0: trunk pitch rate, rad/s.
     pub pitch_rate_radps: f64,
+    /// l_u,0: the residual leg's length (hip -> interface point), m; absent: at rest, l_0,u
+    /// (not in Table 1; a periodic gait found by `hil-cli gait find` starts where its interface
+    /// point is at the left midstance). The amputee model only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper_length_m: Option<f64>,
+    /// dl_u/dt at the start, m/s; absent: 0. The amputee model only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper_rate_mps: Option<f64>,
 }
 
 /// Time integration.
@@ -512,6 +520,24 @@ impl ModelConfig {
         check_fields!(self.integration, "model.integration", {
             time_step_s: R::closed(1e-6, 1e-3, "s"),
         });
+        if let Some(v) = i.upper_length_m {
+            check(
+                "model.initial.upper_length_m",
+                v,
+                Range::closed(
+                    0.5 * a.upper_rest_length_m,
+                    1.5 * a.upper_rest_length_m,
+                    "m (within 50 % of l_0,u)",
+                ),
+            )?;
+        }
+        if let Some(v) = i.upper_rate_mps {
+            check(
+                "model.initial.upper_rate_mps",
+                v,
+                Range::closed(-5.0, 5.0, "m/s"),
+            )?;
+        }
         let inconsistent =
             |keys: &'static str, reason: String| Err(ParamError::Inconsistent { keys, reason });
         if b.hip_distance_m >= l.rest_length_m {
@@ -645,6 +671,8 @@ impl ModelConfig {
                 vy_mps: 0.0,
                 pitch_rad: 0.0,
                 pitch_rate_radps: -0.0071,
+                upper_length_m: None,
+                upper_rate_mps: None,
             },
             integration: IntegrationConfig {
                 time_step_s: 0.0002,

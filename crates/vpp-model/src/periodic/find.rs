@@ -26,6 +26,7 @@ use nalgebra::{Complex, DMatrix, DVector};
 use super::parameters::{self, STABILISER_GAIN_KEY};
 use super::stride::{
     section_scale, start_of, state_at_tick, stride, with_start, SectionState, StrideError,
+    SECTION_KEYS,
 };
 use crate::model::ModelKind;
 use crate::params::{ModelConfig, ParamError, StabiliserConfig};
@@ -55,6 +56,8 @@ pub struct FinderSettings {
     pub slope_points: usize,
     /// Largest residual of stage 1 that stage 2 starts from, Froude units.
     pub handover_residual: f64,
+    /// Stage 2's restarts at most.
+    pub refine_attempts: usize,
     /// Stage 2 converged: largest residual, Froude units (the state; the offset in leg
     /// lengths).
     pub tolerance: f64,
@@ -68,7 +71,8 @@ impl Default for FinderSettings {
     fn default() -> Self {
         FinderSettings {
             max_iterations: 60,
-            max_refinements: 40,
+            max_refinements: 12,
+            refine_attempts: 60,
             slope_step: 2e-3,
             slope_points: 4,
             handover_residual: 3e-3,
@@ -151,6 +155,9 @@ pub struct FixedPoint {
     pub parameters: Vec<MovedParameter>,
     /// `z_N - z` (SI) and the offset of the next midstance tick minus eps (m).
     pub residual: [f64; 6],
+    /// The residual leg's `l_u` and `dl_u/dt` at the next midstance tick minus at the start,
+    /// m and m/s (the amputee; zero for the VPP model).
+    pub upper_leg_residual: [f64; 2],
     /// The residual's largest component in Froude units.
     pub residual_scaled: f64,
     /// Stride duration, ticks.
@@ -220,6 +227,8 @@ struct Problem<'a> {
     kind: ModelKind,
     free: &'a [(String, f64, f64)],
     scale: SectionState,
+    /// Bounds of the section coordinates, Froude units (equal: held).
+    state_bounds: [(f64, f64); 5],
     max_ticks: u64,
     strides: usize,
 }
@@ -227,6 +236,16 @@ struct Problem<'a> {
 impl Problem<'_> {
     fn dim(&self) -> usize {
         5 + self.free.len()
+    }
+
+    /// The unknowns the search moves: the section coordinates not held, every parameter.
+    fn columns(&self) -> Vec<usize> {
+        (0..self.dim())
+            .filter(|&j| {
+                let (lo, hi) = self.bounds(j);
+                lo < hi
+            })
+            .collect()
     }
 
     fn config(&self, u: &[f64]) -> Result<ModelConfig, StrideError> {
@@ -241,7 +260,7 @@ impl Problem<'_> {
 
     fn bounds(&self, j: usize) -> (f64, f64) {
         if j < 5 {
-            (f64::NEG_INFINITY, f64::INFINITY)
+            self.state_bounds[j]
         } else {
             (0.0, 1.0)
         }
@@ -274,8 +293,9 @@ impl Problem<'_> {
         }))
     }
 
-    /// The averaged map's Jacobian in the unknowns `cols`: a least-squares slope over `2 m`
-    /// points spread over `+-h` (shifted inside the bounds), around `u` with residual `r0`.
+    /// The averaged map's Jacobian in the unknowns `cols` and the residual averaged over the
+    /// same points: a least-squares line through `2 m` points spread over `+-h` (shifted inside
+    /// the bounds) around `u` (residual `r0`) in each unknown.
     fn slope_jacobian(
         &mut self,
         u: &[f64],
@@ -283,8 +303,10 @@ impl Problem<'_> {
         cols: &[usize],
         h: f64,
         m: usize,
-    ) -> DMatrix<f64> {
+    ) -> (DMatrix<f64>, DVector<f64>) {
         let mut jac = DMatrix::zeros(r0.len(), cols.len());
+        let mut mean = r0.clone();
+        let mut fits = 1.0;
         for (c, &j) in cols.iter().enumerate() {
             let (lo, hi) = self.bounds(j);
             // Stencil [a, a + 2h] containing 0, shifted inside the bounds.
@@ -314,30 +336,85 @@ impl Problem<'_> {
             for (t, y) in ts.iter().zip(&ys) {
                 col += (y - &y_mean) * ((t - t_mean) / stt);
             }
+            // The fitted line at u: the residual averaged over the stencil.
+            mean += &y_mean - &col * t_mean;
+            fits += 1.0;
             jac.set_column(c, &col);
         }
-        jac
+        (jac, mean / fits)
     }
 
-    /// Forward-difference Jacobian of the tick-locked map (steps far inside one piece).
+    /// Forward-difference Jacobian of the tick-locked map in `cols` (steps far inside one
+    /// piece).
     fn locked_jacobian(
         &mut self,
         u: &[f64],
         r0: &DVector<f64>,
+        cols: &[usize],
         ticks: u64,
         eps: f64,
     ) -> Option<DMatrix<f64>> {
         let h = 1e-8;
-        let mut jac = DMatrix::zeros(r0.len(), self.dim());
-        for j in 0..self.dim() {
+        let mut jac = DMatrix::zeros(r0.len(), cols.len());
+        for (c, &j) in cols.iter().enumerate() {
             let (_, hi) = self.bounds(j);
             let step = if u[j] + h > hi { -h } else { h };
             let mut v = u.to_vec();
             v[j] += step;
             let r = self.locked(&v, ticks, eps).ok()?;
-            jac.set_column(j, &((r - r0) / step));
+            jac.set_column(c, &((r - r0) / step));
         }
         Some(jac)
+    }
+
+    /// Newton on the tick-locked map from `u` (the stride's tick count held); the point and its
+    /// residual, converged or the best reached.
+    fn refine(
+        &mut self,
+        mut u: Vec<f64>,
+        settings: &FinderSettings,
+        progress: &mut impl FnMut(&Progress),
+    ) -> Option<(Vec<f64>, f64, u64)> {
+        let eps = settings.end_offset_m;
+        let ticks = stride(&self.config(&u).ok()?, self.kind, self.max_ticks)
+            .ok()?
+            .ticks;
+        let cols = self.columns();
+        let mut r = self.locked(&u, ticks, eps).ok()?;
+        for iteration in 1..=settings.max_refinements {
+            if max_abs(&r) < settings.tolerance {
+                break;
+            }
+            let jac = self.locked_jacobian(&u, &r, &cols, ticks, eps)?;
+            let full = bounded_step(self, &jac, &r, &u, &cols, 0.0);
+            let mut accepted = false;
+            let mut alpha = 1.0;
+            for _ in 0..6 {
+                let trial: Vec<f64> = u
+                    .iter()
+                    .zip(&full)
+                    .map(|(a, b)| a + alpha * (b - a))
+                    .collect();
+                if let Ok(rt) = self.locked(&trial, ticks, eps) {
+                    if rt.norm() < r.norm() {
+                        u = trial;
+                        r = rt;
+                        accepted = true;
+                        break;
+                    }
+                }
+                alpha *= 0.25;
+            }
+            progress(&Progress::TickLocked {
+                iteration,
+                residual: max_abs(&r),
+                strides: self.strides,
+            });
+            if !accepted {
+                break;
+            }
+        }
+        Some((u, max_abs(&r), ticks))
     }
 }
 
@@ -360,22 +437,29 @@ fn damped_step(jac: &DMatrix<f64>, r: &DVector<f64>, mu: f64) -> DVector<f64> {
 
 /// A bounded step: unknowns that would leave their bounds are held at them and the step is
 /// recomputed in the others (an active set).
-fn bounded_step(p: &Problem, jac: &DMatrix<f64>, r: &DVector<f64>, u: &[f64], mu: f64) -> Vec<f64> {
-    let n = u.len();
-    let mut active = vec![false; n];
+fn bounded_step(
+    p: &Problem,
+    jac: &DMatrix<f64>,
+    r: &DVector<f64>,
+    u: &[f64],
+    columns: &[usize],
+    mu: f64,
+) -> Vec<f64> {
+    let mut active = vec![false; columns.len()];
     loop {
-        let cols: Vec<usize> = (0..n).filter(|j| !active[*j]).collect();
-        let sub = jac.select_columns(cols.iter());
+        let idx: Vec<usize> = (0..columns.len()).filter(|c| !active[*c]).collect();
+        let sub = jac.select_columns(idx.iter());
         let d = damped_step(&sub, r, mu);
         let mut next = u.to_vec();
         let mut newly = false;
-        for (c, &j) in cols.iter().enumerate() {
+        for (k, &c) in idx.iter().enumerate() {
+            let j = columns[c];
             let (lo, hi) = p.bounds(j);
-            let v = u[j] + d[c];
+            let v = u[j] + d[k];
             if v < lo || v > hi {
                 next[j] = v.clamp(lo, hi);
                 if (u[j] - lo).abs() < 1e-12 || (u[j] - hi).abs() < 1e-12 {
-                    active[j] = true;
+                    active[c] = true;
                     newly = true;
                 }
             } else {
@@ -405,17 +489,15 @@ pub fn stability(
         kind,
         free: &[],
         scale: section_scale(config),
+        state_bounds: [(f64::NEG_INFINITY, f64::INFINITY); 5],
         max_ticks: max_ticks(config),
         strides: 0,
     };
     let u: Vec<f64> = (0..5).map(|i| z[i] / p.scale[i]).collect();
     let (r0, _) = p.averaged(&u)?;
     let cols: Vec<usize> = (0..5).collect();
-    let jac = p.slope_jacobian(&u, &r0, &cols, settings.slope_step, settings.slope_points)
-        + DMatrix::identity(5, 5);
-    if std::env::var("GAIT_DEBUG").is_ok() {
-        eprintln!("J = {jac:.4}");
-    }
+    let (jac, _) = p.slope_jacobian(&u, &r0, &cols, settings.slope_step, settings.slope_points);
+    let jac = jac + DMatrix::identity(5, 5);
     let mut ev: Vec<Complex<f64>> = jac.complex_eigenvalues().iter().copied().collect();
     ev.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
     let rho = ev.first().map_or(0.0, |e| e.norm());
@@ -426,9 +508,18 @@ fn max_ticks(config: &ModelConfig) -> u64 {
     (5.0 / config.integration.time_step_s).ceil() as u64
 }
 
+/// A deterministic pseudo-random number in [-1, 1) (the restarts of stage 2).
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
 /// Finds a fixed point of the left-midstance return map of `config`'s model, free in the
-/// section state and in `free` (the stabiliser's gain among them: chosen afterwards for the
-/// smallest spectral radius).
+/// section state and in `free` (a section coordinate named there, `model.initial.*`, is held
+/// within its bounds; the stabiliser's gain is chosen afterwards for the smallest spectral
+/// radius).
 pub fn find(
     config: &ModelConfig,
     kind: ModelKind,
@@ -438,11 +529,17 @@ pub fn find(
 ) -> Result<FixedPoint, FindError> {
     config.validate()?;
     let mut gain_range = None;
-    let mut fixed: Vec<(String, f64, f64)> = Vec::new();
+    let mut params: Vec<(String, f64, f64)> = Vec::new();
     let mut base = config.clone();
     // The gait is searched without the stabiliser: with its references at the gait's own
     // speeds it does not move the gait.
     base.stabiliser = StabiliserConfig::None;
+    let scale = section_scale(&base);
+    let z0 = start_of(config);
+    let mut state_bounds = [(f64::NEG_INFINITY, f64::INFINITY); 5];
+    // The gait is searched at the config's forward speed unless `model.initial.vx_mps` is
+    // freed: with it free the solutions form a family one dimension larger.
+    state_bounds[1] = (z0[1] / scale[1], z0[1] / scale[1]);
     for f in free {
         let key = parameters::canonical_key(&f.key).ok_or_else(|| FindError::UnknownParameter {
             key: f.key.clone(),
@@ -457,43 +554,49 @@ pub fn find(
         }
         if key == STABILISER_GAIN_KEY {
             gain_range = Some((f.lo, f.hi));
+        } else if let Some(i) = SECTION_KEYS.iter().position(|k| *k == key) {
+            state_bounds[i] = (f.lo / scale[i], f.hi / scale[i]);
         } else if f.lo == f.hi {
             parameters::set(&mut base, key, f.lo);
         } else {
-            fixed.push((key.to_string(), f.lo, f.hi));
+            params.push((key.to_string(), f.lo, f.hi));
         }
     }
     base.validate()?;
     let mut p = Problem {
-        scale: section_scale(&base),
+        scale,
+        state_bounds,
         max_ticks: max_ticks(&base),
         base,
         kind,
-        free: &fixed,
+        free: &params,
         strides: 0,
     };
-    let z0 = start_of(config);
-    let mut u: Vec<f64> = (0..5).map(|i| z0[i] / p.scale[i]).collect();
-    for (key, lo, hi) in &fixed {
+    let mut u: Vec<f64> = (0..5)
+        .map(|i| (z0[i] / scale[i]).clamp(state_bounds[i].0, state_bounds[i].1))
+        .collect();
+    for (key, lo, hi) in &params {
         let v = parameters::get(config, key).expect("a known key");
         u.push(((v - lo) / (hi - lo)).clamp(0.0, 1.0));
     }
-    let all: Vec<usize> = (0..p.dim()).collect();
+    let cols = p.columns();
 
-    // Stage 1: Levenberg-Marquardt on the averaged map.
+    // Stage 1: Levenberg-Marquardt on the averaged map, steps from the averaged residual.
     let (mut r, _) = p.averaged(&u).map_err(FindError::StartFails)?;
     let mut mu = 1e-6;
     let mut it1 = 0;
-    let mut jac = p.slope_jacobian(&u, &r, &all, settings.slope_step, settings.slope_points);
-    while it1 < settings.max_iterations && max_abs(&r) > settings.handover_residual * 0.1 {
+    let (mut jac, mut r_mean) =
+        p.slope_jacobian(&u, &r, &cols, settings.slope_step, settings.slope_points);
+    while it1 < settings.max_iterations && max_abs(&r) > settings.handover_residual * 0.01 {
         it1 += 1;
-        let next = bounded_step(&p, &jac, &r, &u, mu);
+        let next = bounded_step(&p, &jac, &r_mean, &u, &cols, mu);
         match p.averaged(&next) {
             Ok((rn, _)) if rn.norm() < r.norm() => {
                 u = next;
                 r = rn;
                 mu = (mu * 0.1).max(1e-9);
-                jac = p.slope_jacobian(&u, &r, &all, settings.slope_step, settings.slope_points);
+                (jac, r_mean) =
+                    p.slope_jacobian(&u, &r, &cols, settings.slope_step, settings.slope_points);
             }
             _ => {
                 mu *= 10.0;
@@ -508,7 +611,7 @@ pub fn find(
             strides: p.strides,
         });
     }
-    let coarse = max_abs(&r);
+    let coarse = max_abs(&r).min(max_abs(&r_mean));
     if coarse > settings.handover_residual {
         return Err(FindError::NoFixedPoint {
             residual: coarse,
@@ -521,82 +624,83 @@ pub fn find(
         });
     }
 
-    // Stage 2: Newton on the tick-locked map.
-    let eps = settings.end_offset_m;
-    let ticks = stride(
-        &p.config(&u).map_err(FindError::StartFails)?,
-        kind,
-        p.max_ticks,
-    )
-    .map_err(FindError::StartFails)?
-    .ticks;
+    // Stage 2: Newton on the tick-locked map, restarted from points around the averaged
+    // solution (along the averaged map's solution set where it has one) until one converges
+    // inside its piece.
     let mut it2 = 0;
-    let mut tick_exact = false;
-    let mut best_u = u.clone();
-    if let Ok(mut rl) = p.locked(&u, ticks, eps) {
-        let mut best = max_abs(&rl);
-        while it2 < settings.max_refinements {
-            if max_abs(&rl) < settings.tolerance {
-                tick_exact = true;
-                break;
+    let mut best: Option<(Vec<f64>, f64, u64)> = None;
+    // Six equations: a solution needs six unknowns (or a family of gaits).
+    let attempts = if cols.len() >= 6 {
+        settings.refine_attempts
+    } else {
+        1
+    };
+    let svd = jac.clone().svd(false, true);
+    let row_space = svd.v_t.expect("v_t requested");
+    let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+    for attempt in 0..attempts {
+        let start = if attempt == 0 {
+            u.clone()
+        } else {
+            let mut w = DVector::from_fn(cols.len(), |_, _| lcg(&mut seed));
+            if cols.len() > 5 {
+                // Along the solution set: remove the row space of the Jacobian.
+                let along = &row_space.transpose() * (&row_space * &w);
+                w -= along;
             }
-            it2 += 1;
-            let Some(jl) = p.locked_jacobian(&u, &rl, ticks, eps) else {
-                break;
-            };
-            let full = bounded_step(&p, &jl, &rl, &u, 0.0);
-            let mut accepted = false;
-            let mut alpha = 1.0;
-            for _ in 0..12 {
-                let trial: Vec<f64> = u
-                    .iter()
-                    .zip(&full)
-                    .map(|(a, b)| a + alpha * (b - a))
-                    .collect();
-                if let Ok(rt) = p.locked(&trial, ticks, eps) {
-                    if std::env::var("GAIT_DEBUG").is_ok() {
-                        eprintln!(
-                            "  alpha {alpha:e} |r| {:e} -> {:e} step {:e}",
-                            rl.norm(),
-                            rt.norm(),
-                            (0..u.len())
-                                .map(|i| (trial[i] - u[i]).abs())
-                                .fold(0.0, f64::max)
-                        );
-                    }
-                    if rt.norm() < rl.norm() {
-                        u = trial;
-                        rl = rt;
-                        accepted = true;
-                        break;
-                    }
-                }
-                alpha *= 0.5;
+            let radius = settings.slope_step * 0.05 * f64::from(1 << (attempt % 6));
+            let w = w.normalize() * radius;
+            let mut v = u.clone();
+            for (c, &j) in cols.iter().enumerate() {
+                let (lo, hi) = p.bounds(j);
+                v[j] = (v[j] + w[c]).clamp(lo, hi);
             }
-            progress(&Progress::TickLocked {
-                iteration: it2,
-                residual: max_abs(&rl),
-                strides: p.strides,
-            });
-            if max_abs(&rl) < best {
-                best = max_abs(&rl);
-                best_u = u.clone();
-            }
-            if !accepted {
-                break;
+            v
+        };
+        it2 += 1;
+        if let Some((v, res, ticks)) = p.refine(start, settings, &mut progress) {
+            if best.as_ref().is_none_or(|b| res < b.1) {
+                best = Some((v, res, ticks));
             }
         }
-        if !tick_exact {
-            u = best_u;
+        if best.as_ref().is_some_and(|b| b.1 < settings.tolerance) {
+            break;
+        }
+    }
+    let mut tick_exact = false;
+    let mut locked_ticks = 0;
+    if let Some((v, res, ticks)) = best {
+        if res < settings.tolerance {
+            u = v;
+            tick_exact = true;
+            locked_ticks = ticks;
+        }
+    }
+    if tick_exact && kind == ModelKind::Amputee {
+        // The residual leg's state is part of the orbit too: start it where the orbit ends
+        // and refine again (it decays by ~1e-6 over a swing, so this converges at once).
+        for _ in 0..3 {
+            let c = p.config(&u).map_err(FindError::StartFails)?;
+            let end = state_at_tick(&c, kind, locked_ticks).map_err(FindError::StartFails)?;
+            p.base.initial.upper_length_m = Some(end.upper_leg.0);
+            p.base.initial.upper_rate_mps = Some(end.upper_leg.1);
+            match p.refine(u.clone(), settings, &mut progress) {
+                Some((v, res, ticks)) if res < settings.tolerance && ticks == locked_ticks => u = v,
+                _ => {
+                    tick_exact = false;
+                    break;
+                }
+            }
         }
     }
 
     // The result, checked by an ordinary stride from the written config.
+    let eps = settings.end_offset_m;
     let found = p.config(&u).map_err(FindError::StartFails)?;
     let z: SectionState = core::array::from_fn(|i| u[i] * p.scale[i]);
     let s = stride(&found, kind, p.max_ticks).map_err(FindError::StartFails)?;
     let l0 = found.leg.rest_length_m;
-    let (residual, residual_scaled) = if tick_exact && s.ticks == ticks {
+    let (residual, residual_scaled) = if tick_exact && s.ticks == locked_ticks {
         let res: [f64; 6] = core::array::from_fn(|i| {
             if i < 5 {
                 s.tick_state[i] - z[i]
@@ -616,6 +720,17 @@ pub fn find(
             .fold(0.0, f64::max);
         (res, scaled)
     };
+    let upper_leg_residual = match (found.initial.upper_length_m, found.initial.upper_rate_mps) {
+        (Some(l), Some(v)) if kind == ModelKind::Amputee => [s.upper_leg.0 - l, s.upper_leg.1 - v],
+        _ if kind == ModelKind::Amputee => [
+            s.upper_leg.0 - found.amputated_leg.upper_rest_length_m,
+            s.upper_leg.1,
+        ],
+        _ => [0.0; 2],
+    };
+    let residual_scaled = residual_scaled
+        .max((upper_leg_residual[0] / l0).abs())
+        .max((upper_leg_residual[1] / p.scale[1]).abs());
     let right_mid = s.right_midstance_speed_mps.unwrap_or(f64::NAN);
     let (eigenvalues, spectral_radius, n) =
         stability(&found, kind, &z, settings).map_err(FindError::StartFails)?;
@@ -642,7 +757,7 @@ pub fn find(
             Some(st)
         }
     };
-    let parameters = fixed
+    let parameters = params
         .iter()
         .map(|(key, lo, hi)| MovedParameter {
             key: key.clone(),
@@ -653,7 +768,7 @@ pub fn find(
         })
         .chain(free.iter().filter(|f| f.lo == f.hi).filter_map(|f| {
             let key = parameters::canonical_key(&f.key)?;
-            (key != STABILISER_GAIN_KEY).then(|| MovedParameter {
+            (key != STABILISER_GAIN_KEY && !SECTION_KEYS.contains(&key)).then(|| MovedParameter {
                 key: key.to_string(),
                 old: parameters::get(config, key).expect("a known key"),
                 new: f.lo,
@@ -668,6 +783,7 @@ pub fn find(
         state: z,
         parameters,
         residual,
+        upper_leg_residual,
         residual_scaled,
         ticks: s.ticks,
         tick_exact,

@@ -1,5 +1,6 @@
 //! The model parameters a gait search may move, by their config key.
 
+use super::stride::SECTION_KEYS;
 use crate::params::{ModelConfig, StabiliserConfig};
 
 type Access = for<'a> fn(&'a mut ModelConfig) -> &'a mut f64;
@@ -54,12 +55,16 @@ pub fn canonical_key(name: &str) -> Option<&'static str> {
     if full == STABILISER_GAIN_KEY {
         return Some(STABILISER_GAIN_KEY);
     }
+    if let Some(k) = SECTION_KEYS.iter().find(|k| **k == full) {
+        return Some(k);
+    }
     PARAMETERS.iter().map(|(k, _)| *k).find(|k| *k == full)
 }
 
 /// Every key `--free` accepts, for error messages.
 pub fn parameter_keys() -> Vec<&'static str> {
     let mut keys: Vec<&'static str> = PARAMETERS.iter().map(|(k, _)| *k).collect();
+    keys.extend(SECTION_KEYS);
     keys.push(STABILISER_GAIN_KEY);
     keys
 }

@@ -27,7 +27,8 @@ pub fn start_of(config: &ModelConfig) -> SectionState {
     [i.y_m, i.vx_mps, i.vy_mps, i.pitch_rad, i.pitch_rate_radps]
 }
 
-/// `config` starting from `z` at `x = 0` (left foot point under the CoM).
+/// `config` starting from `z` at `x = 0` (left foot point under the CoM); the residual leg's
+/// start is the config's.
 pub fn with_start(config: &ModelConfig, z: &SectionState) -> ModelConfig {
     let mut c = config.clone();
     let i = &mut c.initial;
@@ -62,9 +63,8 @@ pub struct Stride {
     /// Forward speed at the right leg's midstance (CoM over the right foot point), interpolated
     /// like `section`, m/s; None if the right leg had none.
     pub right_midstance_speed_mps: Option<f64>,
-    /// The residual leg's state at that tick relative to rest, `(l_u - l_0,u, dl_u/dt)`, m and
-    /// m/s (the amputee; the model starts each run from rest, so a multi-stride run differs
-    /// from a fresh start by this).
+    /// The residual leg's state at that tick, `(l_u, dl_u/dt)`, m and m/s (the amputee; NaN
+    /// for the VPP model).
     pub upper_leg: (f64, f64),
 }
 
@@ -75,6 +75,8 @@ pub struct TickState {
     pub state: SectionState,
     /// `x - x_FP,L` at the tick, m.
     pub offset_m: f64,
+    /// The residual leg's `(l_u, dl_u/dt)` at the tick, m and m/s (NaN for the VPP model).
+    pub upper_leg: (f64, f64),
 }
 
 /// Why a stride did not reach the next left midstance.
@@ -153,7 +155,6 @@ pub fn stride(
     max_ticks: u64,
 ) -> Result<Stride, StrideError> {
     let mut w = Walker::new(config, kind)?;
-    let l0u = config.amputated_leg.upper_rest_length_m;
     let mut prev: Option<(Sample, [Option<f64>; 2])> = None;
     let mut right_mid = None;
     while w.model.tick() <= max_ticks {
@@ -181,7 +182,7 @@ pub fn stride(
                         tick_offset_m: b,
                         ticks: s.tick,
                         right_midstance_speed_mps: right_mid,
-                        upper_leg: (s.upper_length_m - l0u, s.upper_rate_mps),
+                        upper_leg: (s.upper_length_m, s.upper_rate_mps),
                     });
                 }
             }
@@ -215,6 +216,7 @@ pub fn state_at_tick(
                 } else {
                     f64::NAN
                 },
+                upper_leg: (s.upper_length_m, s.upper_rate_mps),
             });
         }
         if w.model.has_fallen() {
