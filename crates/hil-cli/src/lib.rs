@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod config;
+pub mod gait;
 pub mod output;
 pub mod plots;
 pub mod record;

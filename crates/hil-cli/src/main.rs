@@ -40,6 +40,8 @@ enum Command {
     Replay(cli::replay::ReplayArgs),
     /// Simulate the walking model alone (no bench).
     Sim(cli::sim::SimArgs),
+    /// Periodic gaits: `gait find` searches a fixed point of the stride-to-stride map.
+    Gait(cli::gait::GaitArgs),
 }
 
 fn main() -> ExitCode {
@@ -59,5 +61,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Report(args) => cli::report::report(args),
         Command::Replay(args) => cli::replay::replay(args),
         Command::Sim(args) => cli::sim::sim(args),
+        Command::Gait(args) => cli::gait::gait(args),
     }
 }

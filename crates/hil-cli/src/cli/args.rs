@@ -3,6 +3,7 @@
 
 use super::error::{BadInput, CliError};
 use clap::{Args, ValueEnum};
+use hil_cli::config::HilConfig;
 use hil_cli::run_config::{foot_from_arg, RunConfig};
 use std::path::PathBuf;
 
@@ -33,6 +34,10 @@ pub struct RunSetup {
     /// The foot: c-walk, soft, rigid (shipped) or a foot config file.
     #[arg(long)]
     foot: Option<String>,
+    /// A model config file (`[model.*]`, as `sim --config` takes, e.g. from `gait find`)
+    /// instead of the run config's model.
+    #[arg(long)]
+    model_config: Option<PathBuf>,
     /// Gait cycles to run, each from left midstance to the next left midstance.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub strides: u32,
@@ -45,6 +50,9 @@ impl RunSetup {
     /// The run config with the `--foot` and `--fidelity` overrides.
     pub fn load(&self) -> Result<RunConfig, CliError> {
         let mut config = RunConfig::load(self.config.as_deref())?;
+        if let Some(path) = &self.model_config {
+            config.model = HilConfig::load(Some(path))?.model;
+        }
         if let Some(f) = &self.foot {
             config.foot = foot_from_arg(f).map_err(BadInput::Foot)?;
         }

@@ -71,6 +71,9 @@ pub enum BadInput {
     /// A model config the simulation refuses (e.g. explicit Euler unstable).
     #[error("config: {0}")]
     Model(ParamError),
+    /// A gait search that found no fixed point or was given bad bounds.
+    #[error("gait find: {0}")]
+    Gait(vpp_model::periodic::FindError),
     /// A run config the bench or the HiL loop refuses.
     #[error(transparent)]
     Run(RunError),

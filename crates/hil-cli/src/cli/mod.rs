@@ -5,6 +5,7 @@
 pub mod args;
 pub mod bench;
 pub mod error;
+pub mod gait;
 pub mod outputs;
 pub mod replay;
 pub mod report;

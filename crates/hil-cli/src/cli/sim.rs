@@ -20,6 +20,15 @@ pub enum ModelArg {
     Amputee,
 }
 
+impl From<ModelArg> for ModelKind {
+    fn from(m: ModelArg) -> Self {
+        match m {
+            ModelArg::Vpp => ModelKind::Vpp,
+            ModelArg::Amputee => ModelKind::Amputee,
+        }
+    }
+}
+
 /// The arguments of `sim`.
 #[derive(Args)]
 pub struct SimArgs {
@@ -42,10 +51,7 @@ pub struct SimArgs {
 /// Simulates, writes the outputs, prints the summary.
 pub fn sim(args: SimArgs) -> Result<(), CliError> {
     let config = HilConfig::load(args.config.as_deref())?;
-    let kind = match args.model {
-        ModelArg::Vpp => ModelKind::Vpp,
-        ModelArg::Amputee => ModelKind::Amputee,
-    };
+    let kind = args.model.into();
     let stop = match (args.strides, args.steps) {
         (_, Some(n)) => StopRule::Steps(n),
         (Some(n), None) => StopRule::Strides(n),

@@ -229,6 +229,8 @@ struct Problem<'a> {
     scale: SectionState,
     /// Bounds of the section coordinates, Froude units (equal: held).
     state_bounds: [(f64, f64); 5],
+    /// The held section coordinates' values, SI (exactly as given).
+    held: [Option<f64>; 5],
     max_ticks: u64,
     strides: usize,
 }
@@ -248,8 +250,13 @@ impl Problem<'_> {
             .collect()
     }
 
+    /// The section state of `u` (held coordinates exactly as given).
+    fn state(&self, u: &[f64]) -> SectionState {
+        core::array::from_fn(|i| self.held[i].unwrap_or(u[i] * self.scale[i]))
+    }
+
     fn config(&self, u: &[f64]) -> Result<ModelConfig, StrideError> {
-        let z: SectionState = core::array::from_fn(|i| u[i] * self.scale[i]);
+        let z = self.state(u);
         let mut c = with_start(&self.base, &z);
         for (k, (key, lo, hi)) in self.free.iter().enumerate() {
             parameters::set(&mut c, key, lo + u[5 + k] * (hi - lo));
@@ -490,6 +497,7 @@ pub fn stability(
         free: &[],
         scale: section_scale(config),
         state_bounds: [(f64::NEG_INFINITY, f64::INFINITY); 5],
+        held: [None; 5],
         max_ticks: max_ticks(config),
         strides: 0,
     };
@@ -537,9 +545,11 @@ pub fn find(
     let scale = section_scale(&base);
     let z0 = start_of(config);
     let mut state_bounds = [(f64::NEG_INFINITY, f64::INFINITY); 5];
+    let mut held = [None; 5];
     // The gait is searched at the config's forward speed unless `model.initial.vx_mps` is
     // freed: with it free the solutions form a family one dimension larger.
     state_bounds[1] = (z0[1] / scale[1], z0[1] / scale[1]);
+    held[1] = Some(z0[1]);
     for f in free {
         let key = parameters::canonical_key(&f.key).ok_or_else(|| FindError::UnknownParameter {
             key: f.key.clone(),
@@ -556,6 +566,7 @@ pub fn find(
             gain_range = Some((f.lo, f.hi));
         } else if let Some(i) = SECTION_KEYS.iter().position(|k| *k == key) {
             state_bounds[i] = (f.lo / scale[i], f.hi / scale[i]);
+            held[i] = (f.lo == f.hi).then_some(f.lo);
         } else if f.lo == f.hi {
             parameters::set(&mut base, key, f.lo);
         } else {
@@ -566,6 +577,7 @@ pub fn find(
     let mut p = Problem {
         scale,
         state_bounds,
+        held,
         max_ticks: max_ticks(&base),
         base,
         kind,
@@ -697,7 +709,7 @@ pub fn find(
     // The result, checked by an ordinary stride from the written config.
     let eps = settings.end_offset_m;
     let found = p.config(&u).map_err(FindError::StartFails)?;
-    let z: SectionState = core::array::from_fn(|i| u[i] * p.scale[i]);
+    let z = p.state(&u);
     let s = stride(&found, kind, p.max_ticks).map_err(FindError::StartFails)?;
     let l0 = found.leg.rest_length_m;
     let (residual, residual_scaled) = if tick_exact && s.ticks == locked_ticks {
