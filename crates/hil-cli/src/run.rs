@@ -171,12 +171,13 @@ pub fn run_hil_profiled(
         let hi = ((end - first_tick) as usize + 1).min(samples.len());
         gait_metrics(&samples[lo..hi], start, end, bw)
     };
-    let per_stride: Vec<GaitMetrics> = outcome
+    let all_strides: Vec<Option<GaitMetrics>> = outcome
         .model
         .gait_cycles
         .iter()
-        .filter_map(|c| metrics_of(c.start_tick, c.end_tick).ok())
+        .map(|c| metrics_of(c.start_tick, c.end_tick).ok())
         .collect();
+    let per_stride: Vec<GaitMetrics> = all_strides.iter().flatten().cloned().collect();
     let metrics = crate::sim::first_cycle_metrics(&outcome.model, metrics_of);
     Ok((
         RunReport {
@@ -184,6 +185,7 @@ pub fn run_hil_profiled(
                 kind: ModelKind::Amputee,
                 outcome: outcome.model.clone(),
                 metrics,
+                per_stride: all_strides,
             },
             per_stride,
             hil: outcome,
@@ -331,5 +333,8 @@ pub fn human_summary(r: &RunReport) -> String {
         r.hil.max_interface_force_n,
         100.0 * r.hil.max_interface_force_n / r.body_weight_n,
     );
+    if r.sim.per_stride.len() > 1 {
+        s.push_str(&crate::sim::per_stride_table(&r.sim.per_stride));
+    }
     s
 }

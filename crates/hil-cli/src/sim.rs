@@ -55,6 +55,9 @@ struct SimSummary<'a> {
     gait_cycles: Vec<CycleSummary>,
     metrics: Option<&'a GaitMetrics>,
     metrics_missing: Option<String>,
+    /// One entry per complete gait cycle, in order (null where the metrics cannot be
+    /// computed, e.g. no right stance in the cycle).
+    metrics_per_stride: &'a [Option<GaitMetrics>],
 }
 
 /// A gait event in the summary.
@@ -93,6 +96,8 @@ pub struct SimReport {
     pub outcome: RunOutcome,
     /// Metrics of the first complete gait cycle, or why there are none.
     pub metrics: Result<GaitMetrics, MetricsMissing>,
+    /// Metrics of every complete gait cycle, in order (None where they cannot be computed).
+    pub per_stride: Vec<Option<GaitMetrics>>,
 }
 
 /// Why a simulation could not run or its trace could not be written.
@@ -107,7 +112,7 @@ pub enum SimError {
 }
 
 /// Runs the model of `config` until `stop`. Every sample is written to `csv` as it is
-/// produced (nothing but the first gait cycle is kept in memory, for its metrics).
+/// produced (nothing but the current gait cycle is kept in memory, for its metrics).
 pub fn simulate(
     config: &HilConfig,
     kind: ModelKind,
@@ -130,17 +135,29 @@ pub fn simulate_with(
     if let Some(w) = csv.as_mut() {
         trace::write_header(w)?;
     }
+    let bw = m.body.mass_kg * m.body.gravity_mps2;
+    // The samples of the current gait cycle (from its left midstance on), the first cycle's
+    // kept for the first-cycle metrics.
+    let mut cycle: Vec<Sample> = Vec::new();
     let mut first_cycle: Vec<Sample> = Vec::new();
+    let mut per_stride: Vec<Option<GaitMetrics>> = Vec::new();
     let mut midstance = MidstanceDetector::default();
-    let mut midstances = 0;
     let mut write_error: Option<std::io::Error> = None;
     let outcome = run(m, kind, stop, max_ticks, |s, e| {
         tap(s, e);
-        if midstances < 2 {
-            first_cycle.push(*s);
-            if midstance.update(s) {
-                midstances += 1;
+        let hit = midstance.update(s);
+        if hit || !cycle.is_empty() {
+            cycle.push(*s);
+        }
+        if hit && cycle.len() > 1 {
+            let start = cycle[0].tick;
+            per_stride.push(gait_metrics(&cycle, start, s.tick, bw).ok());
+            if first_cycle.is_empty() {
+                first_cycle = std::mem::take(&mut cycle);
+            } else {
+                cycle.clear();
             }
+            cycle.push(*s);
         }
         if let (Some(w), None) = (csv.as_mut(), write_error.as_ref()) {
             if let Err(err) = trace::write_row(w, s, e) {
@@ -151,7 +168,6 @@ pub fn simulate_with(
     if let Some(err) = write_error {
         return Err(SimError::Csv(err));
     }
-    let bw = m.body.mass_kg * m.body.gravity_mps2;
     let metrics = first_cycle_metrics(&outcome, |start, end| {
         gait_metrics(&first_cycle, start, end, bw)
     });
@@ -159,6 +175,7 @@ pub fn simulate_with(
         kind,
         outcome,
         metrics,
+        per_stride,
     })
 }
 
@@ -187,6 +204,7 @@ impl SimReport {
                 .collect(),
             metrics: self.metrics.as_ref().ok(),
             metrics_missing: self.metrics.as_ref().err().map(|e| e.to_string()),
+            metrics_per_stride: &self.per_stride,
         };
         serde_json::to_value(summary).expect("the summary serialises")
     }
@@ -240,6 +258,47 @@ impl SimReport {
                 ));
             }
         }
+        if self.per_stride.len() > 1 {
+            s.push_str(&per_stride_table(&self.per_stride));
+        }
         s
     }
+}
+
+/// The gait metrics of every stride, one line each.
+pub fn per_stride_table(per_stride: &[Option<GaitMetrics>]) -> String {
+    let mut s = String::from(
+        "stride  GC [s]  stance R [%]  single R [%]  double [%]  CoM osc [m]  speed start -> end [m/s]  GRF_y peaks [% BW]  GRF_x [N]       damper [%]  pitch change [rad]\n",
+    );
+    for (k, m) in per_stride.iter().enumerate() {
+        let Some(m) = m else {
+            s.push_str(&format!(
+                "{:>6}  (no metrics: no right stance in the cycle)\n",
+                k + 1
+            ));
+            continue;
+        };
+        let peaks: Vec<String> = m
+            .grf_right_y_peaks_bw
+            .iter()
+            .map(|p| format!("{p:.0}"))
+            .collect();
+        s.push_str(&format!(
+            "{:>6}  {:>6.3}  {:>12.1}  {:>12.1}  {:>10.1}  {:>11.4}  {:>10.3} -> {:<11.3}  {:<18}  {:>6.1} .. {:<6.1}  {:>10.2}  {:>+18.4}\n",
+            k + 1,
+            m.gait_cycle_s,
+            m.stance_right_pct,
+            m.single_support_right_pct,
+            m.double_support_pct,
+            m.com_oscillation_m,
+            m.speed_start_mps,
+            m.speed_end_mps,
+            peaks.join(", "),
+            m.grf_right_x_min_n,
+            m.grf_right_x_max_n,
+            m.damper_energy_pct,
+            m.trunk_pitch_change_rad,
+        ));
+    }
+    s
 }

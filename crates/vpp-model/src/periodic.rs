@@ -11,6 +11,6 @@ pub use find::{
 };
 pub use parameters::{canonical_key, get as parameter, parameter_keys, STABILISER_GAIN_KEY};
 pub use stride::{
-    section_scale, start_of, state_at_tick, stride, with_start, SectionState, Stride, StrideError,
-    TickState, SECTION_KEYS, SECTION_NAMES,
+    section_scale, start_of, state_at_tick, stride, with_start, SectionDetector, SectionState,
+    Stride, StrideError, TickState, SECTION_KEYS, SECTION_NAMES,
 };

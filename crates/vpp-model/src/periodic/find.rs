@@ -208,12 +208,12 @@ pub enum FindError {
     /// The search ended without a fixed point.
     #[error(
         "no fixed point within the bounds: the search stalled at a residual of {residual:.3e} \
-         (Froude units; a fixed point needs < {tolerance:.0e}); {why}"
+         (Froude units; near a fixed point it falls below {tolerance:.0e}); {why}"
     )]
     NoFixedPoint {
         /// The smallest residual reached.
         residual: f64,
-        /// What would count.
+        /// The residual of the averaged map the search needs to reach near a fixed point.
         tolerance: f64,
         /// Where it stalled.
         why: String,
@@ -627,10 +627,9 @@ pub fn find(
     if coarse > settings.handover_residual {
         return Err(FindError::NoFixedPoint {
             residual: coarse,
-            tolerance: settings.tolerance,
+            tolerance: settings.handover_residual,
             why: format!(
-                "the averaged map's residual did not fall below {:.0e} in {it1} iterations{}",
-                settings.handover_residual,
+                "{it1} Levenberg-Marquardt iterations on the averaged map{}",
                 bound_note(&p, &u)
             ),
         });

@@ -226,3 +226,28 @@ pub fn state_at_tick(
         }
     }
 }
+
+/// Finds the left-midstance section states in a run's samples (fed one per tick, in order):
+/// the state interpolated to `x = x_FP,L`, as [`stride`] does.
+#[derive(Debug, Clone, Default)]
+pub struct SectionDetector {
+    prev: Option<(SectionState, Option<f64>)>,
+}
+
+impl SectionDetector {
+    /// Feeds one sample; the section state if the CoM passed over the left foot point between
+    /// the previous sample and this one.
+    pub fn update(&mut self, s: &Sample) -> Option<SectionState> {
+        let offset = s.left.stance.then(|| s.com_m[0] - s.left.foot_point_x_m);
+        let now = state_of(s);
+        let hit = match &self.prev {
+            Some((a, Some(prev))) => offset.and_then(|d| {
+                crossing(*prev, d)
+                    .map(|theta| core::array::from_fn(|i| a[i] + theta * (now[i] - a[i])))
+            }),
+            _ => None,
+        };
+        self.prev = Some((now, offset));
+        hit
+    }
+}
