@@ -42,6 +42,9 @@ enum Command {
     Sim(cli::sim::SimArgs),
     /// Periodic gaits: `gait find` searches a fixed point of the stride-to-stride map.
     Gait(cli::gait::GaitArgs),
+    /// The HiL with several feet in parallel: each gait metric's mean and std over the strides
+    /// after the first two, differences beyond three std marked.
+    Compare(cli::compare::CompareArgs),
 }
 
 fn main() -> ExitCode {
@@ -62,5 +65,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Replay(args) => cli::replay::replay(args),
         Command::Sim(args) => cli::sim::sim(args),
         Command::Gait(args) => cli::gait::gait(args),
+        Command::Compare(args) => cli::compare::compare_command(args),
     }
 }

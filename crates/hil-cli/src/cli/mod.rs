@@ -4,6 +4,7 @@
 
 pub mod args;
 pub mod bench;
+pub mod compare;
 pub mod error;
 pub mod gait;
 pub mod outputs;

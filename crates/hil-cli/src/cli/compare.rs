@@ -1,0 +1,71 @@
+//! `hil-cli compare`: the HiL with several feet in parallel, the gait metrics' stride-to-stride
+//! statistics side by side.
+
+use super::args::RunSetup;
+use super::error::{BadInput, CliError, IoFailure};
+use super::outputs::{print_stdout, write_summary};
+use clap::Args;
+use hil_cli::compare::compare;
+use hil_cli::output::AtomicFile;
+use hil_cli::run_config::foot_from_arg;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// The arguments of `compare`.
+#[derive(Args)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    setup: RunSetup,
+    /// The feet, comma-separated: c-walk, soft, rigid (shipped) or foot config files.
+    #[arg(long, value_delimiter = ',', required = true)]
+    feet: Vec<String>,
+    /// Threads (default: one per core).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    threads: Option<u32>,
+    /// Write the comparison here (JSON).
+    #[arg(long)]
+    summary_json: Option<PathBuf>,
+    /// Write the table here (CSV: metric, foot, n, mean, std, differs_from).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+}
+
+/// Runs every foot, prints the table, writes the outputs.
+pub fn compare_command(args: CompareArgs) -> Result<(), CliError> {
+    if args.setup.foot_given() {
+        return Err(BadInput::Foot(hil_cli::config::ConfigError::Parse {
+            origin: "--foot".into(),
+            message: "compare takes --feet (a list), not --foot".into(),
+        })
+        .into());
+    }
+    let config = args.setup.load()?;
+    let feet = args
+        .feet
+        .iter()
+        .map(|f| foot_from_arg(f).map_err(BadInput::Foot))
+        .collect::<Result<Vec<_>, _>>()?;
+    let threads = args.threads.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    );
+    let started = std::time::Instant::now();
+    let c = compare(&config, &feet, args.setup.strides, threads, |line| {
+        eprintln!("{line} ({:.1} s)", started.elapsed().as_secs_f64());
+    });
+    if let Some(path) = &args.summary_json {
+        write_summary(path, &c)?;
+    }
+    if let Some(path) = &args.csv {
+        let written = AtomicFile::create(path).and_then(|mut f| {
+            f.writer().write_all(c.csv().as_bytes())?;
+            f.commit()
+        });
+        written.map_err(|source| IoFailure::Write {
+            what: "CSV",
+            path: path.clone(),
+            source,
+        })?;
+    }
+    print_stdout(&c.table())
+}
