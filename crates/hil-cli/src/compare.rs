@@ -19,8 +19,11 @@ pub const SKIPPED_STRIDES: usize = 2;
 /// standard deviations of their stride-to-stride variation.
 pub const SIGMAS: f64 = 3.0;
 
+/// How to read one metric from one stride (None: the stride does not have it).
+pub type Metric = fn(&GaitMetrics) -> Option<f64>;
+
 /// The gait metrics compared, by name with unit, and how to read each from one stride.
-pub const METRICS: &[(&str, fn(&GaitMetrics) -> Option<f64>)] = &[
+pub const METRICS: &[(&str, Metric)] = &[
     ("gait cycle [s]", |m| Some(m.gait_cycle_s)),
     ("stance R [%]", |m| Some(m.stance_right_pct)),
     ("stance L [%]", |m| Some(m.stance_left_pct)),
