@@ -367,3 +367,23 @@ fn stabiliser_values_are_range_checked() {
         parsed.unwrap()["model"]["stabiliser"].clone().try_into();
     assert!(missing.is_err(), "a missing reference speed is refused");
 }
+
+/// The residual leg's optional start state is range-checked; absent, the model starts at rest
+/// (the stride of the default config is the same with the rest values written out).
+#[test]
+fn residual_leg_start_values_are_range_checked() {
+    let mut c = default_config();
+    c.initial.upper_length_m = Some(0.1);
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("`model.initial.upper_length_m` = 0.1"), "{e}");
+    let mut c = default_config();
+    c.initial.upper_rate_mps = Some(f64::NAN);
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("`model.initial.upper_rate_mps` = NaN"), "{e}");
+    let mut at_rest = default_config();
+    at_rest.initial.upper_length_m = Some(at_rest.amputated_leg.upper_rest_length_m);
+    at_rest.initial.upper_rate_mps = Some(0.0);
+    let a = stride(&default_config(), ModelKind::Amputee, 100_000).unwrap();
+    let b = stride(&at_rest, ModelKind::Amputee, 100_000).unwrap();
+    assert_eq!(a, b);
+}
