@@ -13,10 +13,15 @@
 //!    within the bounds) on the state after exactly `N` ticks: `z_N - z = 0` and
 //!    `x_N - x_FP,L = eps` (the next midstance falls on tick `N`, just past the foot point).
 //!    Inside one piece this map is smooth, so Newton converges quadratically; a step that
-//!    leaves the piece is halved. Its solution is an exact periodic orbit of the discrete
-//!    model, which a multi-stride run repeats stride after stride. It needs a free parameter
-//!    (or a family of gaits) to lock the period to whole ticks; without one, the result is the
-//!    averaged map's fixed point, flagged as not tick-exact.
+//!    does not lower the residual is cut to a quarter, up to six times. When the piece's own
+//!    solution lies outside it (the step keeps meeting a tick boundary), the refinement is
+//!    restarted from points around the averaged solution, along its solution set
+//!    (deterministic seeds), until one converges. Its solution is an exact periodic orbit of
+//!    the discrete model; for the amputee the residual leg's state is then carried around the
+//!    orbit (`model.initial.upper_length_m`, `upper_rate_mps`) and the orbit refined again, so
+//!    a multi-stride run repeats it stride after stride. Six equations need six unknowns: with
+//!    the forward speed held (the default) at least two parameters; with fewer the result is
+//!    the averaged map's fixed point, flagged as not tick-exact.
 //!
 //! The eigenvalues are those of the averaged map's Jacobian in the section state (parameters
 //! held), the stride-to-stride stability of the gait.
