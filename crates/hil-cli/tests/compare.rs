@@ -1,0 +1,54 @@
+//! `hil-cli compare`: the HiL with several feet in parallel, their outputs.
+
+use std::process::Command;
+
+/// Three feet, three strides each: the table, the JSON (every foot with how its run ended) and
+/// the CSV (a row per metric and foot). No foot walks past its second stride with the default
+/// platform (README, "The HiL beyond one stride"), so no statistics and no differences yet.
+#[test]
+fn compare_runs_every_foot_and_writes_the_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("compare.json");
+    let csv = dir.path().join("compare.csv");
+    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+        .current_dir(env!("CARGO_TARGET_TMPDIR"))
+        .args(["compare", "--feet", "c-walk,soft,rigid", "--strides", "3"])
+        .arg("--summary-json")
+        .arg(&json)
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    eprintln!("{stdout}");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("gait cycle [s]"), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let feet = v["feet"].as_array().unwrap();
+    let names: Vec<&str> = feet.iter().map(|f| f["foot"].as_str().unwrap()).collect();
+    assert_eq!(names, ["c-walk-like", "soft", "rigid"]);
+    for f in feet {
+        assert!(!f["end"].as_str().unwrap().is_empty());
+        assert!(f["strides"].as_u64().unwrap() <= 3);
+    }
+    // The rigid foot stops safely at heel strike (README, "hil-cli run").
+    assert_eq!(feet[2]["safety_stop"], true);
+    assert_eq!(v["skipped"], 2);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("metric,foot,n,mean,std,differs_from"));
+    assert_eq!(lines.count(), 3 * hil_cli::compare::METRICS.len());
+}
+
+/// `--foot` is refused: compare takes a list.
+#[test]
+fn compare_refuses_foot() {
+    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+        .current_dir(env!("CARGO_TARGET_TMPDIR"))
+        .args(["compare", "--feet", "c-walk", "--foot", "soft"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--feet"));
+}
