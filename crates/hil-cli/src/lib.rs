@@ -4,7 +4,9 @@
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod compare;
 pub mod config;
+pub mod gait;
 pub mod ipc;
 pub mod output;
 pub mod plots;

@@ -41,6 +41,11 @@ enum Command {
     Replay(cli::replay::ReplayArgs),
     /// Simulate the walking model alone (no bench).
     Sim(cli::sim::SimArgs),
+    /// Periodic gaits: `gait find` searches a fixed point of the stride-to-stride map.
+    Gait(cli::gait::GaitArgs),
+    /// The HiL with several feet in parallel: each gait metric's mean and std over the strides
+    /// after the first two, differences beyond three std marked.
+    Compare(cli::compare::CompareArgs),
     /// A process of a multi-process run: the numerical model.
     Model(cli::process::ModelArgs),
     /// A process of a multi-process run: the transfer system (drives the run).
@@ -76,5 +81,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::BenchDriver(args) => cli::process::bench_driver(args),
         Command::Record(args) => cli::process::record(args),
         Command::BenchEcho(args) => cli::process::bench_echo(args),
+        Command::Gait(args) => cli::gait::gait(args),
+        Command::Compare(args) => cli::compare::compare_command(args),
     }
 }

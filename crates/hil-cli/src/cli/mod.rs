@@ -4,7 +4,9 @@
 
 pub mod args;
 pub mod bench;
+pub mod compare;
 pub mod error;
+pub mod gait;
 pub mod outputs;
 pub mod process;
 pub mod replay;
