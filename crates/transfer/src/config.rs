@@ -30,6 +30,24 @@ pub struct SwingConfig {
     pub touchdown_pitch_tolerance_rad: f64,
 }
 
+/// Where the bench anchors the ground of a prosthetic stance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TouchdownAnchor {
+    /// The model's foot point, mapped through `ground_origin_x_m` (frames.rs): the stance
+    /// starts from the model's interface pose, wherever the platform has the foot.
+    #[default]
+    Model,
+    /// Where the foot actually is at the touch-down (forward kinematics of the encoders): the
+    /// stance's pose command is offset in `x` and `z` by the measured foot's offset from the
+    /// model's pose at the touch-down tick, so the command is continuous with the foot the
+    /// bench has landed (treadmill-like: the bench ground is fixed again at every touch-down).
+    /// Without it, the foot's load at the detection (the on-threshold's compression) and the
+    /// platform's lag read as the model's foot being unloaded one tick after the touch-down,
+    /// and the corrected load takes it off again.
+    Actual,
+}
+
 /// How the model's interface height becomes the bench foot's height.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -85,6 +103,13 @@ pub struct TransferConfig {
     pub control_period_ticks: u32,
     /// Bench `x` of the model's foot point (the ground anchor), m.
     pub ground_origin_x_m: f64,
+    /// Where a prosthetic stance's ground is anchored (absent: `model`).
+    #[serde(default)]
+    pub touchdown_anchor: TouchdownAnchor,
+    /// With `touchdown_anchor = "actual"`: the largest offset accepted, m; a landing farther
+    /// from the model's pose than this is anchored at the model's pose plus this (per axis).
+    #[serde(default = "default_max_anchor_offset_m")]
+    pub max_anchor_offset_m: f64,
     /// How the interface height is mapped onto the bench foot.
     pub rollover: Rollover,
     /// Delay compensation of the pose command.
@@ -103,12 +128,18 @@ pub struct TransferConfig {
     pub safety: SafetyConfig,
 }
 
+fn default_max_anchor_offset_m() -> f64 {
+    0.01
+}
+
 impl Default for TransferConfig {
     /// The values of `configs/run-default.toml`'s `[transfer]` (a test checks they agree).
     fn default() -> Self {
         TransferConfig {
             control_period_ticks: 5,
             ground_origin_x_m: 0.0,
+            touchdown_anchor: TouchdownAnchor::Model,
+            max_anchor_offset_m: default_max_anchor_offset_m(),
             rollover: Rollover::MapCompression,
             delay: DelayConfig::Polynomial {
                 order: 2,
@@ -158,6 +189,11 @@ impl TransferConfig {
             "transfer.ground_origin_x_m",
             self.ground_origin_x_m,
             R::closed(-0.3, 0.3, "m"),
+        )?;
+        check(
+            "transfer.max_anchor_offset_m",
+            self.max_anchor_offset_m,
+            R::closed(0.0, 0.1, "m"),
         )?;
         match self.delay {
             DelayConfig::None => {}
@@ -308,6 +344,20 @@ mod tests {
         assert!(
             e.contains("transfer.safety.max_force_bw") && e.contains("NaN"),
             "{e}"
+        );
+        let c = TransferConfig {
+            max_anchor_offset_m: 0.2,
+            ..TransferConfig::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("transfer.max_anchor_offset_m") && e.contains("[0, 0.1]"),
+            "{e}"
+        );
+        // Absent from a config: the model's anchor, as before.
+        assert_eq!(
+            TransferConfig::default().touchdown_anchor,
+            TouchdownAnchor::Model
         );
     }
 }

@@ -21,7 +21,7 @@ use vpp_model::{GaitEvent, Leg, LegPhase, Model, ModelConfig, ModelKind, ParamEr
 
 use crate::adapt::{Adapted, ForceAdaptation};
 use crate::bench::{Bench, BenchError, SensorFrame};
-use crate::config::{ForceCorrection, Rollover, TransferConfig};
+use crate::config::{ForceCorrection, Rollover, TouchdownAnchor, TransferConfig};
 use crate::contact::ContactDetector;
 use crate::delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
@@ -210,6 +210,8 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     last_desired: SagittalPose,
     last_stance: bool,
     take_off: Option<TakeOff>,
+    /// The stance's anchor offset `[x, z]` (m) with `touchdown_anchor = "actual"`.
+    anchor_offset_m: [f64; 2],
     fk_guess: Pose,
     actual_foot: SagittalPose,
     estimated_delay_s: Option<f64>,
@@ -294,6 +296,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             last_desired: mounting.foot_pose(&park_pose),
             last_stance: false,
             take_off: None,
+            anchor_offset_m: [0.0; 2],
             fk_guess: park_pose,
             estimated_delay_s: None,
             actual_foot: mounting.foot_pose(&park_pose),
@@ -348,6 +351,19 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
                 tick,
             });
             self.last_stance = cmd.stance;
+            // The stance's ground where the foot landed (TouchdownAnchor::Actual).
+            self.anchor_offset_m = [0.0; 2];
+            if cmd.stance && self.config.touchdown_anchor == TouchdownAnchor::Actual {
+                let m = self.config.max_anchor_offset_m;
+                self.anchor_offset_m = [
+                    (self.actual_foot.x_m - target.x_m).clamp(-m, m),
+                    (self.actual_foot.z_m - target.z_m).clamp(-m, m),
+                ];
+            }
+        }
+        if cmd.stance {
+            target.x_m += self.anchor_offset_m[0];
+            target.z_m += self.anchor_offset_m[1];
         }
         if !cmd.stance {
             let s = &self.config.swing;

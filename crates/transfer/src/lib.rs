@@ -47,7 +47,9 @@ pub use bench::{
     Bench, BenchError, LegCommands, SensorFrame, Wrench, BASE_TICK_S, LEGS,
     TICKS_PER_CONTROL_PERIOD,
 };
-pub use config::{ForceCorrection, Rollover, StartConfig, SwingConfig, TransferConfig};
+pub use config::{
+    ForceCorrection, Rollover, StartConfig, SwingConfig, TouchdownAnchor, TransferConfig,
+};
 pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
