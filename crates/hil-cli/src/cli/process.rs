@@ -33,12 +33,24 @@ impl From<WaitArg> for WaitStrategy {
     }
 }
 
+/// Which clock drives a multi-process run.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ClockArg {
+    /// As fast as the processes go, deterministic: the in-process run's messages bit for bit.
+    Lockstep,
+    /// The bench paced by the wall clock at the base tick (0.2 ms); lateness measured.
+    Realtime,
+}
+
 /// The coupling's options, shared by `run` and the process subcommands.
 #[derive(Args, Clone)]
 pub struct CouplingArgs {
+    /// Which clock drives the run.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub clock: ClockArg,
     /// How each process waits for its next message (see docs/PERFORMANCE.md for the
     /// measurement behind the default).
-    #[arg(long, value_enum, default_value = "spin-then-yield")]
+    #[arg(long, value_enum, default_value = "event")]
     pub wait: WaitArg,
     /// A peer that does not answer for this long is taken as lost, s (wall clock).
     #[arg(long, default_value_t = 10.0, value_parser = parse_timeout)]
@@ -63,6 +75,10 @@ impl CouplingArgs {
             run_id,
             wait: self.wait.into(),
             peer_timeout_s: self.peer_timeout_s,
+            clock: match self.clock {
+                ClockArg::Lockstep => hil_cli::ipc::realtime::Clock::Lockstep,
+                ClockArg::Realtime => hil_cli::ipc::realtime::Clock::Realtime,
+            },
         }
     }
 }

@@ -183,6 +183,9 @@ fn run_processes(
     )?;
     print_stdout(&launched.transfer_stdout)?;
     print_stdout(&launched.recorder_stdout)?;
+    if let Some(t) = hil_cli::ipc::launch::timing_of(&launched.bench_stdout) {
+        print_stdout(&hil_cli::ipc::launch::timing_text(&t))?;
+    }
     if let Some(code) = launched.failed {
         return Err(CliError::Exited(code));
     }

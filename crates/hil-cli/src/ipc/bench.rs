@@ -133,6 +133,7 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
         run_id: format!("{}-echo-{}", super::launch::fresh_run_id(), wait.name()),
         wait,
         peer_timeout_s: 10.0,
+        clock: super::realtime::Clock::Lockstep,
     };
     let mut child = spawn_echo(
         exe,
@@ -331,6 +332,7 @@ pub fn bench_ipc(
                     run_id: super::launch::fresh_run_id(),
                     wait: w,
                     peer_timeout_s: 10.0,
+                    clock: super::realtime::Clock::Lockstep,
                 },
             };
             let t = Instant::now();

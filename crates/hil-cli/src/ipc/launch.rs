@@ -46,6 +46,8 @@ pub struct Launched {
     pub transfer_stdout: String,
     /// What the recorder printed (the recording line).
     pub recorder_stdout: String,
+    /// What the bench process printed (its timing, with the real-time clock).
+    pub bench_stdout: String,
     /// The transfer process's exit status code.
     pub transfer_code: Option<i32>,
     /// The first process that ended abnormally, with its status.
@@ -130,7 +132,9 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
             .arg("--wait")
             .arg(args.ipc.wait.name())
             .arg("--peer-timeout-s")
-            .arg(args.ipc.peer_timeout_s.to_string());
+            .arg(args.ipc.peer_timeout_s.to_string())
+            .arg("--clock")
+            .arg(args.ipc.clock.name());
     };
     let mut procs: Vec<Proc> = Vec::new();
     let mut spawn =
@@ -140,7 +144,7 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
             common(&mut cmd);
             extra(&mut cmd);
             cmd.stdin(Stdio::null())
-                .stdout(if matches!(peer, Peer::Transfer | Peer::Recorder) {
+                .stdout(if matches!(peer, Peer::Transfer | Peer::Recorder | Peer::Bench) {
                     Stdio::piped()
                 } else {
                     Stdio::null()
@@ -244,11 +248,13 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
     }
     let mut transfer_stdout = String::new();
     let mut recorder_stdout = String::new();
+    let mut bench_stdout = String::new();
     for (peer, h) in readers {
         let s = h.join().unwrap_or_default();
         match peer {
             Peer::Transfer => transfer_stdout = s,
             Peer::Recorder => recorder_stdout = s,
+            Peer::Bench => bench_stdout = s,
             _ => {}
         }
     }
@@ -272,8 +278,36 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
     Ok(Launched {
         transfer_stdout,
         recorder_stdout,
+        bench_stdout,
         transfer_code,
         fault,
         failed,
     })
+}
+
+/// The bench process's timing line (`timing: {json}`), with the real-time clock.
+pub fn timing_of(bench_stdout: &str) -> Option<serde_json::Value> {
+    bench_stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("timing: "))
+        .and_then(|j| serde_json::from_str(j).ok())
+}
+
+/// The real-time clock's figures as printed by `run --clock realtime`.
+pub fn timing_text(t: &serde_json::Value) -> String {
+    let us = |k: &str, q: &str| t[k][q].as_f64().unwrap_or(f64::NAN);
+    format!(
+        "real-time clock: {} ticks paced at 0.2 ms; request lateness p50 {:.1} us, p99 {:.1} us, \
+         p99.9 {:.1} us, max {:.1} us; bench step p50 {:.1} us, max {:.1} us; missed: {} base \
+         ticks (> 0.2 ms late), {} control ticks (> 1 ms late)\n",
+        t["ticks"],
+        us("lateness", "p50_us"),
+        us("lateness", "p99_us"),
+        us("lateness", "p999_us"),
+        us("lateness", "max_us"),
+        us("service", "p50_us"),
+        us("service", "max_us"),
+        t["missed_ticks"],
+        t["missed_control_ticks"],
+    )
 }

@@ -30,6 +30,7 @@
 pub mod bench;
 pub mod launch;
 pub mod proxy;
+pub mod realtime;
 pub mod recover;
 pub mod serve;
 pub mod wire;
@@ -94,6 +95,8 @@ pub struct IpcOptions {
     /// A peer that has not answered for this long is taken as lost, s (wall clock: it never
     /// enters the physics).
     pub peer_timeout_s: f64,
+    /// Which clock drives the run.
+    pub clock: realtime::Clock,
 }
 
 /// Why the coupling failed.

@@ -25,6 +25,7 @@ use vpp_model::{Model, ModelKind, Sample};
 use super::proxy::{topic, RemoteBench, RemoteModel};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::wire::{Status, TickRecord, WireSupervisor};
+use super::realtime::{Clock, Pacer};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
 use crate::record::{Overflow, RecordError};
 use crate::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
@@ -102,6 +103,13 @@ fn lost_of(e: IpcError, tick: u64) -> Result<Ended, ServeError> {
 pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
     let mut link = Link::new(options, Peer::Bench)?;
     let mut bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+    let mut pacer = realtime_start(options, Peer::Bench).then(|| {
+        Pacer::new(
+            bench.base_tick_s(),
+            u64::from(config.transfer.control_period_ticks),
+            options.wait,
+        )
+    });
     let requests = link.inbox::<BenchRequest>(topic::BENCH_REQUEST, 16)?;
     let replies = link.outbox::<BenchReply>(topic::BENCH_REPLY)?;
     let hanging = bench.read_frame().wrench.force_n;
@@ -138,9 +146,15 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
         match req.header.kind {
             kind::HELLO => link.check_layout(Peer::Transfer, &req.header)?,
             kind::STEP => {
+                if let Some(p) = pacer.as_mut() {
+                    p.wait_slot(tick);
+                }
                 let r = bench
                     .apply_leg_commands(&req.commands)
                     .and_then(|()| bench.step());
+                if let Some(p) = pacer.as_mut() {
+                    p.step_done();
+                }
                 match r {
                     Ok(()) => {}
                     Err(transfer::BenchError::NonFiniteCommand { leg, value }) => {
@@ -158,12 +172,30 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
             }
             _ => {
                 link.status(state::DONE, tick, None)?;
+                if let Some(p) = &pacer {
+                    println!(
+                        "timing: {}",
+                        serde_json::to_string(&p.timing()).expect("timing serialises")
+                    );
+                }
                 return Ok(Ended::Done);
             }
         }
         reply.frame = bench.read_frame();
         replies.send(reply)?;
     }
+}
+
+/// With the real-time clock: the process's real-time set-up, reported on stderr. True if the
+/// clock is real-time.
+fn realtime_start(options: &IpcOptions, me: Peer) -> bool {
+    if options.clock != Clock::Realtime {
+        return false;
+    }
+    for note in super::realtime::setup(me, options.wait) {
+        eprintln!("{me} process: {note}");
+    }
+    true
 }
 
 /// The bench's own park after the transfer process was lost: a controller of its own, started
@@ -202,6 +234,7 @@ fn park_alone(
 /// requests.
 pub fn serve_model(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
     let mut link = Link::new(options, Peer::Model)?;
+    realtime_start(options, Peer::Model);
     let mut model = Model::new(&config.model, ModelKind::Amputee)?;
     let requests = link.inbox::<ModelRequest>(topic::MODEL_REQUEST, 16)?;
     let replies = link.outbox::<ModelReply>(topic::MODEL_REPLY)?;
@@ -433,6 +466,7 @@ pub fn run_transfer(
     record: bool,
 ) -> Result<TransferEnd, ServeError> {
     let link = Rc::new(RefCell::new(Link::new(options, Peer::Transfer)?));
+    realtime_start(options, Peer::Transfer);
     let ticks = link.borrow().outbox::<TickRecord>(topic::RECORD_TICK)?;
     let acks = link.borrow().inbox::<Status>(topic::RECORD_ACK, 256)?;
     let end = link.borrow().slice_outbox(topic::RUN_END)?;

@@ -1,0 +1,220 @@
+//! `--clock realtime`: the bench process paces the run by the wall clock, one base tick
+//! (0.2 ms) per slot, and measures how late each tick's request came; the processes lock
+//! their memory, take a real-time priority and a core where the system lets them, and say
+//! plainly where it does not.
+//!
+//! A tick's lateness is how long after the start of its slot its step request reached the
+//! bench (zero when it came early: the bench then waits for the slot). A base tick misses its
+//! deadline when it is later than one base tick (its frame comes after its slot ended); a
+//! control tick (every fifth) misses when it is later than the 1 ms control period. The
+//! physics is that of lockstep: the same requests in the same order, only paced.
+#![allow(unsafe_code)]
+
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use transfer::Peer;
+
+use super::bench::Latency;
+use super::WaitStrategy;
+
+/// Which clock drives the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Clock {
+    /// As fast as the processes go; deterministic, the in-process run's messages bit for bit.
+    Lockstep,
+    /// The bench paced by the wall clock at the base tick.
+    Realtime,
+}
+
+impl Clock {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Clock::Lockstep => "lockstep",
+            Clock::Realtime => "realtime",
+        }
+    }
+}
+
+/// The bench's pacing and its record of lateness.
+#[derive(Debug)]
+pub struct Pacer {
+    dt: Duration,
+    wait: WaitStrategy,
+    ticks_per_control: u64,
+    start: Option<(Instant, u64)>,
+    lateness_s: Vec<f64>,
+    service_s: Vec<f64>,
+    missed_ticks: u64,
+    missed_control_ticks: u64,
+    slot_start: Option<Instant>,
+}
+
+/// What the pacing measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Timing {
+    /// Ticks paced.
+    pub ticks: u64,
+    /// Lateness of the step requests, µs.
+    pub lateness: Latency,
+    /// The bench's time per step (request in to frame out), µs.
+    pub service: Latency,
+    /// Base ticks later than one base tick.
+    pub missed_ticks: u64,
+    /// Control ticks later than the 1 ms control period.
+    pub missed_control_ticks: u64,
+    /// Lateness samples, s (for `bench ipc`'s totals; not printed).
+    #[serde(skip)]
+    pub lateness_s: Vec<f64>,
+}
+
+impl Pacer {
+    /// Pacing at `dt_s` per tick, a control tick every `ticks_per_control`, waiting for the
+    /// slot with `wait`.
+    pub fn new(dt_s: f64, ticks_per_control: u64, wait: WaitStrategy) -> Self {
+        Self {
+            dt: Duration::from_secs_f64(dt_s),
+            wait,
+            ticks_per_control: ticks_per_control.max(1),
+            start: None,
+            lateness_s: Vec::with_capacity(1 << 16),
+            service_s: Vec::with_capacity(1 << 16),
+            missed_ticks: 0,
+            missed_control_ticks: 0,
+            slot_start: None,
+        }
+    }
+
+    /// Waits for the slot of `tick` (the first call starts the clock) and records how late
+    /// the request came.
+    pub fn wait_slot(&mut self, tick: u64) {
+        let now = Instant::now();
+        let (t0, k0) = *self.start.get_or_insert((now, tick));
+        let deadline = t0 + self.dt * (tick - k0) as u32;
+        if now < deadline {
+            self.sleep_until(deadline);
+            self.lateness_s.push(0.0);
+        } else {
+            let late = now - deadline;
+            self.lateness_s.push(late.as_secs_f64());
+            if late > self.dt {
+                self.missed_ticks += 1;
+            }
+            if tick % self.ticks_per_control == 0 && late > self.dt * self.ticks_per_control as u32
+            {
+                self.missed_control_ticks += 1;
+            }
+        }
+        self.slot_start = Some(Instant::now());
+    }
+
+    /// Marks the end of the step begun with [`Pacer::wait_slot`].
+    pub fn step_done(&mut self) {
+        if let Some(s) = self.slot_start.take() {
+            self.service_s.push(s.elapsed().as_secs_f64());
+        }
+    }
+
+    fn sleep_until(&self, deadline: Instant) {
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                return;
+            }
+            let left = deadline - now;
+            match self.wait {
+                WaitStrategy::Spin => std::hint::spin_loop(),
+                _ if left > Duration::from_micros(80) => {
+                    std::thread::sleep(left - Duration::from_micros(60))
+                }
+                _ => std::hint::spin_loop(),
+            }
+        }
+    }
+
+    /// What was measured.
+    pub fn timing(&self) -> Timing {
+        Timing {
+            ticks: self.lateness_s.len() as u64,
+            lateness: Latency::of(&mut self.lateness_s.clone()),
+            service: Latency::of(&mut self.service_s.clone()),
+            missed_ticks: self.missed_ticks,
+            missed_control_ticks: self.missed_control_ticks,
+            lateness_s: self.lateness_s.clone(),
+        }
+    }
+}
+
+/// Locks the process's memory, gives it SCHED_FIFO (the bench the highest of the run) and
+/// pins it to a core (the bench on the last core, the transfer and model processes on the
+/// first), where the system allows; the recorder keeps the normal scheduler. Returns one line
+/// per step saying what was done or why not.
+pub fn setup(me: Peer, wait: WaitStrategy) -> Vec<String> {
+    let mut notes = Vec::new();
+    // SAFETY: plain libc calls on this process with valid arguments; their results are
+    // checked and only reported.
+    let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    notes.push(if r == 0 {
+        "memory locked (mlockall)".to_string()
+    } else {
+        format!(
+            "memory NOT locked: mlockall: {}",
+            std::io::Error::last_os_error()
+        )
+    });
+    let priority = match me {
+        Peer::Bench => Some(80),
+        Peer::Transfer | Peer::Model => Some(70),
+        _ => None,
+    };
+    let priority = match (priority, wait) {
+        (Some(p), WaitStrategy::Event) => Some(p),
+        (Some(_), w) => {
+            notes.push(format!(
+                "NOT real-time: SCHED_FIFO needs --wait event (a real-time process that waits \
+                 with {} would starve the run's other processes on a shared core)",
+                w.name()
+            ));
+            None
+        }
+        (None, _) => None,
+    };
+    if let Some(p) = priority {
+        let param = libc::sched_param { sched_priority: p };
+        // SAFETY: as above.
+        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        notes.push(if r == 0 {
+            format!("SCHED_FIFO priority {p}")
+        } else {
+            format!(
+                "NOT real-time: sched_setscheduler(SCHED_FIFO, {p}): {}",
+                std::io::Error::last_os_error()
+            )
+        });
+    }
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let core = match me {
+        Peer::Bench => Some(cpus - 1),
+        Peer::Transfer | Peer::Model => Some(0),
+        _ => None,
+    };
+    if let Some(c) = core {
+        // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
+        let r = unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::CPU_SET(c, &mut set);
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+        };
+        notes.push(if r == 0 {
+            format!("pinned to CPU {c} of {cpus}")
+        } else {
+            format!(
+                "NOT pinned to CPU {c}: sched_setaffinity: {}",
+                std::io::Error::last_os_error()
+            )
+        });
+    }
+    notes
+}
