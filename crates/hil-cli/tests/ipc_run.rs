@@ -287,3 +287,39 @@ fn a_process_started_by_hand_with_a_bad_run_id_is_refused() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("--run-id") && e.contains("valid is"), "{e}");
 }
+
+#[test]
+fn the_real_time_clock_paces_the_same_physics_and_reports_its_lateness() {
+    let dir = tempfile::tempdir().unwrap();
+    let (lockstep, _, lockstep_json) = run(dir.path(), "lockstep", &[]);
+    assert_ok(&lockstep);
+    let (rt, rt_mcap, rt_json) = run(dir.path(), "realtime", &["--clock", "realtime"]);
+    assert_ok(&rt);
+    // Pacing changes when the ticks happen, not what they compute.
+    assert_eq!(
+        std::fs::read_to_string(&lockstep_json).unwrap(),
+        std::fs::read_to_string(&rt_json).unwrap()
+    );
+    let out = String::from_utf8_lossy(&rt.stdout);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("real-time clock: "))
+        .unwrap_or_else(|| panic!("no timing line: {out}"));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rt_json).unwrap()).unwrap();
+    let bench_ticks = s["hil"]["start_ticks"].as_u64().unwrap()
+        + s["ticks"].as_u64().unwrap_or(0)
+        + s["hil"]["park_ticks"].as_u64().unwrap();
+    // Every bench tick of the run was paced: the start, the stride and the park.
+    let paced: u64 = line["real-time clock: ".len()..]
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert_eq!(paced, bench_ticks, "{line}");
+    assert!(line.contains("missed:"), "{line}");
+    // The stderr says what real-time set-up each process got.
+    let err = String::from_utf8_lossy(&rt.stderr);
+    assert!(err.contains("bench process: "), "{err}");
+    assert!(Recording::read(&rt_mcap).is_ok());
+}

@@ -25,6 +25,9 @@ pub struct BenchArgs {
     /// Round trips per transport (`bench ipc`).
     #[arg(long, default_value_t = 20000, value_parser = clap::value_parser!(u32).range(100..=10_000_000))]
     round_trips: u32,
+    /// Paced time of the real-time part of `bench ipc`, s (0: leave it out).
+    #[arg(long, default_value_t = 60.0, value_parser = parse_realtime_s)]
+    realtime_s: f64,
     #[command(flatten)]
     setup: RunSetup,
     /// Write the figures here (JSON).
@@ -42,9 +45,15 @@ pub fn bench(args: BenchArgs) -> Result<(), CliError> {
     let strides = args.setup.strides;
     let table = if let Some(BenchKind::Ipc) = args.kind {
         let exe = std::env::current_exe().map_err(super::error::IoFailure::Exe)?;
-        let report =
-            hil_cli::ipc::bench::bench_ipc(&exe, &config, strides, args.round_trips as usize, 3)
-                .map_err(|e| super::error::IoFailure::IpcBench(e.to_string()))?;
+        let report = hil_cli::ipc::bench::bench_ipc(
+            &exe,
+            &config,
+            strides,
+            args.round_trips as usize,
+            3,
+            args.realtime_s,
+        )
+        .map_err(|e| super::error::IoFailure::IpcBench(e.to_string()))?;
         if let Some(path) = &args.summary_json {
             write_summary(path, &report)?;
         }
@@ -66,4 +75,13 @@ pub fn bench(args: BenchArgs) -> Result<(), CliError> {
         report.table()
     };
     print_stdout(&table)
+}
+
+fn parse_realtime_s(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=3600.0).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "{s:?}: valid is 0 to 3600 s (0 leaves the real-time part out)"
+        )),
+    }
 }

@@ -281,6 +281,79 @@ pub struct IpcBench {
     pub udp_over_iceoryx2_p50: f64,
     /// The stride, multi-process against in-process, per wait strategy.
     pub stride: Vec<StrideTimes>,
+    /// The real-time clock over repeated strides (none if not asked for).
+    pub realtime: Option<RealtimeTotals>,
+}
+
+/// The real-time clock's figures over several paced runs (`--wait event`, recording on).
+#[derive(Debug, Clone, Serialize)]
+pub struct RealtimeTotals {
+    /// Runs paced.
+    pub runs: usize,
+    /// Base ticks paced in all.
+    pub ticks: u64,
+    /// Paced time, s (ticks x 0.2 ms).
+    pub paced_s: f64,
+    /// Lateness of the step requests over all ticks, µs (whole µs).
+    pub lateness: Latency,
+    /// Base ticks later than 0.2 ms.
+    pub missed_ticks: u64,
+    /// Control ticks later than 1 ms.
+    pub missed_control_ticks: u64,
+}
+
+/// Paced one-stride runs of `config` until `seconds` of paced time, with recording to a
+/// scratch file (the full set of processes), the lateness of every tick pooled.
+pub fn bench_realtime(
+    exe: &Path,
+    config: &crate::run_config::RunConfig,
+    seconds: f64,
+) -> Result<RealtimeTotals, IpcBenchError> {
+    let config_toml = toml::to_string(config).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
+    let dir = std::env::temp_dir().join(format!("hil-cli-bench-rt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(io("scratch folder"))?;
+    let mut all = Vec::new();
+    let (mut runs, mut missed, mut missed_control) = (0, 0, 0);
+    while (all.len() as f64) * transfer::BASE_TICK_S < seconds {
+        let args = super::launch::LaunchArgs {
+            config_toml: config_toml.clone(),
+            strides: 1,
+            out: Some(dir.join("rt.mcap")),
+            csv: None,
+            summary_json: None,
+            live: None,
+            live_wait: false,
+            ipc: IpcOptions {
+                run_id: super::launch::fresh_run_id(),
+                wait: WaitStrategy::Event,
+                peer_timeout_s: 10.0,
+                clock: super::realtime::Clock::Realtime,
+            },
+        };
+        let l =
+            super::launch::launch(exe, &args).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
+        let t = super::launch::timing_of(&l.bench_stdout)
+            .ok_or_else(|| IpcBenchError::Launch("the bench process gave no timing".into()))?;
+        runs += 1;
+        missed += t["missed_ticks"].as_u64().unwrap_or(0);
+        missed_control += t["missed_control_ticks"].as_u64().unwrap_or(0);
+        all.extend(
+            t["lateness_us"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|v| v.as_f64().unwrap_or(f64::NAN) * 1e-6),
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(RealtimeTotals {
+        runs,
+        ticks: all.len() as u64,
+        paced_s: all.len() as f64 * transfer::BASE_TICK_S,
+        lateness: Latency::of(&mut all),
+        missed_ticks: missed,
+        missed_control_ticks: missed_control,
+    })
 }
 
 /// Runs the hop and stride measurements; the stride runs `config` for `strides` strides,
@@ -291,6 +364,7 @@ pub fn bench_ipc(
     strides: u32,
     round_trips: usize,
     repeats: usize,
+    realtime_s: f64,
 ) -> Result<IpcBench, IpcBenchError> {
     let waits = [
         WaitStrategy::Spin,
@@ -353,7 +427,11 @@ pub fn bench_ipc(
             speed_ratio: single / multi,
         });
     }
+    let realtime = (realtime_s > 0.0)
+        .then(|| bench_realtime(exe, config, realtime_s))
+        .transpose()?;
     Ok(IpcBench {
+        realtime,
         round_trips,
         payload_bytes: std::mem::size_of::<BenchReply>(),
         iceoryx2,
@@ -404,6 +482,17 @@ impl IpcBench {
             ));
         }
         s.push_str("(speed ratio: in-process wall time / multi-process wall time; goal >= 0.5)\n");
+        if let Some(r) = &self.realtime {
+            s.push_str(&format!(
+                "real-time clock (--wait event, recording on): {} runs, {} ticks = {:.1} s paced\n",
+                r.runs, r.ticks, r.paced_s
+            ));
+            s.push_str(&row("request lateness", &r.lateness));
+            s.push_str(&format!(
+                "missed: {} of {} base ticks (> 0.2 ms late), {} control ticks (> 1 ms late; goal 0)\n",
+                r.missed_ticks, r.ticks, r.missed_control_ticks
+            ));
+        }
         s
     }
 }

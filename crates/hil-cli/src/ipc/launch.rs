@@ -144,11 +144,13 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
             common(&mut cmd);
             extra(&mut cmd);
             cmd.stdin(Stdio::null())
-                .stdout(if matches!(peer, Peer::Transfer | Peer::Recorder | Peer::Bench) {
-                    Stdio::piped()
-                } else {
-                    Stdio::null()
-                })
+                .stdout(
+                    if matches!(peer, Peer::Transfer | Peer::Recorder | Peer::Bench) {
+                        Stdio::piped()
+                    } else {
+                        Stdio::null()
+                    },
+                )
                 .stderr(Stdio::inherit());
             let child = cmd
                 .spawn()

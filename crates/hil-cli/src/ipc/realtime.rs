@@ -65,9 +65,8 @@ pub struct Timing {
     pub missed_ticks: u64,
     /// Control ticks later than the 1 ms control period.
     pub missed_control_ticks: u64,
-    /// Lateness samples, s (for `bench ipc`'s totals; not printed).
-    #[serde(skip)]
-    pub lateness_s: Vec<f64>,
+    /// Every tick's lateness, whole µs (for `bench ipc`'s totals over several runs).
+    pub lateness_us: Vec<u32>,
 }
 
 impl Pacer {
@@ -142,14 +141,18 @@ impl Pacer {
             service: Latency::of(&mut self.service_s.clone()),
             missed_ticks: self.missed_ticks,
             missed_control_ticks: self.missed_control_ticks,
-            lateness_s: self.lateness_s.clone(),
+            lateness_us: self
+                .lateness_s
+                .iter()
+                .map(|l| (l * 1e6).round().min(u32::MAX as f64) as u32)
+                .collect(),
         }
     }
 }
 
-/// Locks the process's memory, gives it SCHED_FIFO (the bench the highest of the run) and
-/// pins it to a core (the bench on the last core, the transfer and model processes on the
-/// first), where the system allows; the recorder keeps the normal scheduler. Returns one line
+/// Locks the process's memory, gives it SCHED_FIFO (the bench 80, transfer and model 70, the
+/// recorder 60: below the loop, above everything else on the machine) and pins it to a core
+/// (the bench on the last core; the others go where there is room), where the system allows. Returns one line
 /// per step saying what was done or why not.
 pub fn setup(me: Peer, wait: WaitStrategy) -> Vec<String> {
     let mut notes = Vec::new();
@@ -167,6 +170,7 @@ pub fn setup(me: Peer, wait: WaitStrategy) -> Vec<String> {
     let priority = match me {
         Peer::Bench => Some(80),
         Peer::Transfer | Peer::Model => Some(70),
+        Peer::Recorder => Some(60),
         _ => None,
     };
     let priority = match (priority, wait) {
@@ -195,9 +199,11 @@ pub fn setup(me: Peer, wait: WaitStrategy) -> Vec<String> {
         });
     }
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Only the paced process is pinned: the transfer and model processes pinned together
+    // on one core were slower (a chain of wake-ups on one core), and any spinning peer on a
+    // shared core starves the other.
     let core = match me {
         Peer::Bench => Some(cpus - 1),
-        Peer::Transfer | Peer::Model => Some(0),
         _ => None,
     };
     if let Some(c) = core {

@@ -23,9 +23,9 @@ use vpp_model::sim::StopRule;
 use vpp_model::{Model, ModelKind, Sample};
 
 use super::proxy::{topic, RemoteBench, RemoteModel};
+use super::realtime::{Clock, Pacer};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::wire::{Status, TickRecord, WireSupervisor};
-use super::realtime::{Clock, Pacer};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
 use crate::record::{Overflow, RecordError};
 use crate::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
@@ -311,6 +311,7 @@ pub fn serve_recorder(
     args: &RecordArgs,
 ) -> Result<(Ended, String), ServeError> {
     let mut link = Link::new(options, Peer::Recorder)?;
+    realtime_start(options, Peer::Recorder);
     let ticks = link.inbox::<TickRecord>(topic::RECORD_TICK, 256)?;
     let acks = link.outbox::<Status>(topic::RECORD_ACK)?;
     let end = link.slice_inbox(topic::RUN_END)?;
@@ -339,6 +340,7 @@ pub fn serve_recorder(
     };
     let mut last_tick = 0;
     let mut received = 0u64;
+    let mut lost_ticks = 0u64;
     let mut csv_error = None;
     let outcome: Result<RunEnd, IpcError> = loop {
         let got = link.wait_poll(&ticks, Peer::Transfer, &[], || {
@@ -356,7 +358,10 @@ pub fn serve_recorder(
                 })?;
             }
             Ok(Ok(t)) => {
-                received += 1;
+                // A gap in the sequence: ticks the subscriber's buffer overwrote (only with
+                // the real-time clock, where the loop does not wait for the recorder).
+                lost_ticks += t.header.seq.saturating_sub(received + 1);
+                received = t.header.seq;
                 last_tick = t.sample.tick;
                 t.with_tick(|h| {
                     if let Some(r) = recorder.as_mut() {
@@ -401,7 +406,7 @@ pub fn serve_recorder(
                 tick: *tick,
             };
             let summary = serde_json::json!({
-                "fault": fault_json(*lost, why, *tick, received),
+                "fault": fault_json(*lost, why, *tick, received - lost_ticks),
             });
             (s, summary, ended)
         }
@@ -411,7 +416,7 @@ pub fn serve_recorder(
         lost, why, tick, ..
     } = &ended
     {
-        summary["fault"] = fault_json(*lost, why, *tick, received);
+        summary["fault"] = fault_json(*lost, why, *tick, received - lost_ticks);
     }
     let mut line = String::new();
     if let Some(r) = recorder {
@@ -419,6 +424,12 @@ pub fn serve_recorder(
         let url = r.live().map(|l| l.url());
         let stats = r.finish(Some(&supervisor), &summary)?;
         line = stats.closing_text(path.as_deref(), url.as_deref());
+    }
+    if lost_ticks > 0 {
+        line.push_str(&format!(
+            "WARNING: the recorder fell behind and lost {lost_ticks} of {received} ticks (with \
+             the real-time clock the loop does not wait for it)\n"
+        ));
     }
     if let Some((f, path)) = csv {
         if let Some(source) = csv_error {
@@ -466,7 +477,7 @@ pub fn run_transfer(
     record: bool,
 ) -> Result<TransferEnd, ServeError> {
     let link = Rc::new(RefCell::new(Link::new(options, Peer::Transfer)?));
-    realtime_start(options, Peer::Transfer);
+    let realtime = realtime_start(options, Peer::Transfer);
     let ticks = link.borrow().outbox::<TickRecord>(topic::RECORD_TICK)?;
     let acks = link.borrow().inbox::<Status>(topic::RECORD_ACK, 256)?;
     let end = link.borrow().slice_outbox(topic::RUN_END)?;
@@ -533,10 +544,12 @@ pub fn run_transfer(
                     return;
                 }
                 // Lockstep with the recorder: at most RECORD_WINDOW_TICKS ahead of its acks.
+                // With the real-time clock the loop never waits for logging: a recorder that
+                // falls behind loses ticks, which it counts.
                 while let Some(a) = acks.try_receive().ok().flatten() {
                     acked = acked.max(a.tick);
                 }
-                if sent > acked + RECORD_WINDOW_TICKS {
+                if !realtime && sent > acked + RECORD_WINDOW_TICKS {
                     let need = sent - RECORD_WINDOW_TICKS;
                     let r = link
                         .borrow_mut()
