@@ -23,6 +23,7 @@ use vpp_model::sim::StopRule;
 use vpp_model::{Model, ModelKind, Sample};
 
 use super::proxy::{topic, RemoteBench, RemoteModel};
+use super::realtime::{Clock, Pacer};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::wire::{Status, TickRecord, WireSupervisor};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
@@ -102,6 +103,13 @@ fn lost_of(e: IpcError, tick: u64) -> Result<Ended, ServeError> {
 pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
     let mut link = Link::new(options, Peer::Bench)?;
     let mut bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+    let mut pacer = realtime_start(options, Peer::Bench).then(|| {
+        Pacer::new(
+            bench.base_tick_s(),
+            u64::from(config.transfer.control_period_ticks),
+            options.wait,
+        )
+    });
     let requests = link.inbox::<BenchRequest>(topic::BENCH_REQUEST, 16)?;
     let replies = link.outbox::<BenchReply>(topic::BENCH_REPLY)?;
     let hanging = bench.read_frame().wrench.force_n;
@@ -138,9 +146,15 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
         match req.header.kind {
             kind::HELLO => link.check_layout(Peer::Transfer, &req.header)?,
             kind::STEP => {
+                if let Some(p) = pacer.as_mut() {
+                    p.wait_slot(tick);
+                }
                 let r = bench
                     .apply_leg_commands(&req.commands)
                     .and_then(|()| bench.step());
+                if let Some(p) = pacer.as_mut() {
+                    p.step_done();
+                }
                 match r {
                     Ok(()) => {}
                     Err(transfer::BenchError::NonFiniteCommand { leg, value }) => {
@@ -158,12 +172,30 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
             }
             _ => {
                 link.status(state::DONE, tick, None)?;
+                if let Some(p) = &pacer {
+                    println!(
+                        "timing: {}",
+                        serde_json::to_string(&p.timing()).expect("timing serialises")
+                    );
+                }
                 return Ok(Ended::Done);
             }
         }
         reply.frame = bench.read_frame();
         replies.send(reply)?;
     }
+}
+
+/// With the real-time clock: the process's real-time set-up, reported on stderr. True if the
+/// clock is real-time.
+fn realtime_start(options: &IpcOptions, me: Peer) -> bool {
+    if options.clock != Clock::Realtime {
+        return false;
+    }
+    for note in super::realtime::setup(me, options.wait) {
+        eprintln!("{me} process: {note}");
+    }
+    true
 }
 
 /// The bench's own park after the transfer process was lost: a controller of its own, started
@@ -202,6 +234,7 @@ fn park_alone(
 /// requests.
 pub fn serve_model(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
     let mut link = Link::new(options, Peer::Model)?;
+    realtime_start(options, Peer::Model);
     let mut model = Model::new(&config.model, ModelKind::Amputee)?;
     let requests = link.inbox::<ModelRequest>(topic::MODEL_REQUEST, 16)?;
     let replies = link.outbox::<ModelReply>(topic::MODEL_REPLY)?;
@@ -278,6 +311,7 @@ pub fn serve_recorder(
     args: &RecordArgs,
 ) -> Result<(Ended, String), ServeError> {
     let mut link = Link::new(options, Peer::Recorder)?;
+    realtime_start(options, Peer::Recorder);
     let ticks = link.inbox::<TickRecord>(topic::RECORD_TICK, 256)?;
     let acks = link.outbox::<Status>(topic::RECORD_ACK)?;
     let end = link.slice_inbox(topic::RUN_END)?;
@@ -306,6 +340,7 @@ pub fn serve_recorder(
     };
     let mut last_tick = 0;
     let mut received = 0u64;
+    let mut lost_ticks = 0u64;
     let mut csv_error = None;
     let outcome: Result<RunEnd, IpcError> = loop {
         let got = link.wait_poll(&ticks, Peer::Transfer, &[], || {
@@ -323,7 +358,10 @@ pub fn serve_recorder(
                 })?;
             }
             Ok(Ok(t)) => {
-                received += 1;
+                // A gap in the sequence: ticks the subscriber's buffer overwrote (only with
+                // the real-time clock, where the loop does not wait for the recorder).
+                lost_ticks += t.header.seq.saturating_sub(received + 1);
+                received = t.header.seq;
                 last_tick = t.sample.tick;
                 t.with_tick(|h| {
                     if let Some(r) = recorder.as_mut() {
@@ -368,7 +406,7 @@ pub fn serve_recorder(
                 tick: *tick,
             };
             let summary = serde_json::json!({
-                "fault": fault_json(*lost, why, *tick, received),
+                "fault": fault_json(*lost, why, *tick, received - lost_ticks),
             });
             (s, summary, ended)
         }
@@ -378,7 +416,7 @@ pub fn serve_recorder(
         lost, why, tick, ..
     } = &ended
     {
-        summary["fault"] = fault_json(*lost, why, *tick, received);
+        summary["fault"] = fault_json(*lost, why, *tick, received - lost_ticks);
     }
     let mut line = String::new();
     if let Some(r) = recorder {
@@ -386,6 +424,12 @@ pub fn serve_recorder(
         let url = r.live().map(|l| l.url());
         let stats = r.finish(Some(&supervisor), &summary)?;
         line = stats.closing_text(path.as_deref(), url.as_deref());
+    }
+    if lost_ticks > 0 {
+        line.push_str(&format!(
+            "WARNING: the recorder fell behind and lost {lost_ticks} of {received} ticks (with \
+             the real-time clock the loop does not wait for it)\n"
+        ));
     }
     if let Some((f, path)) = csv {
         if let Some(source) = csv_error {
@@ -433,6 +477,7 @@ pub fn run_transfer(
     record: bool,
 ) -> Result<TransferEnd, ServeError> {
     let link = Rc::new(RefCell::new(Link::new(options, Peer::Transfer)?));
+    let realtime = realtime_start(options, Peer::Transfer);
     let ticks = link.borrow().outbox::<TickRecord>(topic::RECORD_TICK)?;
     let acks = link.borrow().inbox::<Status>(topic::RECORD_ACK, 256)?;
     let end = link.borrow().slice_outbox(topic::RUN_END)?;
@@ -499,10 +544,12 @@ pub fn run_transfer(
                     return;
                 }
                 // Lockstep with the recorder: at most RECORD_WINDOW_TICKS ahead of its acks.
+                // With the real-time clock the loop never waits for logging: a recorder that
+                // falls behind loses ticks, which it counts.
                 while let Some(a) = acks.try_receive().ok().flatten() {
                     acked = acked.max(a.tick);
                 }
-                if sent > acked + RECORD_WINDOW_TICKS {
+                if !realtime && sent > acked + RECORD_WINDOW_TICKS {
                     let need = sent - RECORD_WINDOW_TICKS;
                     let r = link
                         .borrow_mut()
