@@ -305,10 +305,7 @@ impl VirtualBench {
     /// in the foot frame F. Returns the new load mass, kg. Errors name
     /// `payload.mass_kg` (in (0, 500] kg) or `payload.position_m[i]` (+-0.5 m).
     pub fn add_payload(&mut self, mass_kg: f64, position_m: [f64; 3]) -> Result<f64, ConfigError> {
-        crate::config::check_pos("payload.mass_kg", mass_kg, 500.0)?;
-        for (i, &p) in position_m.iter().enumerate() {
-            crate::config::check(&format!("payload.position_m[{i}]"), p, -0.5, 0.5)?;
-        }
+        crate::config::check_payload(mass_kg, position_m)?;
         Ok(crate::foot::attach_payload(
             &mut self.world,
             &mut self.foot,

@@ -8,6 +8,7 @@
 //! key, the value and the valid range.
 
 use serde::{Deserialize, Serialize};
+use vpp_model::params::{check, ParamError, Range};
 
 /// A configuration that cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -15,17 +16,11 @@ pub enum ConfigError {
     /// Malformed TOML, an unknown key or a wrong type.
     #[error("invalid config: {0}")]
     Parse(String),
-    /// A value outside its valid range (NaN and infinities included). Reads like every
-    /// config error of the workspace: the key, the value, the valid range.
-    #[error("`{key}` = {value} is out of range; valid: {valid}")]
-    OutOfRange {
-        /// Full key, e.g. `sensor.cutoff_hz`.
-        key: String,
-        /// Offending value.
-        value: f64,
-        /// Human-readable valid range.
-        valid: String,
-    },
+    /// A value outside its valid range, NaN or infinite: the workspace's one range check
+    /// ([`vpp_model::params::check`]) and its error, read like every config error: the key,
+    /// the value, the valid range with its unit.
+    #[error(transparent)]
+    Invalid(#[from] ParamError),
     /// The stewart platform configuration was refused.
     #[error("stewart config: {0}")]
     Stewart(#[from] stewart::GeometryError),
@@ -39,28 +34,15 @@ pub enum ConfigError {
     },
 }
 
-pub(crate) fn check(key: &str, value: f64, min: f64, max: f64) -> Result<(), ConfigError> {
-    if value.is_finite() && value >= min && value <= max {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            key: key.to_string(),
-            value,
-            valid: format!("a number in [{min}, {max}]"),
-        })
+/// Checks a point-like test weight (`payload.mass_kg` in (0, 500] kg, each
+/// `payload.position_m[i]` in [-0.5, 0.5] m), for the bench and the test rig.
+pub(crate) fn check_payload(mass_kg: f64, position_m: [f64; 3]) -> Result<(), ConfigError> {
+    check("payload.mass_kg", mass_kg, Range::positive(500.0, "kg"))?;
+    for (i, &p) in position_m.iter().enumerate() {
+        let key = format!("payload.position_m[{i}]");
+        check(&key, p, Range::closed(-0.5, 0.5, "m"))?;
     }
-}
-
-pub(crate) fn check_pos(key: &str, value: f64, max: f64) -> Result<(), ConfigError> {
-    if value.is_finite() && value > 0.0 && value <= max {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            key: key.to_string(),
-            value,
-            valid: format!("a number in (0, {max}]"),
-        })
-    }
+    Ok(())
 }
 
 /// The springs of a sprung foot (see [`FootConfig`]), all linear at the contact
@@ -259,61 +241,78 @@ impl SensorConfig {
 
     /// Validates the sensor keys (`prefix` is prepended to each key name).
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        use Range as R;
         let k = |s: &str| format!("{prefix}{s}");
-        check(&k("noise_force_std_n"), self.noise_force_std_n, 0.0, 1e4)?;
+        check(
+            &k("noise_force_std_n"),
+            self.noise_force_std_n,
+            R::closed(0.0, 1e4, "N"),
+        )?;
         check(
             &k("noise_torque_std_nm"),
             self.noise_torque_std_nm,
-            0.0,
-            1e3,
+            R::closed(0.0, 1e3, "N m"),
         )?;
         for i in 0..3 {
+            let force = |s: &str| k(&format!("{s}_force_n[{i}]"));
+            let torque = |s: &str| k(&format!("{s}_torque_nm[{i}]"));
             check(
-                &k(&format!("bias_force_n[{i}]")),
+                &force("bias"),
                 self.bias_force_n[i],
-                -1e5,
-                1e5,
+                R::closed(-1e5, 1e5, "N"),
             )?;
             check(
-                &k(&format!("bias_torque_nm[{i}]")),
+                &torque("bias"),
                 self.bias_torque_nm[i],
-                -1e4,
-                1e4,
+                R::closed(-1e4, 1e4, "N m"),
             )?;
-            check_pos(
-                &k(&format!("range_force_n[{i}]")),
+            check(
+                &force("range"),
                 self.range_force_n[i],
-                f64::MAX,
+                R::greater_than(0.0, "N"),
             )?;
-            check_pos(
-                &k(&format!("range_torque_nm[{i}]")),
+            check(
+                &torque("range"),
                 self.range_torque_nm[i],
-                f64::MAX,
+                R::greater_than(0.0, "N m"),
             )?;
         }
-        check(&k("resolution_force_n"), self.resolution_force_n, 0.0, 1e3)?;
+        check(
+            &k("resolution_force_n"),
+            self.resolution_force_n,
+            R::closed(0.0, 1e3, "N"),
+        )?;
         check(
             &k("resolution_torque_nm"),
             self.resolution_torque_nm,
-            0.0,
-            1e2,
+            R::closed(0.0, 1e2, "N m"),
         )?;
         // The filter is discretised at 0.2 ms; above Nyquist (2.5 kHz) it is meaningless.
-        check(&k("cutoff_hz"), self.cutoff_hz, 0.0, 2500.0)?;
+        check(
+            &k("cutoff_hz"),
+            self.cutoff_hz,
+            R::closed(0.0, 2500.0, "Hz"),
+        )?;
         check(
             &k("stiffness_force_n_per_m"),
             self.stiffness_force_n_per_m,
-            1e5,
-            1e11,
+            R::closed(1e5, 1e11, "N/m"),
         )?;
         check(
             &k("stiffness_torque_n_m_per_rad"),
             self.stiffness_torque_n_m_per_rad,
-            1e3,
-            1e9,
+            R::closed(1e3, 1e9, "N m/rad"),
         )?;
-        check(&k("damping_ratio"), self.damping_ratio, 0.0, 10.0)?;
-        check_pos(&k("lower_mass_kg"), self.lower_mass_kg, 100.0)?;
+        check(
+            &k("damping_ratio"),
+            self.damping_ratio,
+            R::closed(0.0, 10.0, "(dimensionless)"),
+        )?;
+        check(
+            &k("lower_mass_kg"),
+            self.lower_mass_kg,
+            R::positive(100.0, "kg"),
+        )?;
         Ok(())
     }
 }
@@ -334,67 +333,107 @@ impl BenchConfig {
 
     /// Refuses out-of-range values; the error names key, value and valid range.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        use Range as R;
         let p = &self.physics;
-        check("physics.substeps", p.substeps as f64, 1.0, 32.0)?;
-        check("physics.pgs_iterations", p.pgs_iterations as f64, 1.0, 32.0)?;
+        let count = |s: &str, n: usize, unit| check(s, n as f64, R::closed(1.0, 32.0, unit));
+        count("physics.substeps", p.substeps, "substeps per base tick")?;
+        count(
+            "physics.pgs_iterations",
+            p.pgs_iterations,
+            "iterations per substep",
+        )?;
         check(
             "physics.allowed_penetration_m",
             p.allowed_penetration_m,
-            0.0,
-            0.005,
+            R::closed(0.0, 0.005, "m"),
         )?;
-        check("physics.gravity_mps2", p.gravity_mps2, 0.0, 100.0)?;
-        check_pos(
+        check(
+            "physics.gravity_mps2",
+            p.gravity_mps2,
+            R::closed(0.0, 100.0, "m/s^2"),
+        )?;
+        check(
             "physics.contact_natural_frequency_hz",
             p.contact_natural_frequency_hz,
-            1e5,
+            R::positive(1e5, "Hz"),
         )?;
         check(
             "physics.contact_damping_ratio",
             p.contact_damping_ratio,
-            0.0,
-            100.0,
+            R::closed(0.0, 100.0, "(dimensionless)"),
         )?;
         let m = &self.mount;
         check(
             "mount.home_sole_clearance_m",
             m.home_sole_clearance_m,
-            0.0,
-            0.5,
+            R::closed(0.0, 0.5, "m"),
         )?;
-        check("mount.sensor_offset_m", m.sensor_offset_m, 0.0, 0.5)?;
-        check_pos("mount.top_plate_radius_m", m.top_plate_radius_m, 2.0)?;
+        check(
+            "mount.sensor_offset_m",
+            m.sensor_offset_m,
+            R::closed(0.0, 0.5, "m"),
+        )?;
+        check(
+            "mount.top_plate_radius_m",
+            m.top_plate_radius_m,
+            R::positive(2.0, "m"),
+        )?;
         let d = &self.drives;
-        if let Some(f) = d.max_force_n {
-            check_pos("drives.max_force_n", f, 1e6)?;
-        }
-        if let Some(v) = d.no_load_speed_mps {
-            check_pos("drives.no_load_speed_mps", v, 100.0)?;
+        let optional = [
+            ("drives.max_force_n", d.max_force_n, R::positive(1e6, "N")),
+            (
+                "drives.no_load_speed_mps",
+                d.no_load_speed_mps,
+                R::positive(100.0, "m/s"),
+            ),
+            (
+                "drives.piston_mass_kg",
+                d.piston_mass_kg,
+                R::positive(1e3, "kg"),
+            ),
+            (
+                "drives.top_plate_mass_kg",
+                d.top_plate_mass_kg,
+                R::positive(1e4, "kg"),
+            ),
+        ];
+        for (key, value, range) in optional {
+            if let Some(v) = value {
+                check(key, v, range)?;
+            }
         }
         check(
             "drives.viscous_damping_n_s_per_m",
             d.viscous_damping_n_s_per_m,
-            0.0,
-            1e5,
+            R::closed(0.0, 1e5, "N s/m"),
         )?;
-        check_pos("drives.cylinder_mass_kg", d.cylinder_mass_kg, 1e3)?;
-        if let Some(mp) = d.piston_mass_kg {
-            check_pos("drives.piston_mass_kg", mp, 1e3)?;
-        }
-        if let Some(mp) = d.top_plate_mass_kg {
-            check_pos("drives.top_plate_mass_kg", mp, 1e4)?;
-        }
+        check(
+            "drives.cylinder_mass_kg",
+            d.cylinder_mass_kg,
+            R::positive(1e3, "kg"),
+        )?;
         check(
             "encoders.resolution_m",
             self.encoders.resolution_m,
-            0.0,
-            1e-3,
+            R::closed(0.0, 1e-3, "m"),
         )?;
         self.sensor.validate("sensor.")?;
         let g = &self.ground;
-        check("ground.friction", g.friction, 0.0, 5.0)?;
-        check_pos("ground.half_length_m", g.half_length_m, 10.0)?;
-        check_pos("ground.half_width_m", g.half_width_m, 10.0)?;
+        check(
+            "ground.friction",
+            g.friction,
+            R::closed(0.0, 5.0, "(dimensionless)"),
+        )?;
+        check(
+            "ground.half_length_m",
+            g.half_length_m,
+            R::positive(10.0, "m"),
+        )?;
+        check(
+            "ground.half_width_m",
+            g.half_width_m,
+            R::positive(10.0, "m"),
+        )?;
         Ok(())
     }
 }
@@ -536,39 +575,54 @@ impl FootConfig {
 
     /// Refuses out-of-range values; the error names key, value and valid range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check("height_m", self.height_m, 0.03, 0.5)?;
-        check("heel_length_m", self.heel_length_m, 0.02, 0.3)?;
-        check("forefoot_length_m", self.forefoot_length_m, 0.03, 0.4)?;
-        check("width_m", self.width_m, 0.01, 0.2)?;
-        check("contact_radius_m", self.contact_radius_m, 0.002, 0.02)?;
-        let spring_keys: [(&str, Option<f64>, f64, f64); 5] = [
+        use Range as R;
+        check("height_m", self.height_m, R::closed(0.03, 0.5, "m"))?;
+        check(
+            "heel_length_m",
+            self.heel_length_m,
+            R::closed(0.02, 0.3, "m"),
+        )?;
+        check(
+            "forefoot_length_m",
+            self.forefoot_length_m,
+            R::closed(0.03, 0.4, "m"),
+        )?;
+        check("width_m", self.width_m, R::closed(0.01, 0.2, "m"))?;
+        check(
+            "contact_radius_m",
+            self.contact_radius_m,
+            R::closed(0.002, 0.02, "m"),
+        )?;
+        let stiffness = R::closed(1e3, 1e7, "N/m");
+        let damping = R::closed(0.0, 1e5, "N s/m");
+        let spring_keys: [(&str, Option<f64>, Range); 5] = [
             (
                 "heel_stiffness_n_per_m",
                 self.heel_stiffness_n_per_m,
-                1e3,
-                1e7,
+                stiffness,
             ),
             (
                 "forefoot_stiffness_n_per_m",
                 self.forefoot_stiffness_n_per_m,
-                1e3,
-                1e7,
+                stiffness,
             ),
             (
                 "heel_damping_n_s_per_m",
                 self.heel_damping_n_s_per_m,
-                0.0,
-                1e5,
+                damping,
             ),
             (
                 "forefoot_damping_n_s_per_m",
                 self.forefoot_damping_n_s_per_m,
-                0.0,
-                1e5,
+                damping,
             ),
-            ("max_deflection_m", self.max_deflection_m, 1e-4, 0.1),
+            (
+                "max_deflection_m",
+                self.max_deflection_m,
+                R::closed(1e-4, 0.1, "m"),
+            ),
         ];
-        for (key, value, min, max) in spring_keys {
+        for (key, value, range) in spring_keys {
             match (self.rigid_keel, value) {
                 (true, Some(_)) => {
                     return Err(ConfigError::Inconsistent {
@@ -583,21 +637,33 @@ impl FootConfig {
                         reason: "required for a sprung foot (`rigid_keel = false`)".into(),
                     })
                 }
-                (false, Some(v)) => check(key, v, min, max)?,
+                (false, Some(v)) => check(key, v, range)?,
                 (true, None) => {}
             }
         }
         check(
             "midfoot_x_m",
             self.midfoot_x_m,
-            -self.heel_length_m,
-            self.forefoot_length_m,
+            R::closed(-self.heel_length_m, self.forefoot_length_m, "m")
+                .note("from -`heel_length_m` to `forefoot_length_m`"),
         )?;
-        check("midfoot_clearance_m", self.midfoot_clearance_m, 0.0, 0.1)?;
-        check("friction", self.friction, 0.0, 5.0)?;
-        check_pos("keel_mass_kg", self.keel_mass_kg, 20.0)?;
-        check_pos("heel_mass_kg", self.heel_mass_kg, 5.0)?;
-        check_pos("forefoot_mass_kg", self.forefoot_mass_kg, 5.0)?;
+        check(
+            "midfoot_clearance_m",
+            self.midfoot_clearance_m,
+            R::closed(0.0, 0.1, "m"),
+        )?;
+        check(
+            "friction",
+            self.friction,
+            R::closed(0.0, 5.0, "(dimensionless)"),
+        )?;
+        check("keel_mass_kg", self.keel_mass_kg, R::positive(20.0, "kg"))?;
+        check("heel_mass_kg", self.heel_mass_kg, R::positive(5.0, "kg"))?;
+        check(
+            "forefoot_mass_kg",
+            self.forefoot_mass_kg,
+            R::positive(5.0, "kg"),
+        )?;
         Ok(())
     }
 }
@@ -658,13 +724,28 @@ mod tests {
         // The workspace's one form: "`key` = value is out of range; valid: a number in ...".
         assert_eq!(
             s,
-            "`sensor.cutoff_hz` = 9000 is out of range; valid: a number in [0, 2500]"
+            "`sensor.cutoff_hz` = 9000 is out of range; valid: a number in [0, 2500] Hz"
         );
         let mut f = FootConfig::c_walk();
         f.heel_stiffness_n_per_m = Some(f64::NAN);
         let s = f.validate().unwrap_err().to_string();
         assert!(
             s.contains("heel_stiffness_n_per_m") && s.contains("NaN"),
+            "{s}"
+        );
+        // NaN reads as vpp-model's: not a finite number, and the valid range with its unit.
+        assert_eq!(
+            s,
+            "`heel_stiffness_n_per_m` = NaN is not a finite number; valid: a number in \
+             [1000, 10000000] N/m"
+        );
+        // A range with derived ends says where they come from.
+        let mut f = FootConfig::c_walk();
+        f.midfoot_x_m = 1.0;
+        let s = f.validate().unwrap_err().to_string();
+        assert!(
+            s.starts_with("`midfoot_x_m` = 1 is out of range; valid: a number in [-")
+                && s.ends_with(" m (from -`heel_length_m` to `forefoot_length_m`)"),
             "{s}"
         );
     }

@@ -12,8 +12,9 @@
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::prelude::*;
 use transfer::{Wrench, BASE_TICK_S};
+use vpp_model::params::{check, Range};
 
-use crate::config::{check, check_pos, BenchConfig, ConfigError, FootConfig};
+use crate::config::{check_payload, BenchConfig, ConfigError, FootConfig};
 use crate::foot::{attach_payload, build_foot, ground_contact, sensor_wrench, FootHandles};
 use crate::scene::{configure_world, insert_ground_plate};
 use crate::sensor::SensorModel;
@@ -99,20 +100,22 @@ impl FootRig {
     ) -> Result<Self, ConfigError> {
         bench.validate()?;
         foot.validate()?;
-        check("rig.clearance_m", clearance_m, 0.0, 0.5)?;
+        check("rig.clearance_m", clearance_m, Range::closed(0.0, 0.5, "m"))?;
         if let RigMode::Force { damping_n_s_per_m } = mode {
-            check_pos("rig.force.damping_n_s_per_m", damping_n_s_per_m, 1e6)?;
+            let range = Range::positive(1e6, "N s/m");
+            check("rig.force.damping_n_s_per_m", damping_n_s_per_m, range)?;
         }
         let g = &bench.ground;
         // Ground collider: half extents and centre (x) of its top surface.
+        let support_range = Range::positive(0.1, "m");
         let (half_x_m, centre_x_m) = match support {
             RigSupport::Plate => (g.half_length_m, 0.0),
             RigSupport::UnderHeel { half_length_m } => {
-                check_pos("rig.support.half_length_m", half_length_m, 0.1)?;
+                check("rig.support.half_length_m", half_length_m, support_range)?;
                 (half_length_m, -foot.heel_length_m)
             }
             RigSupport::UnderToe { half_length_m } => {
-                check_pos("rig.support.half_length_m", half_length_m, 0.1)?;
+                check("rig.support.half_length_m", half_length_m, support_range)?;
                 (half_length_m, foot.forefoot_length_m)
             }
         };
@@ -169,10 +172,7 @@ impl FootRig {
     /// kg. Errors name `payload.mass_kg` (in (0, 500] kg) or
     /// `payload.position_m[i]` (within +-0.5 m).
     pub fn add_payload(&mut self, mass_kg: f64, position_m: [f64; 3]) -> Result<f64, ConfigError> {
-        check_pos("payload.mass_kg", mass_kg, 500.0)?;
-        for (i, &p) in position_m.iter().enumerate() {
-            check(&format!("payload.position_m[{i}]"), p, -0.5, 0.5)?;
-        }
+        check_payload(mass_kg, position_m)?;
         Ok(attach_payload(
             &mut self.world,
             &mut self.foot,

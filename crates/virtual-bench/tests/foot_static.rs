@@ -4,6 +4,7 @@
 //! only), the torque of an offset mass (r x F), rig validation.
 
 use virtual_bench::{BenchConfig, ConfigError, FootConfig, FootRig, RigMode, RigSupport};
+use vpp_model::ParamError;
 
 fn ideal_bench() -> BenchConfig {
     let mut b = BenchConfig::default_config();
@@ -273,7 +274,10 @@ fn offset_mass_reads_r_cross_f_on_the_sensor() {
 fn rig_refuses_bad_settings_naming_the_key() {
     let foot = FootConfig::c_walk();
     let key_of = |e: ConfigError| match e {
-        ConfigError::OutOfRange { key, .. } | ConfigError::Inconsistent { key, .. } => key,
+        ConfigError::Invalid(
+            ParamError::OutOfRange { key, .. } | ParamError::NotFinite { key, .. },
+        )
+        | ConfigError::Inconsistent { key, .. } => key,
         other => panic!("unexpected error {other}"),
     };
     let force = |d: f64| RigMode::Force {
