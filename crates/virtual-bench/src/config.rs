@@ -45,6 +45,14 @@ pub(crate) fn check_payload(mass_kg: f64, position_m: [f64; 3]) -> Result<(), Co
     Ok(())
 }
 
+/// Checks `(key, value, range)` rows in order with [`check`]: a config section as a table.
+fn check_rows<K: AsRef<str>>(rows: &[(K, f64, Range)]) -> Result<(), ConfigError> {
+    for (key, value, range) in rows {
+        check(key.as_ref(), *value, *range)?;
+    }
+    Ok(())
+}
+
 /// The springs of a sprung foot (see [`FootConfig`]), all linear at the contact
 /// point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -243,77 +251,36 @@ impl SensorConfig {
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         use Range as R;
         let k = |s: &str| format!("{prefix}{s}");
-        check(
-            &k("noise_force_std_n"),
-            self.noise_force_std_n,
-            R::closed(0.0, 1e4, "N"),
-        )?;
-        check(
-            &k("noise_torque_std_nm"),
-            self.noise_torque_std_nm,
-            R::closed(0.0, 1e3, "N m"),
-        )?;
+        let ki = |s: &str, i: usize| format!("{prefix}{s}[{i}]");
+        #[rustfmt::skip]
+        let noise = [
+            (k("noise_force_std_n"), self.noise_force_std_n, R::closed(0.0, 1e4, "N")),
+            (k("noise_torque_std_nm"), self.noise_torque_std_nm, R::closed(0.0, 1e3, "N m")),
+        ];
+        check_rows(&noise)?;
         for i in 0..3 {
-            let force = |s: &str| k(&format!("{s}_force_n[{i}]"));
-            let torque = |s: &str| k(&format!("{s}_torque_nm[{i}]"));
-            check(
-                &force("bias"),
-                self.bias_force_n[i],
-                R::closed(-1e5, 1e5, "N"),
-            )?;
-            check(
-                &torque("bias"),
-                self.bias_torque_nm[i],
-                R::closed(-1e4, 1e4, "N m"),
-            )?;
-            check(
-                &force("range"),
-                self.range_force_n[i],
-                R::greater_than(0.0, "N"),
-            )?;
-            check(
-                &torque("range"),
-                self.range_torque_nm[i],
-                R::greater_than(0.0, "N m"),
-            )?;
+            #[rustfmt::skip]
+            let channel = [
+                (ki("bias_force_n", i), self.bias_force_n[i], R::closed(-1e5, 1e5, "N")),
+                (ki("bias_torque_nm", i), self.bias_torque_nm[i], R::closed(-1e4, 1e4, "N m")),
+                (ki("range_force_n", i), self.range_force_n[i], R::greater_than(0.0, "N")),
+                (ki("range_torque_nm", i), self.range_torque_nm[i], R::greater_than(0.0, "N m")),
+            ];
+            check_rows(&channel)?;
         }
-        check(
-            &k("resolution_force_n"),
-            self.resolution_force_n,
-            R::closed(0.0, 1e3, "N"),
-        )?;
-        check(
-            &k("resolution_torque_nm"),
-            self.resolution_torque_nm,
-            R::closed(0.0, 1e2, "N m"),
-        )?;
         // The filter is discretised at 0.2 ms; above Nyquist (2.5 kHz) it is meaningless.
-        check(
-            &k("cutoff_hz"),
-            self.cutoff_hz,
-            R::closed(0.0, 2500.0, "Hz"),
-        )?;
-        check(
-            &k("stiffness_force_n_per_m"),
-            self.stiffness_force_n_per_m,
-            R::closed(1e5, 1e11, "N/m"),
-        )?;
-        check(
-            &k("stiffness_torque_n_m_per_rad"),
-            self.stiffness_torque_n_m_per_rad,
-            R::closed(1e3, 1e9, "N m/rad"),
-        )?;
-        check(
-            &k("damping_ratio"),
-            self.damping_ratio,
-            R::closed(0.0, 10.0, "(dimensionless)"),
-        )?;
-        check(
-            &k("lower_mass_kg"),
-            self.lower_mass_kg,
-            R::positive(100.0, "kg"),
-        )?;
-        Ok(())
+        #[rustfmt::skip]
+        let rest = [
+            (k("resolution_force_n"), self.resolution_force_n, R::closed(0.0, 1e3, "N")),
+            (k("resolution_torque_nm"), self.resolution_torque_nm, R::closed(0.0, 1e2, "N m")),
+            (k("cutoff_hz"), self.cutoff_hz, R::closed(0.0, 2500.0, "Hz")),
+            (k("stiffness_force_n_per_m"), self.stiffness_force_n_per_m, R::closed(1e5, 1e11, "N/m")),
+            (k("stiffness_torque_n_m_per_rad"), self.stiffness_torque_n_m_per_rad,
+                R::closed(1e3, 1e9, "N m/rad")),
+            (k("damping_ratio"), self.damping_ratio, R::closed(0.0, 10.0, "(dimensionless)")),
+            (k("lower_mass_kg"), self.lower_mass_kg, R::positive(100.0, "kg")),
+        ];
+        check_rows(&rest)
     }
 }
 
@@ -334,106 +301,40 @@ impl BenchConfig {
     /// Refuses out-of-range values; the error names key, value and valid range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         use Range as R;
-        let p = &self.physics;
-        let count = |s: &str, n: usize, unit| check(s, n as f64, R::closed(1.0, 32.0, unit));
-        count("physics.substeps", p.substeps, "substeps per base tick")?;
-        count(
-            "physics.pgs_iterations",
-            p.pgs_iterations,
-            "iterations per substep",
-        )?;
-        check(
-            "physics.allowed_penetration_m",
-            p.allowed_penetration_m,
-            R::closed(0.0, 0.005, "m"),
-        )?;
-        check(
-            "physics.gravity_mps2",
-            p.gravity_mps2,
-            R::closed(0.0, 100.0, "m/s^2"),
-        )?;
-        check(
-            "physics.contact_natural_frequency_hz",
-            p.contact_natural_frequency_hz,
-            R::positive(1e5, "Hz"),
-        )?;
-        check(
-            "physics.contact_damping_ratio",
-            p.contact_damping_ratio,
-            R::closed(0.0, 100.0, "(dimensionless)"),
-        )?;
-        let m = &self.mount;
-        check(
-            "mount.home_sole_clearance_m",
-            m.home_sole_clearance_m,
-            R::closed(0.0, 0.5, "m"),
-        )?;
-        check(
-            "mount.sensor_offset_m",
-            m.sensor_offset_m,
-            R::closed(0.0, 0.5, "m"),
-        )?;
-        check(
-            "mount.top_plate_radius_m",
-            m.top_plate_radius_m,
-            R::positive(2.0, "m"),
-        )?;
-        let d = &self.drives;
+        let (p, m, d, g) = (&self.physics, &self.mount, &self.drives, &self.ground);
+        let dimensionless = "(dimensionless)";
+        #[rustfmt::skip]
+        let rows = [
+            ("physics.substeps", p.substeps as f64, R::closed(1.0, 32.0, "substeps per base tick")),
+            ("physics.pgs_iterations", p.pgs_iterations as f64, R::closed(1.0, 32.0, "iterations per substep")),
+            ("physics.allowed_penetration_m", p.allowed_penetration_m, R::closed(0.0, 0.005, "m")),
+            ("physics.gravity_mps2", p.gravity_mps2, R::closed(0.0, 100.0, "m/s^2")),
+            ("physics.contact_natural_frequency_hz", p.contact_natural_frequency_hz, R::positive(1e5, "Hz")),
+            ("physics.contact_damping_ratio", p.contact_damping_ratio, R::closed(0.0, 100.0, dimensionless)),
+            ("mount.home_sole_clearance_m", m.home_sole_clearance_m, R::closed(0.0, 0.5, "m")),
+            ("mount.sensor_offset_m", m.sensor_offset_m, R::closed(0.0, 0.5, "m")),
+            ("mount.top_plate_radius_m", m.top_plate_radius_m, R::positive(2.0, "m")),
+            ("drives.viscous_damping_n_s_per_m", d.viscous_damping_n_s_per_m, R::closed(0.0, 1e5, "N s/m")),
+            ("drives.cylinder_mass_kg", d.cylinder_mass_kg, R::positive(1e3, "kg")),
+            ("encoders.resolution_m", self.encoders.resolution_m, R::closed(0.0, 1e-3, "m")),
+            ("ground.friction", g.friction, R::closed(0.0, 5.0, dimensionless)),
+            ("ground.half_length_m", g.half_length_m, R::positive(10.0, "m")),
+            ("ground.half_width_m", g.half_width_m, R::positive(10.0, "m")),
+        ];
+        check_rows(&rows)?;
+        #[rustfmt::skip]
         let optional = [
             ("drives.max_force_n", d.max_force_n, R::positive(1e6, "N")),
-            (
-                "drives.no_load_speed_mps",
-                d.no_load_speed_mps,
-                R::positive(100.0, "m/s"),
-            ),
-            (
-                "drives.piston_mass_kg",
-                d.piston_mass_kg,
-                R::positive(1e3, "kg"),
-            ),
-            (
-                "drives.top_plate_mass_kg",
-                d.top_plate_mass_kg,
-                R::positive(1e4, "kg"),
-            ),
+            ("drives.no_load_speed_mps", d.no_load_speed_mps, R::positive(100.0, "m/s")),
+            ("drives.piston_mass_kg", d.piston_mass_kg, R::positive(1e3, "kg")),
+            ("drives.top_plate_mass_kg", d.top_plate_mass_kg, R::positive(1e4, "kg")),
         ];
         for (key, value, range) in optional {
             if let Some(v) = value {
                 check(key, v, range)?;
             }
         }
-        check(
-            "drives.viscous_damping_n_s_per_m",
-            d.viscous_damping_n_s_per_m,
-            R::closed(0.0, 1e5, "N s/m"),
-        )?;
-        check(
-            "drives.cylinder_mass_kg",
-            d.cylinder_mass_kg,
-            R::positive(1e3, "kg"),
-        )?;
-        check(
-            "encoders.resolution_m",
-            self.encoders.resolution_m,
-            R::closed(0.0, 1e-3, "m"),
-        )?;
         self.sensor.validate("sensor.")?;
-        let g = &self.ground;
-        check(
-            "ground.friction",
-            g.friction,
-            R::closed(0.0, 5.0, "(dimensionless)"),
-        )?;
-        check(
-            "ground.half_length_m",
-            g.half_length_m,
-            R::positive(10.0, "m"),
-        )?;
-        check(
-            "ground.half_width_m",
-            g.half_width_m,
-            R::positive(10.0, "m"),
-        )?;
         Ok(())
     }
 }
@@ -576,23 +477,15 @@ impl FootConfig {
     /// Refuses out-of-range values; the error names key, value and valid range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         use Range as R;
-        check("height_m", self.height_m, R::closed(0.03, 0.5, "m"))?;
-        check(
-            "heel_length_m",
-            self.heel_length_m,
-            R::closed(0.02, 0.3, "m"),
-        )?;
-        check(
-            "forefoot_length_m",
-            self.forefoot_length_m,
-            R::closed(0.03, 0.4, "m"),
-        )?;
-        check("width_m", self.width_m, R::closed(0.01, 0.2, "m"))?;
-        check(
-            "contact_radius_m",
-            self.contact_radius_m,
-            R::closed(0.002, 0.02, "m"),
-        )?;
+        #[rustfmt::skip]
+        let rows = [
+            ("height_m", self.height_m, R::closed(0.03, 0.5, "m")),
+            ("heel_length_m", self.heel_length_m, R::closed(0.02, 0.3, "m")),
+            ("forefoot_length_m", self.forefoot_length_m, R::closed(0.03, 0.4, "m")),
+            ("width_m", self.width_m, R::closed(0.01, 0.2, "m")),
+            ("contact_radius_m", self.contact_radius_m, R::closed(0.002, 0.02, "m")),
+        ];
+        check_rows(&rows)?;
         let stiffness = R::closed(1e3, 1e7, "N/m");
         let damping = R::closed(0.0, 1e5, "N s/m");
         let spring_keys: [(&str, Option<f64>, Range); 5] = [
@@ -647,23 +540,15 @@ impl FootConfig {
             R::closed(-self.heel_length_m, self.forefoot_length_m, "m")
                 .note("from -`heel_length_m` to `forefoot_length_m`"),
         )?;
-        check(
-            "midfoot_clearance_m",
-            self.midfoot_clearance_m,
-            R::closed(0.0, 0.1, "m"),
-        )?;
-        check(
-            "friction",
-            self.friction,
-            R::closed(0.0, 5.0, "(dimensionless)"),
-        )?;
-        check("keel_mass_kg", self.keel_mass_kg, R::positive(20.0, "kg"))?;
-        check("heel_mass_kg", self.heel_mass_kg, R::positive(5.0, "kg"))?;
-        check(
-            "forefoot_mass_kg",
-            self.forefoot_mass_kg,
-            R::positive(5.0, "kg"),
-        )?;
+        #[rustfmt::skip]
+        let rows = [
+            ("midfoot_clearance_m", self.midfoot_clearance_m, R::closed(0.0, 0.1, "m")),
+            ("friction", self.friction, R::closed(0.0, 5.0, "(dimensionless)")),
+            ("keel_mass_kg", self.keel_mass_kg, R::positive(20.0, "kg")),
+            ("heel_mass_kg", self.heel_mass_kg, R::positive(5.0, "kg")),
+            ("forefoot_mass_kg", self.forefoot_mass_kg, R::positive(5.0, "kg")),
+        ];
+        check_rows(&rows)?;
         Ok(())
     }
 }
