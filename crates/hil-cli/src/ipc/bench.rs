@@ -316,19 +316,17 @@ pub fn bench_realtime(
     let (mut runs, mut missed, mut missed_control) = (0, 0, 0);
     while (all.len() as f64) * transfer::BASE_TICK_S < seconds {
         let args = super::launch::LaunchArgs {
-            config_toml: config_toml.clone(),
-            strides: 1,
             out: Some(dir.join("rt.mcap")),
-            csv: None,
-            summary_json: None,
-            live: None,
-            live_wait: false,
-            ipc: IpcOptions {
-                run_id: super::launch::fresh_run_id(),
-                wait: WaitStrategy::Event,
-                peer_timeout_s: 10.0,
-                clock: super::realtime::Clock::Realtime,
-            },
+            ..super::launch::LaunchArgs::bare(
+                config_toml.clone(),
+                1,
+                IpcOptions {
+                    run_id: super::launch::fresh_run_id(),
+                    wait: WaitStrategy::Event,
+                    peer_timeout_s: 10.0,
+                    clock: super::realtime::Clock::Realtime,
+                },
+            )
         };
         let l =
             super::launch::launch(exe, &args).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
@@ -394,21 +392,16 @@ pub fn bench_ipc(
     for w in [WaitStrategy::SpinThenYield, WaitStrategy::Event] {
         let mut multi = f64::INFINITY;
         for _ in 0..repeats {
-            let args = super::launch::LaunchArgs {
-                config_toml: config_toml.clone(),
+            let args = super::launch::LaunchArgs::bare(
+                config_toml.clone(),
                 strides,
-                out: None,
-                csv: None,
-                summary_json: None,
-                live: None,
-                live_wait: false,
-                ipc: IpcOptions {
+                IpcOptions {
                     run_id: super::launch::fresh_run_id(),
                     wait: w,
                     peer_timeout_s: 10.0,
                     clock: super::realtime::Clock::Lockstep,
                 },
-            };
+            );
             let t = Instant::now();
             let l = super::launch::launch(exe, &args)
                 .map_err(|e| IpcBenchError::Launch(e.to_string()))?;

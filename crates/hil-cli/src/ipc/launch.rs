@@ -39,6 +39,22 @@ pub struct LaunchArgs {
     pub ipc: IpcOptions,
 }
 
+impl LaunchArgs {
+    /// A run of `config_toml` for `strides` with no outputs, no live view.
+    pub fn bare(config_toml: String, strides: u32, ipc: IpcOptions) -> Self {
+        Self {
+            config_toml,
+            strides,
+            out: None,
+            csv: None,
+            summary_json: None,
+            live: None,
+            live_wait: false,
+            ipc,
+        }
+    }
+}
+
 /// How the processes ended.
 #[derive(Debug)]
 pub struct Launched {

@@ -226,38 +226,6 @@ pub fn check_layout(me: Peer, peer: Peer, header: &wire::Header) -> Result<(), I
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn another_layout_version_is_refused_with_both_versions_named() {
-        let mut h = wire::Header::new(wire::kind::HELLO, 1);
-        assert!(check_layout(Peer::Transfer, Peer::Bench, &h).is_ok());
-        h.layout_version = LAYOUT_VERSION + 1;
-        let e = check_layout(Peer::Transfer, Peer::Bench, &h).unwrap_err();
-        let text = e.to_string();
-        assert!(
-            text.contains("the bench process speaks payload layout version")
-                && text.contains(&format!("{}", LAYOUT_VERSION + 1))
-                && text.contains(&format!("this transfer process version {LAYOUT_VERSION}")),
-            "{text}"
-        );
-    }
-
-    #[test]
-    fn run_ids_and_wait_names() {
-        for w in [
-            WaitStrategy::Spin,
-            WaitStrategy::SpinThenYield,
-            WaitStrategy::Event,
-        ] {
-            assert_eq!(WaitStrategy::parse(w.name()), Some(w));
-        }
-        assert_eq!(node_name("r1", Peer::Bench), "hil/r1/bench");
-    }
-}
-
 /// `open_or_create` of a service, tried again for up to a second: when two processes create
 /// the same service at the same moment, iceoryx2 can refuse the one that came second while
 /// the first is still writing it (it "does not exist" yet, or is "being created").
@@ -773,5 +741,37 @@ impl Link {
     /// Checks a hello's layout version ([`check_layout`]).
     pub fn check_layout(&self, peer: Peer, header: &wire::Header) -> Result<(), IpcError> {
         check_layout(self.me, peer, header)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn another_layout_version_is_refused_with_both_versions_named() {
+        let mut h = wire::Header::new(wire::kind::HELLO, 1);
+        assert!(check_layout(Peer::Transfer, Peer::Bench, &h).is_ok());
+        h.layout_version = LAYOUT_VERSION + 1;
+        let e = check_layout(Peer::Transfer, Peer::Bench, &h).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.contains("the bench process speaks payload layout version")
+                && text.contains(&format!("{}", LAYOUT_VERSION + 1))
+                && text.contains(&format!("this transfer process version {LAYOUT_VERSION}")),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn run_ids_and_wait_names() {
+        for w in [
+            WaitStrategy::Spin,
+            WaitStrategy::SpinThenYield,
+            WaitStrategy::Event,
+        ] {
+            assert_eq!(WaitStrategy::parse(w.name()), Some(w));
+        }
+        assert_eq!(node_name("r1", Peer::Bench), "hil/r1/bench");
     }
 }
