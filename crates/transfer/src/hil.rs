@@ -158,6 +158,18 @@ pub struct HilTick<'a> {
     pub supervisor: &'a Supervisor,
 }
 
+impl HilTick<'_> {
+    /// The four foot poses of the tick: commanded, desired, limited, actual (bench frame).
+    pub fn foot_poses(&self) -> [SagittalPose; 4] {
+        [
+            self.foot_command,
+            self.foot_desired,
+            self.foot_limited,
+            self.foot_actual,
+        ]
+    }
+}
+
 /// What a HiL run did.
 #[derive(Debug, Clone)]
 pub struct HilOutcome {

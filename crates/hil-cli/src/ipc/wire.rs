@@ -534,12 +534,7 @@ impl TickRecord {
             events: encode_events(t.events),
             frame: *t.frame,
             adapted: *t.adapted,
-            poses: [
-                t.foot_command,
-                t.foot_desired,
-                t.foot_limited,
-                t.foot_actual,
-            ],
+            poses: t.foot_poses(),
             force_correction_n: t.force_correction_n,
             control: t.control.copied(),
             supervisor: WireSupervisorTick::encode(t.supervisor),

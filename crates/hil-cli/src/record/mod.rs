@@ -754,12 +754,7 @@ impl Recorder {
             bench: Some(BenchPart {
                 frame: *t.frame,
                 adapted: *t.adapted,
-                poses: [
-                    t.foot_command,
-                    t.foot_desired,
-                    t.foot_limited,
-                    t.foot_actual,
-                ],
+                poses: t.foot_poses(),
                 correction_n: t.force_correction_n,
                 control: t.control.copied(),
                 supervisor: SupervisorCheck::of(t),
