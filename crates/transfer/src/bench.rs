@@ -133,6 +133,26 @@ pub trait Bench {
     }
 }
 
+/// A borrowed bench is a bench (the loop can run over a bench its caller keeps, e.g. a proxy
+/// of a bench process that is shut down after the run).
+impl<B: Bench + ?Sized> Bench for &mut B {
+    fn apply_leg_commands(&mut self, commands: &LegCommands) -> Result<(), BenchError> {
+        (**self).apply_leg_commands(commands)
+    }
+
+    fn step(&mut self) -> Result<(), BenchError> {
+        (**self).step()
+    }
+
+    fn read_frame(&self) -> SensorFrame {
+        (**self).read_frame()
+    }
+
+    fn base_tick_s(&self) -> f64 {
+        (**self).base_tick_s()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -84,3 +84,38 @@ impl NumericalModel for Model {
         Ok(Model::step_into(self, input, out)?)
     }
 }
+
+/// A borrowed model is a model (the loop can run over a proxy its caller keeps).
+impl<M: NumericalModel + ?Sized> NumericalModel for &mut M {
+    fn tick(&self) -> u64 {
+        (**self).tick()
+    }
+
+    fn time_step_s(&self) -> f64 {
+        (**self).time_step_s()
+    }
+
+    fn body_weight_n(&self) -> f64 {
+        (**self).body_weight_n()
+    }
+
+    fn interface_command(&self) -> InterfaceCommand {
+        (**self).interface_command()
+    }
+
+    fn phase(&self, leg: Leg) -> LegPhase {
+        (**self).phase(leg)
+    }
+
+    fn has_fallen(&self) -> bool {
+        (**self).has_fallen()
+    }
+
+    fn step_into(
+        &mut self,
+        input: &InterfaceWrench,
+        out: &mut Sample,
+    ) -> Result<[Option<GaitEvent>; 4], ModelFault> {
+        (**self).step_into(input, out)
+    }
+}

@@ -542,14 +542,13 @@ impl Link {
 
     /// Publishes this process's status.
     pub fn status(&self, state: u32, tick: u64, fault: Option<Peer>) -> Result<(), IpcError> {
-        let code = |p: Peer| Peer::ALL.iter().position(|q| *q == p).unwrap_or(0) as u32;
         self.status_out
             .send(Status {
                 header: wire::Header::new(0, 0),
-                process: code(self.me),
+                process: wire::peer_code(self.me),
                 state,
                 tick,
-                fault_process: fault.map_or(u32::MAX, code),
+                fault_process: fault.map_or(u32::MAX, wire::peer_code),
                 pid: std::process::id(),
             })
             .map(|_| ())
@@ -653,7 +652,7 @@ impl Link {
         let mut last_heard = start;
         let mut spins = 0;
         let timeout = Duration::from_secs_f64(self.options.peer_timeout_s);
-        let from_code = Peer::ALL.iter().position(|q| *q == from).unwrap_or(0) as u32;
+        let from_code = wire::peer_code(from);
         loop {
             if let Some(r) = poll()? {
                 return Ok(r);

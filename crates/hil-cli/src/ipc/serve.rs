@@ -482,21 +482,15 @@ pub fn run_transfer(
     let acks = link.borrow().inbox::<Status>(topic::RECORD_ACK, 256)?;
     let end = link.borrow().slice_outbox(topic::RUN_END)?;
     let m = &config.model;
-    let mut model = RemoteModel::connect(
-        link.clone(),
-        m.integration.time_step_s,
-        m.body.mass_kg * m.body.gravity_mps2,
-    )?;
+    let body_weight_n = m.body.mass_kg * m.body.gravity_mps2;
+    let mut model = RemoteModel::connect(link.clone(), m.integration.time_step_s, body_weight_n)?;
     let mut bench = RemoteBench::connect(link.clone())?;
     if record {
         let hello = link.borrow().hello(
             &ticks,
             TickRecord::hello(
                 0,
-                &transfer::Supervisor::new(
-                    &config.transfer.safety,
-                    m.body.mass_kg * m.body.gravity_mps2,
-                ),
+                &transfer::Supervisor::new(&config.transfer.safety, body_weight_n),
             ),
             &acks,
             Peer::Recorder,
@@ -508,22 +502,24 @@ pub fn run_transfer(
     let local = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
     let mounting = virtual_bench_mounting(&local, config);
     drop(local);
-    let lost: Rc<Cell<Option<Peer>>> = Rc::new(Cell::new(None));
-    let why: RefCell<String> = RefCell::new(String::new());
-    let mut sent = 0u64;
-    let mut acked = 0u64;
-    let interlock_link = link.clone();
-    let interlock_lost = lost.clone();
+    let mut feed = record.then(|| RecordFeed {
+        ticks,
+        acks,
+        sent: 0,
+        acked: 0,
+        wait: !realtime,
+        lost: None,
+    });
+    let lost = Cell::new(None);
     let mut asked = 0u64;
     let report = {
-        // The remote bench and model live in the loop; shut them down through their handles
-        // afterwards (the loop gives them back).
+        // The loop borrows the proxies; they are shut down through them afterwards.
         let hil = HilLoop::with_model(
-            ProxyModel(&mut model),
+            &mut model,
             &config.model,
             &config.transfer,
             &config.platform,
-            ProxyBench(&mut bench),
+            &mut bench,
             mounting,
             foot_geometry(&config.foot),
         )
@@ -534,46 +530,18 @@ pub fn run_transfer(
             stop,
             false,
             |t| {
-                if !record || lost.get().is_some() {
-                    return;
-                }
-                sent += 1;
-                if let Err(e) = ticks.send(TickRecord::of(t, sent)) {
-                    lost.set(Some(Peer::Recorder));
-                    *why.borrow_mut() = e.to_string();
-                    return;
-                }
-                // Lockstep with the recorder: at most RECORD_WINDOW_TICKS ahead of its acks.
-                // With the real-time clock the loop never waits for logging: a recorder that
-                // falls behind loses ticks, which it counts.
-                while let Some(a) = acks.try_receive().ok().flatten() {
-                    acked = acked.max(a.tick);
-                }
-                if !realtime && sent > acked + RECORD_WINDOW_TICKS {
-                    let need = sent - RECORD_WINDOW_TICKS;
-                    let r = link
-                        .borrow_mut()
-                        .wait_for(&acks, Peer::Recorder, &[], |a| a.tick >= need);
-                    match r {
-                        Ok(a) => acked = a.tick,
-                        Err(e) => {
-                            let peer = match &e {
-                                IpcError::PeerLost { peer, .. } => *peer,
-                                _ => Peer::Recorder,
-                            };
-                            lost.set(Some(peer));
-                            *why.borrow_mut() = e.to_string();
-                        }
-                    }
+                if let Some(f) = feed.as_mut() {
+                    f.send(&link, t);
+                    lost.set(f.lost.as_ref().map(|(p, _)| *p));
                 }
             },
             |_tick| {
-                if let Some(p) = interlock_lost.get() {
+                if let Some(p) = lost.get() {
                     return Some(StopReason::PeerLost { process: p });
                 }
                 asked += 1;
                 if asked % 5 == 0 {
-                    let mut l = interlock_link.borrow_mut();
+                    let mut l = link.borrow_mut();
                     if let Ok(Some(p)) = l.poll_status(|_| {}) {
                         return Some(StopReason::PeerLost { process: p });
                     }
@@ -586,7 +554,8 @@ pub fn run_transfer(
         )?
         .0
     };
-    let mut lost_peer = lost.get().map(|p| (p, why.borrow().clone()));
+    let recorder_lost = feed.as_ref().and_then(|f| f.lost.clone());
+    let mut lost_peer = recorder_lost.clone();
     if lost_peer.is_none() {
         if let Some(IpcError::PeerLost { peer, why }) = model.lost().or(bench.lost()) {
             lost_peer = Some((*peer, why.clone()));
@@ -618,7 +587,7 @@ pub fn run_transfer(
             "bench_stop_tick": stop_tick,
         });
     }
-    if record && lost.get() != Some(Peer::Recorder) {
+    if record && recorder_lost.is_none() {
         let msg = RunEnd {
             supervisor: WireSupervisor::encode(&report.hil.supervisor),
             summary: summary.clone(),
@@ -647,9 +616,57 @@ pub fn run_transfer(
     })
 }
 
+/// The transfer process's side of the recording: each tick's record to the recorder, and in
+/// lockstep at most [`RECORD_WINDOW_TICKS`] ahead of its acknowledgements.
+struct RecordFeed {
+    ticks: super::Outbox<TickRecord>,
+    acks: super::Inbox<Status>,
+    /// Records sent (the last one's sequence number).
+    sent: u64,
+    /// The highest sequence number acknowledged.
+    acked: u64,
+    /// Wait for the acknowledgements (lockstep); with the real-time clock the loop never
+    /// waits for logging: a recorder that falls behind loses ticks, which it counts.
+    wait: bool,
+    /// The peer lost while feeding, and why; nothing is sent after it.
+    lost: Option<(Peer, String)>,
+}
+
+impl RecordFeed {
+    fn send(&mut self, link: &RefCell<Link>, t: &transfer::HilTick) {
+        if self.lost.is_some() {
+            return;
+        }
+        self.sent += 1;
+        if let Err(e) = self.ticks.send(TickRecord::of(t, self.sent)) {
+            self.lost = Some((Peer::Recorder, e.to_string()));
+            return;
+        }
+        while let Some(a) = self.acks.try_receive().ok().flatten() {
+            self.acked = self.acked.max(a.tick);
+        }
+        if self.wait && self.sent > self.acked + RECORD_WINDOW_TICKS {
+            let need = self.sent - RECORD_WINDOW_TICKS;
+            match link
+                .borrow_mut()
+                .wait_for(&self.acks, Peer::Recorder, &[], |a| a.tick >= need)
+            {
+                Ok(a) => self.acked = a.tick,
+                Err(e) => {
+                    let peer = match &e {
+                        IpcError::PeerLost { peer, .. } => *peer,
+                        _ => Peer::Recorder,
+                    };
+                    self.lost = Some((peer, e.to_string()));
+                }
+            }
+        }
+    }
+}
+
 /// Waits until `peer` reported one of `states`.
 fn wait_state(link: &Rc<RefCell<Link>>, peer: Peer, states: &[u32]) -> Result<(), IpcError> {
-    let code = Peer::ALL.iter().position(|q| *q == peer).unwrap_or(0) as u32;
+    let code = wire::peer_code(peer);
     let deadline = std::time::Instant::now()
         + std::time::Duration::from_secs_f64(link.borrow().options().peer_timeout_s);
     loop {
@@ -675,57 +692,5 @@ fn wait_state(link: &Rc<RefCell<Link>>, peer: Peer, states: &[u32]) -> Result<()
             });
         }
         std::thread::sleep(std::time::Duration::from_millis(1));
-    }
-}
-
-/// A borrowed [`RemoteModel`] as the loop's numerical model.
-struct ProxyModel<'a>(&'a mut RemoteModel);
-
-impl transfer::NumericalModel for ProxyModel<'_> {
-    fn tick(&self) -> u64 {
-        self.0.tick()
-    }
-    fn time_step_s(&self) -> f64 {
-        self.0.time_step_s()
-    }
-    fn body_weight_n(&self) -> f64 {
-        self.0.body_weight_n()
-    }
-    fn interface_command(&self) -> vpp_model::InterfaceCommand {
-        self.0.interface_command()
-    }
-    fn phase(&self, leg: vpp_model::Leg) -> vpp_model::LegPhase {
-        self.0.phase(leg)
-    }
-    fn has_fallen(&self) -> bool {
-        self.0.has_fallen()
-    }
-    fn step_into(
-        &mut self,
-        input: &vpp_model::InterfaceWrench,
-        out: &mut Sample,
-    ) -> Result<[Option<vpp_model::GaitEvent>; 4], transfer::ModelFault> {
-        self.0.step_into(input, out)
-    }
-}
-
-/// A borrowed [`RemoteBench`] as the loop's bench.
-struct ProxyBench<'a>(&'a mut RemoteBench);
-
-impl Bench for ProxyBench<'_> {
-    fn apply_leg_commands(
-        &mut self,
-        commands: &transfer::LegCommands,
-    ) -> Result<(), transfer::BenchError> {
-        self.0.apply_leg_commands(commands)
-    }
-    fn step(&mut self) -> Result<(), transfer::BenchError> {
-        self.0.step()
-    }
-    fn read_frame(&self) -> transfer::SensorFrame {
-        self.0.read_frame()
-    }
-    fn base_tick_s(&self) -> f64 {
-        self.0.base_tick_s()
     }
 }

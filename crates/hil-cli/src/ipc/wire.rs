@@ -413,8 +413,9 @@ impl ModelState {
     }
 }
 
-fn peer_code(p: Peer) -> u64 {
-    Peer::ALL.iter().position(|q| *q == p).unwrap_or(0) as u64
+/// The wire code of process `p` (its index in [`Peer::ALL`]).
+pub fn peer_code(p: Peer) -> u32 {
+    Peer::ALL.iter().position(|q| *q == p).unwrap_or(0) as u32
 }
 
 /// The process of wire code `code` (index of [`Peer::ALL`]).
@@ -445,7 +446,7 @@ fn encode_reason(r: Option<StopReason>) -> (u32, [f64; 3], u64) {
         Some(StopReason::ForwardKinematics) => (6, [0.0; 3], 0),
         Some(StopReason::ModelFell) => (7, [0.0; 3], 0),
         Some(StopReason::ModelDiverged) => (8, [0.0; 3], 0),
-        Some(StopReason::PeerLost { process }) => (9, [0.0; 3], peer_code(process)),
+        Some(StopReason::PeerLost { process }) => (9, [0.0; 3], u64::from(peer_code(process))),
         Some(StopReason::Interrupted) => (10, [0.0; 3], 0),
     }
 }
