@@ -310,16 +310,35 @@ fn the_real_time_clock_paces_the_same_physics_and_reports_its_lateness() {
     let bench_ticks = s["hil"]["start_ticks"].as_u64().unwrap()
         + s["ticks"].as_u64().unwrap_or(0)
         + s["hil"]["park_ticks"].as_u64().unwrap();
-    // Every bench tick of the run was paced: the start, the stride and the park.
+    // Every bench tick of the run was paced: the start, the stride and the park, and the
+    // ticks up to the end of the last control period (the bench steps on to the next
+    // control tick by itself).
     let paced: u64 = line["real-time clock: ".len()..]
         .split_whitespace()
         .next()
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("{line}"));
-    assert_eq!(paced, bench_ticks, "{line}");
+    assert_eq!(paced, bench_ticks.next_multiple_of(5), "{line}");
     assert!(line.contains("missed:"), "{line}");
     // The stderr says what real-time set-up each process got.
     let err = String::from_utf8_lossy(&rt.stderr);
     assert!(err.contains("bench process: "), "{err}");
-    assert!(Recording::read(&rt_mcap).is_ok());
+    // Every HiL tick's timing is in the recording, as the bench measured it.
+    let rec = Recording::read(&rt_mcap).unwrap();
+    assert_eq!(rec.run_value("clock"), Some("realtime"));
+    let timing: Vec<serde_json::Value> = rec.decode("/bench/timing").unwrap();
+    assert_eq!(timing.len() as u64, s["ticks"].as_u64().unwrap());
+    let mut bench_tick = 0;
+    for t in &timing {
+        let (late, step) = (t["lateness_us"].as_f64(), t["step_us"].as_f64());
+        assert!(late.is_some_and(|l| l >= 0.0), "{t}");
+        assert!(step.is_some_and(|s| s > 0.0 && s < 1e6), "{t}");
+        assert_eq!(t["missed"].as_bool(), Some(late.unwrap() > 200.0), "{t}");
+        let b = t["bench_tick"].as_u64().unwrap();
+        assert!(b > bench_tick, "bench ticks in order: {t}");
+        bench_tick = b;
+    }
+    // Lockstep recordings have no timing channel (they equal the in-process file).
+    let rec = Recording::read(&dir.path().join("lockstep.mcap")).unwrap();
+    assert!(rec.channel("/bench/timing").is_none());
 }

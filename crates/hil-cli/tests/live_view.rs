@@ -401,7 +401,7 @@ fn live_view_without_recording() {
         "--no-record wrote a recording"
     );
     // The library's channels, which the other test shows are the file's.
-    let want: BTreeSet<(String, String)> = channels(true)
+    let want: BTreeSet<(String, String)> = channels(true, false)
         .into_iter()
         .map(|c| (c.topic.to_string(), c.schema_name))
         .collect();

@@ -65,6 +65,7 @@ fn start_run_recorder(
         file,
         live,
         wait,
+        false,
         Overflow::Drop,
     )?)
 }

@@ -3,14 +3,17 @@
 //!
 //! Both are lockstep: a call sends the request and waits for the reply of the same sequence
 //! number, so the loop over them ([`transfer::HilLoop`]) computes exactly what it computes
-//! over the in-process bench and model.
+//! over the in-process bench and model. The bench is asked once per control period: it steps
+//! on to the next control tick with the commands it holds, and each `step` takes the next of
+//! its frames ([`BenchRequest`]).
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
 use transfer::{Bench, BenchError, LegCommands, ModelFault, NumericalModel, Peer, SensorFrame};
 use vpp_model::{GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegPhase, Sample};
 
+use super::wire::TickTiming;
 use super::wire::{self, kind, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::{Inbox, IpcError, Link, Outbox};
 
@@ -43,18 +46,30 @@ pub struct RemoteBench {
     commands: LegCommands,
     frame: SensorFrame,
     base_tick_s: f64,
+    /// Base ticks per control period: a request covers the ticks up to the next control tick.
+    ticks_per_control: u64,
+    /// Frames of the current request still to come.
+    pending: u64,
+    /// The timing of the latest frame (shared with the recorder feed).
+    timing: Rc<Cell<TickTiming>>,
     seq: u64,
     lost: Option<IpcError>,
 }
 
 impl RemoteBench {
-    /// Connects to the bench process: hello, layout check, its current frame.
-    pub fn connect(link: SharedLink) -> Result<Self, IpcError> {
+    /// Connects to the bench process: hello, layout check, its current frame. The loop over
+    /// it runs its controller every `ticks_per_control` base ticks.
+    pub fn connect(link: SharedLink, ticks_per_control: u64) -> Result<Self, IpcError> {
+        let ticks_per_control = ticks_per_control.max(1);
         let (request, reply) = {
             let l = link.borrow();
             (
                 l.outbox::<BenchRequest>(topic::BENCH_REQUEST)?,
-                l.inbox::<BenchReply>(topic::BENCH_REPLY, 16)?,
+                // Room for a whole control period of frames and more.
+                l.inbox::<BenchReply>(
+                    topic::BENCH_REPLY,
+                    (2 * ticks_per_control as usize).max(16),
+                )?,
             )
         };
         let mut b = Self {
@@ -64,24 +79,29 @@ impl RemoteBench {
             commands: LegCommands::default(),
             frame: SensorFrame::default(),
             base_tick_s: transfer::BASE_TICK_S,
+            ticks_per_control,
+            pending: 0,
+            timing: Rc::default(),
             seq: 0,
             lost: None,
         };
-        let r = b.exchange(kind::HELLO, true)?;
+        let r = b.exchange(kind::HELLO, 1, true)?;
         b.link.borrow().check_layout(Peer::Bench, &r.header)?;
         b.frame = r.frame;
         b.base_tick_s = r.base_tick_s;
         Ok(b)
     }
 
-    /// Sends a request of `kind` and waits for its reply; with `repeat`, as a hello
-    /// ([`Link::hello`]).
-    fn exchange(&mut self, kind: u32, repeat: bool) -> Result<BenchReply, IpcError> {
+    /// Sends a request of `kind` over `ticks` and waits for its (first) reply; with `repeat`,
+    /// as a hello ([`Link::hello`]).
+    fn exchange(&mut self, kind: u32, ticks: u64, repeat: bool) -> Result<BenchReply, IpcError> {
         self.seq += 1;
         let seq = self.seq;
         let msg = BenchRequest {
             header: Header::new(kind, seq),
             commands: self.commands,
+            ticks: ticks as u32,
+            reserved: 0,
         };
         self.request.send(msg)?;
         if repeat {
@@ -92,9 +112,20 @@ impl RemoteBench {
                     r.header.seq == seq
                 });
         }
+        self.next_frame()
+    }
+
+    /// Waits for the next frame of the current request.
+    fn next_frame(&mut self) -> Result<BenchReply, IpcError> {
+        let seq = self.seq;
         self.link
             .borrow_mut()
             .wait_for(&self.reply, Peer::Bench, &[], |r| r.header.seq == seq)
+    }
+
+    /// The timing of the latest frame, updated on every step (zero in lockstep).
+    pub fn timing(&self) -> Rc<Cell<TickTiming>> {
+        self.timing.clone()
     }
 
     /// Asks the bench process to end.
@@ -102,7 +133,7 @@ impl RemoteBench {
         self.seq += 1;
         let _ = self.request.send(BenchRequest {
             header: Header::new(kind::SHUTDOWN, self.seq),
-            commands: LegCommands::default(),
+            ..Default::default()
         });
     }
 
@@ -122,6 +153,14 @@ impl Bench for RemoteBench {
         {
             return Err(BenchError::NonFiniteCommand { leg, value: *value });
         }
+        if self.pending > 0 {
+            // The bench has stepped on with the old commands already.
+            return Err(BenchError::Hardware(format!(
+                "leg commands at bench tick {} between two control ticks: the bench process \
+                 holds its commands for {} base ticks",
+                self.frame.tick, self.ticks_per_control
+            )));
+        }
         self.commands = *commands;
         Ok(())
     }
@@ -135,7 +174,15 @@ impl Bench for RemoteBench {
             self.lost = Some(e);
             return Err(BenchError::Lost("the status service failed".into()));
         }
-        let r = match self.exchange(kind::STEP, false) {
+        let r = if self.pending == 0 {
+            // Up to the next control tick.
+            let ticks = self.ticks_per_control - self.frame.tick % self.ticks_per_control;
+            self.pending = ticks;
+            self.exchange(kind::STEP, ticks, false)
+        } else {
+            self.next_frame()
+        };
+        let r = match r {
             Ok(r) => r,
             Err(e) => {
                 let text = e.to_string();
@@ -143,7 +190,13 @@ impl Bench for RemoteBench {
                 return Err(BenchError::Lost(text));
             }
         };
+        self.pending -= 1;
+        if r.error != wire::bench_error::NONE {
+            // The bench ended the batch at the failed tick.
+            self.pending = 0;
+        }
         self.frame = r.frame;
+        self.timing.set(r.timing);
         match r.error {
             wire::bench_error::NONE => Ok(()),
             wire::bench_error::NON_FINITE_COMMAND => Err(BenchError::NonFiniteCommand {

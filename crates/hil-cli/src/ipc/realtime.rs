@@ -3,11 +3,14 @@
 //! their memory, take a real-time priority and a core where the system lets them, and say
 //! plainly where it does not.
 //!
-//! A tick's lateness is how long after the start of its slot its step request reached the
-//! bench (zero when it came early: the bench then waits for the slot). A base tick misses its
-//! deadline when it is later than one base tick (its frame comes after its slot ended); a
+//! A tick's lateness is how long after the start of its slot the bench could begin it: on a
+//! control tick, when the transfer process's commands arrived; between control ticks the
+//! bench steps on by itself ([`super::wire::BenchRequest`]), late only if it is still
+//! catching up. Zero when it was early: the bench then waits for the slot. A base tick misses
+//! its deadline when it is later than one base tick (its frame comes after its slot ended); a
 //! control tick (every fifth) misses when it is later than the 1 ms control period. The
-//! physics is that of lockstep: the same requests in the same order, only paced.
+//! physics is that of lockstep: the same requests in the same order, only paced. Every tick's
+//! lateness and step time go into the recording ([`super::wire::TickTiming`]).
 #![allow(unsafe_code)]
 
 use std::time::{Duration, Instant};
@@ -37,6 +40,11 @@ impl Clock {
         }
     }
 }
+
+/// Ticks whose timing the pacer holds without growing its vectors: two minutes of base
+/// ticks. Allocated (and, under `mlockall`, faulted in) before the run, so no tick of a run
+/// this long waits for the allocator or a page fault.
+const PRESIZED_TICKS: usize = 600_000;
 
 /// The bench's pacing and its record of lateness.
 #[derive(Debug)]
@@ -78,8 +86,8 @@ impl Pacer {
             wait,
             ticks_per_control: ticks_per_control.max(1),
             start: None,
-            lateness_s: Vec::with_capacity(1 << 16),
-            service_s: Vec::with_capacity(1 << 16),
+            lateness_s: Vec::with_capacity(PRESIZED_TICKS),
+            service_s: Vec::with_capacity(PRESIZED_TICKS),
             missed_ticks: 0,
             missed_control_ticks: 0,
             slot_start: None,
@@ -87,17 +95,19 @@ impl Pacer {
     }
 
     /// Waits for the slot of `tick` (the first call starts the clock) and records how late
-    /// the request came.
-    pub fn wait_slot(&mut self, tick: u64) {
+    /// the step begins; returns that lateness, s.
+    pub fn wait_slot(&mut self, tick: u64) -> f64 {
         let now = Instant::now();
         let (t0, k0) = *self.start.get_or_insert((now, tick));
         let deadline = t0 + self.dt * (tick - k0) as u32;
+        let mut late_s = 0.0;
         if now < deadline {
             self.sleep_until(deadline);
             self.lateness_s.push(0.0);
         } else {
             let late = now - deadline;
-            self.lateness_s.push(late.as_secs_f64());
+            late_s = late.as_secs_f64();
+            self.lateness_s.push(late_s);
             if late > self.dt {
                 self.missed_ticks += 1;
             }
@@ -107,13 +117,17 @@ impl Pacer {
             }
         }
         self.slot_start = Some(Instant::now());
+        late_s
     }
 
-    /// Marks the end of the step begun with [`Pacer::wait_slot`].
-    pub fn step_done(&mut self) {
-        if let Some(s) = self.slot_start.take() {
-            self.service_s.push(s.elapsed().as_secs_f64());
-        }
+    /// Marks the end of the step begun with [`Pacer::wait_slot`]; returns the step's time, s.
+    pub fn step_done(&mut self) -> f64 {
+        let Some(s) = self.slot_start.take() else {
+            return 0.0;
+        };
+        let step_s = s.elapsed().as_secs_f64();
+        self.service_s.push(step_s);
+        step_s
     }
 
     fn sleep_until(&self, deadline: Instant) {

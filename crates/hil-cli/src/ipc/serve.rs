@@ -25,7 +25,7 @@ use vpp_model::{Model, ModelKind, Sample};
 use super::proxy::{topic, RemoteBench, RemoteModel};
 use super::realtime::{Clock, Pacer};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
-use super::wire::{Status, TickRecord, WireSupervisor};
+use super::wire::{Status, TickRecord, TickTiming, WireSupervisor};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
 use crate::record::{Overflow, RecordError};
 use crate::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
@@ -99,7 +99,8 @@ fn lost_of(e: IpcError, tick: u64) -> Result<Ended, ServeError> {
 }
 
 /// The bench process: the virtual bench of `config`, stepped on the transfer process's
-/// requests. Parks on its own if the transfer process is lost.
+/// requests (one per control period, [`BenchRequest`]). Parks on its own if the transfer
+/// process is lost.
 pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
     let mut link = Link::new(options, Peer::Bench)?;
     let mut bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
@@ -118,58 +119,14 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
         let tick = bench.read_frame().tick;
         let req = match link.wait_for(&requests, Peer::Transfer, &[], |_| true) {
             Ok(r) => r,
-            Err(e) => {
-                let ended = lost_of(e, tick)?;
-                let parked = park_alone(bench, config, hanging)?;
-                let ended = match ended {
-                    Ended::Safe {
-                        lost, why, tick, ..
-                    } => Ended::Safe {
-                        lost,
-                        why,
-                        tick,
-                        parked: Some(parked),
-                    },
-                    d => d,
-                };
-                if let Ended::Safe { lost, tick, .. } = &ended {
-                    link.status(state::SAFE, *tick, Some(*lost))?;
-                }
-                return Ok(ended);
-            }
-        };
-        let mut reply = BenchReply {
-            header: Header::new(req.header.kind, req.header.seq),
-            base_tick_s: bench.base_tick_s(),
-            ..Default::default()
+            Err(e) => return bench_alone(&mut link, e, tick, bench, config, hanging),
         };
         match req.header.kind {
-            kind::HELLO => link.check_layout(Peer::Transfer, &req.header)?,
-            kind::STEP => {
-                if let Some(p) = pacer.as_mut() {
-                    p.wait_slot(tick);
-                }
-                let r = bench
-                    .apply_leg_commands(&req.commands)
-                    .and_then(|()| bench.step());
-                if let Some(p) = pacer.as_mut() {
-                    p.step_done();
-                }
-                match r {
-                    Ok(()) => {}
-                    Err(transfer::BenchError::NonFiniteCommand { leg, value }) => {
-                        reply.error = wire::bench_error::NON_FINITE_COMMAND;
-                        reply.error_leg = leg as u32;
-                        reply.error_value = value;
-                    }
-                    Err(transfer::BenchError::Diverged { .. }) => {
-                        reply.error = wire::bench_error::DIVERGED;
-                    }
-                    Err(transfer::BenchError::Hardware(_) | transfer::BenchError::Lost(_)) => {
-                        reply.error = wire::bench_error::HARDWARE;
-                    }
-                }
+            kind::HELLO => {
+                link.check_layout(Peer::Transfer, &req.header)?;
+                replies.send(bench_reply(&req, &bench, Ok(()), TickTiming::default()))?;
             }
+            kind::STEP => step_batch(&mut bench, &req, pacer.as_mut(), &replies)?,
             _ => {
                 link.status(state::DONE, tick, None)?;
                 if let Some(p) = &pacer {
@@ -181,9 +138,96 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
                 return Ok(Ended::Done);
             }
         }
-        reply.frame = bench.read_frame();
-        replies.send(reply)?;
     }
+}
+
+/// A step request: the commands, then `req.ticks` base ticks (each in its slot under the
+/// real-time clock), a frame after each; a bench error ends the batch early, reported in the
+/// frame of the tick that failed.
+fn step_batch(
+    bench: &mut VirtualBench,
+    req: &BenchRequest,
+    mut pacer: Option<&mut Pacer>,
+    replies: &super::Outbox<BenchReply>,
+) -> Result<(), IpcError> {
+    for i in 0..req.ticks.max(1) {
+        let mut timing = TickTiming::default();
+        if let Some(p) = pacer.as_deref_mut() {
+            timing.lateness_s = p.wait_slot(bench.read_frame().tick);
+        }
+        let r = if i == 0 {
+            bench
+                .apply_leg_commands(&req.commands)
+                .and_then(|()| bench.step())
+        } else {
+            bench.step()
+        };
+        if let Some(p) = pacer.as_deref_mut() {
+            timing.step_s = p.step_done();
+        }
+        let failed = r.is_err();
+        replies.send(bench_reply(req, bench, r, timing))?;
+        if failed {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// The reply to `req`: the bench's frame now and the step's result as a wire error code.
+fn bench_reply(
+    req: &BenchRequest,
+    bench: &VirtualBench,
+    stepped: Result<(), transfer::BenchError>,
+    timing: TickTiming,
+) -> BenchReply {
+    let mut reply = BenchReply {
+        header: Header::new(req.header.kind, req.header.seq),
+        frame: bench.read_frame(),
+        base_tick_s: bench.base_tick_s(),
+        timing,
+        ..Default::default()
+    };
+    match stepped {
+        Ok(()) => {}
+        Err(transfer::BenchError::NonFiniteCommand { leg, value }) => {
+            reply.error = wire::bench_error::NON_FINITE_COMMAND;
+            reply.error_leg = leg as u32;
+            reply.error_value = value;
+        }
+        Err(transfer::BenchError::Diverged { .. }) => reply.error = wire::bench_error::DIVERGED,
+        Err(transfer::BenchError::Hardware(_) | transfer::BenchError::Lost(_)) => {
+            reply.error = wire::bench_error::HARDWARE;
+        }
+    }
+    reply
+}
+
+/// The bench lost its transfer process (`e`, noticed at bench tick `tick`): it parks the
+/// platform on its own ([`park_alone`]) and reports `safe`.
+fn bench_alone(
+    link: &mut Link,
+    e: IpcError,
+    tick: u64,
+    bench: VirtualBench,
+    config: &RunConfig,
+    hanging_n: [f64; 3],
+) -> Result<Ended, ServeError> {
+    let ended = match lost_of(e, tick)? {
+        Ended::Safe {
+            lost, why, tick, ..
+        } => Ended::Safe {
+            lost,
+            why,
+            tick,
+            parked: Some(park_alone(bench, config, hanging_n)?),
+        },
+        d => d,
+    };
+    if let Ended::Safe { lost, tick, .. } = &ended {
+        link.status(state::SAFE, *tick, Some(*lost))?;
+    }
+    Ok(ended)
 }
 
 /// With the real-time clock: the process's real-time set-up, reported on stderr. True if the
@@ -321,6 +365,7 @@ pub fn serve_recorder(
         args.out.clone(),
         args.live,
         args.live_wait,
+        options.clock == Clock::Realtime,
         Overflow::Wait,
     )?;
     let mut csv = match &args.csv {
@@ -363,9 +408,10 @@ pub fn serve_recorder(
                 lost_ticks += t.header.seq.saturating_sub(received + 1);
                 received = t.header.seq;
                 last_tick = t.sample.tick;
+                let timing = (options.clock == Clock::Realtime).then_some(t.timing);
                 t.with_tick(|h| {
                     if let Some(r) = recorder.as_mut() {
-                        r.hil_tick(h);
+                        r.hil_tick_timed(h, timing);
                     }
                     if let (Some((f, _)), None) = (csv.as_mut(), csv_error.as_ref()) {
                         if let Err(e) = crate::trace::write_hil_row(f.writer(), h) {
@@ -484,7 +530,11 @@ pub fn run_transfer(
     let m = &config.model;
     let body_weight_n = m.body.mass_kg * m.body.gravity_mps2;
     let mut model = RemoteModel::connect(link.clone(), m.integration.time_step_s, body_weight_n)?;
-    let mut bench = RemoteBench::connect(link.clone())?;
+    let mut bench = RemoteBench::connect(
+        link.clone(),
+        u64::from(config.transfer.control_period_ticks),
+    )?;
+    let timing = bench.timing();
     if record {
         let hello = link.borrow().hello(
             &ticks,
@@ -531,7 +581,7 @@ pub fn run_transfer(
             false,
             |t| {
                 if let Some(f) = feed.as_mut() {
-                    f.send(&link, t);
+                    f.send(&link, t, timing.get());
                     lost.set(f.lost.as_ref().map(|(p, _)| *p));
                 }
             },
@@ -633,12 +683,12 @@ struct RecordFeed {
 }
 
 impl RecordFeed {
-    fn send(&mut self, link: &RefCell<Link>, t: &transfer::HilTick) {
+    fn send(&mut self, link: &RefCell<Link>, t: &transfer::HilTick, timing: TickTiming) {
         if self.lost.is_some() {
             return;
         }
         self.sent += 1;
-        if let Err(e) = self.ticks.send(TickRecord::of(t, self.sent)) {
+        if let Err(e) = self.ticks.send(TickRecord::of(t, self.sent, timing)) {
             self.lost = Some((Peer::Recorder, e.to_string()));
             return;
         }

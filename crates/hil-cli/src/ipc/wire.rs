@@ -23,13 +23,14 @@ use vpp_model::{EventKind, GaitEvent, InterfaceCommand, InterfaceWrench, Leg, Le
 use vpp_model::{Sample, StepError};
 
 /// Version of the payload layouts below; raise it whenever any of them changes.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
 /// What a request asks for.
 pub mod kind {
     /// Connect: reply with the current state, start nothing.
     pub const HELLO: u32 = 1;
-    /// Do one step (bench: one base tick; model: one model tick).
+    /// Do one step (model: one model tick; bench: [`super::BenchRequest::ticks`] base ticks,
+    /// a frame after each).
     pub const STEP: u32 = 2;
     /// The run is over: end the process cleanly.
     pub const SHUTDOWN: u32 = 3;
@@ -58,14 +59,24 @@ impl Header {
     }
 }
 
-/// Transfer -> bench: the leg commands to hold over the next base tick, then step.
+/// Transfer -> bench: the leg commands to hold, then `ticks` base ticks.
+///
+/// The bench needs new commands only on a control tick: between two, it holds the last ones.
+/// So the transfer process sends one request per control period, and the bench steps on to
+/// the next control tick by itself, sending a frame after each base tick, while the transfer
+/// and model processes work through the frames (lockstep still: a tick's only input from the
+/// transfer process is the commands, and they were sent before it).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct BenchRequest {
     /// Header; `kind` is [`kind::HELLO`], [`kind::STEP`] or [`kind::SHUTDOWN`].
     pub header: Header,
-    /// Drive force per leg, N (applied, then one base tick, on [`kind::STEP`]).
+    /// Drive force per leg, N (applied, then `ticks` base ticks, on [`kind::STEP`]).
     pub commands: LegCommands,
+    /// Base ticks to step with these commands (at least one).
+    pub ticks: u32,
+    /// Padding, zero.
+    pub reserved: u32,
 }
 
 /// Bench error codes of [`BenchReply::error`].
@@ -96,6 +107,18 @@ pub struct BenchReply {
     pub error_value: f64,
     /// The bench's base tick, s.
     pub base_tick_s: f64,
+    /// This tick's timing (zero with the lockstep clock).
+    pub timing: TickTiming,
+}
+
+/// One bench tick's timing under the real-time clock (see [`super::realtime`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+#[repr(C)]
+pub struct TickTiming {
+    /// How late the step began after the start of its slot, s (zero: on time).
+    pub lateness_s: f64,
+    /// The bench's time for the step (commands in to frame out), s.
+    pub step_s: f64,
 }
 
 /// Transfer -> model: the interface wrench of the tick.
@@ -188,6 +211,8 @@ pub struct TickRecord {
     pub control: Option<PlatformTick>,
     /// The supervisor after the tick's checks.
     pub supervisor: WireSupervisorTick,
+    /// The bench's timing of the tick (real-time clock; zero in lockstep).
+    pub timing: TickTiming,
 }
 
 /// The supervisor of a tick on the wire ([`transfer::Supervisor`] without references).
@@ -527,8 +552,8 @@ impl WireSupervisor {
 }
 
 impl TickRecord {
-    /// The record of one HiL tick.
-    pub fn of(t: &transfer::HilTick, seq: u64) -> Self {
+    /// The record of one HiL tick, timed by the bench as `timing`.
+    pub fn of(t: &transfer::HilTick, seq: u64, timing: TickTiming) -> Self {
         Self {
             header: Header::new(0, seq),
             sample: *t.sample,
@@ -539,6 +564,7 @@ impl TickRecord {
             force_correction_n: t.force_correction_n,
             control: t.control.copied(),
             supervisor: WireSupervisorTick::encode(t.supervisor),
+            timing,
         }
     }
 
@@ -554,6 +580,7 @@ impl TickRecord {
             force_correction_n: 0.0,
             control: None,
             supervisor: WireSupervisorTick::encode(supervisor),
+            timing: TickTiming::default(),
         }
     }
 

@@ -223,6 +223,24 @@ pub struct LegsMsg {
     pub drive_force_n: [N; 6],
 }
 
+/// `/bench/timing`: when the bench stepped the tick under the real-time clock (only in
+/// recordings of `--clock realtime` runs).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, Default)]
+pub struct TimingMsg {
+    /// Model tick.
+    pub tick: u64,
+    /// Model time, s.
+    pub time_s: N,
+    /// Bench tick.
+    pub bench_tick: u64,
+    /// How late the bench began the step after the start of its 0.2 ms slot, µs.
+    pub lateness_us: N,
+    /// The bench's time for the step, µs.
+    pub step_us: N,
+    /// Later than one base tick: the tick missed its deadline.
+    pub missed: bool,
+}
+
 /// A sagittal foot pose.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, Default)]
 pub struct SagittalMsg {
@@ -681,6 +699,24 @@ pub fn legs(tick: u64, time_s: f64, f: &SensorFrame) -> LegsMsg {
         length_m: n6(f.leg_length_m),
         speed_mps: n6(f.leg_speed_mps),
         drive_force_n: n6(f.drive_force_n),
+    }
+}
+
+/// The bench's timing of a tick; `base_tick_s` is the deadline.
+pub fn timing(
+    tick: u64,
+    time_s: f64,
+    f: &SensorFrame,
+    t: &crate::ipc::wire::TickTiming,
+    base_tick_s: f64,
+) -> TimingMsg {
+    TimingMsg {
+        tick,
+        time_s: N(time_s),
+        bench_tick: f.tick,
+        lateness_us: N(t.lateness_s * 1e6),
+        step_us: N(t.step_s * 1e6),
+        missed: t.lateness_s > base_tick_s,
     }
 }
 

@@ -73,6 +73,8 @@ pub mod topic {
     pub const SENSOR_ADAPTED: &str = "/bench/sensor/adapted";
     /// Leg lengths, speeds, drive forces.
     pub const LEGS: &str = "/bench/legs";
+    /// The bench's timing of each tick (real-time clock only).
+    pub const TIMING: &str = "/bench/timing";
     /// Foot pose command / desired / limited / actual.
     pub const FOOT_POSE: &str = "/transfer/foot_pose";
     /// Limiter result, active limits, leg setpoints and commands.
@@ -149,6 +151,10 @@ pub struct RunInfo {
     pub body_weight_n: f64,
     /// m g l_0, N m.
     pub torque_scale_n_m: f64,
+    /// The bench's base tick, s (the real-time deadline of a tick).
+    pub base_tick_s: f64,
+    /// The run is paced by the real-time clock: the recording has the bench's timing.
+    pub timed: bool,
 }
 
 impl RunInfo {
@@ -164,6 +170,9 @@ impl RunInfo {
             "torque_scale_n_m".into(),
             format!("{:?}", self.torque_scale_n_m),
         );
+        if self.timed {
+            m.insert("clock".into(), "realtime".into());
+        }
         m
     }
 
@@ -229,8 +238,8 @@ fn foxglove_channel<T: foxglove::Encode>(topic: &'static str) -> ChannelSpec {
 }
 
 /// The channels of a recording, in channel-id order: the model's, the bench's (`bench`: a HiL
-/// run), the 3D scene.
-pub fn channels(bench: bool) -> Vec<ChannelSpec> {
+/// run; with its timing if `timed`: the real-time clock), the 3D scene.
+pub fn channels(bench: bool, timed: bool) -> Vec<ChannelSpec> {
     use messages::*;
     let events = EventsMsg {
         events: vec![EventMsg {
@@ -260,6 +269,9 @@ pub fn channels(bench: bool) -> Vec<ChannelSpec> {
             json_of::<FootPoseMsg>(topic::FOOT_POSE, "hil.FootPose"),
             json_channel(topic::CONTROL, "hil.PlatformControl", &control),
         ]);
+        if timed {
+            v.push(json_of::<TimingMsg>(topic::TIMING, "hil.BenchTiming"));
+        }
     }
     v.push(foxglove_channel::<foxglove::messages::FrameTransform>(
         topic::TF,
@@ -279,6 +291,8 @@ struct BenchPart {
     correction_n: f64,
     control: Option<stewart::PlatformTick>,
     supervisor: SupervisorCheck,
+    /// The bench's timing (real-time clock).
+    timing: Option<crate::ipc::wire::TickTiming>,
 }
 
 /// One tick in the queue.
@@ -389,6 +403,8 @@ struct Sink {
     seq: Vec<u32>,
     buf: Vec<u8>,
     ns_per_tick: u64,
+    /// The bench's base tick, s (a tick's real-time deadline).
+    base_tick_s: f64,
     scales: Scales,
     bench: Option<BenchScene>,
 }
@@ -489,6 +505,10 @@ impl Sink {
                     force_correction_n: messages::N(b.correction_n),
                 },
             )?;
+            if let Some(tm) = &b.timing {
+                let m = messages::timing(t, ts, &b.frame, tm, self.base_tick_s);
+                self.json(topic::TIMING, t, &m)?;
+            }
             if let Some(c) = &b.control {
                 self.json(topic::CONTROL, t, &messages::control(t, ts, c))?;
                 let m = SupervisorMsg::from_check(t, ts, &b.supervisor, k.body_weight_n);
@@ -652,7 +672,7 @@ impl Recorder {
         bench: Option<BenchScene>,
         overflow: Overflow,
     ) -> Result<Recorder, RecordError> {
-        let specs = channels(bench.is_some());
+        let specs = channels(bench.is_some(), info.timed);
         let (file, paths) = match &outputs.file {
             Some(path) => {
                 let (f, tmp) = open_file(path, info, &specs)?;
@@ -679,6 +699,7 @@ impl Recorder {
             seq: vec![0; specs.len()],
             buf: Vec::with_capacity(4096),
             ns_per_tick,
+            base_tick_s: info.base_tick_s,
             scales: Scales {
                 body_weight_n: info.body_weight_n,
                 torque_scale_n_m: info.torque_scale_n_m,
@@ -748,6 +769,13 @@ impl Recorder {
     /// Hands one HiL tick to the writer (copies it; never blocks in [`Overflow::Drop`]).
     #[inline]
     pub fn hil_tick(&mut self, t: &HilTick) {
+        self.hil_tick_timed(t, None);
+    }
+
+    /// [`Recorder::hil_tick`] with the bench's timing of the tick (a recording started with
+    /// [`RunInfo::timed`]).
+    #[inline]
+    pub fn hil_tick_timed(&mut self, t: &HilTick, timing: Option<crate::ipc::wire::TickTiming>) {
         self.push(Item {
             sample: *t.sample,
             events: *t.events,
@@ -758,6 +786,7 @@ impl Recorder {
                 correction_n: t.force_correction_n,
                 control: t.control.copied(),
                 supervisor: SupervisorCheck::of(t),
+                timing,
             }),
         });
     }
@@ -936,6 +965,8 @@ pub fn for_run(
             time_step_s: m.integration.time_step_s,
             body_weight_n: bw,
             torque_scale_n_m: bw * m.leg.rest_length_m,
+            base_tick_s: transfer::Bench::base_tick_s(&bench),
+            timed: false,
         },
         BenchScene {
             mounting,
@@ -975,6 +1006,8 @@ pub fn for_sim(
         time_step_s: m.integration.time_step_s,
         body_weight_n: bw,
         torque_scale_n_m: bw * m.leg.rest_length_m,
+        base_tick_s: m.integration.time_step_s,
+        timed: false,
     })
 }
 
@@ -1000,19 +1033,22 @@ pub fn parse_stop(text: &str) -> Option<vpp_model::sim::StopRule> {
 
 /// Starts the recorder of a HiL run of `config`: its file (if `file`) and/or its live view at
 /// `live` (printing the viewer's URL, and waiting for a viewer to subscribe if `wait`);
-/// `None` for neither. One way for `run --in-process` and the recorder process.
+/// `None` for neither. `timed`: the run is paced by the real-time clock, and each tick's
+/// timing is recorded. One way for `run --in-process` and the recorder process.
 pub fn start_for_run(
     config: &crate::run_config::RunConfig,
     strides: u32,
     file: Option<PathBuf>,
     live: Option<std::net::SocketAddr>,
     wait: bool,
+    timed: bool,
     overflow: Overflow,
 ) -> Result<Option<Recorder>, RecordError> {
     if file.is_none() && live.is_none() {
         return Ok(None);
     }
-    let (info, scene) = for_run(config, strides)?;
+    let (mut info, scene) = for_run(config, strides)?;
+    info.timed = timed;
     let server = match live {
         Some(addr) => Some(live::LiveServer::start(
             addr,
