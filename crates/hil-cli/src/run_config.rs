@@ -151,6 +151,11 @@ pub fn foot_from_arg(arg: &str) -> Result<FootConfig, ConfigError> {
 }
 
 impl RunConfig {
+    /// The control period, s: `transfer.control_period_ticks` base ticks of the bench.
+    pub fn control_period_s(&self) -> f64 {
+        f64::from(self.transfer.control_period_ticks) * transfer::BASE_TICK_S
+    }
+
     /// Parses, resolves and validates a run config; `dir` is where its file names are looked
     /// up (`None`: the shipped, embedded configs).
     pub fn from_toml_str(

@@ -342,3 +342,56 @@ fn the_real_time_clock_paces_the_same_physics_and_reports_its_lateness() {
     let rec = Recording::read(&dir.path().join("lockstep.mcap")).unwrap();
     assert!(rec.channel("/bench/timing").is_none());
 }
+
+#[test]
+fn a_process_that_stops_answering_is_lost_after_the_peer_timeout_in_control_ticks() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped.mcap");
+    let json = dir.path().join("stopped.json");
+    let mut child = Command::new(BIN)
+        .args(["run", "--peer-timeout-ticks", "300", "--out"])
+        .arg(&out)
+        .arg("--summary-json")
+        .arg(&json)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while tmp_size(&out) < 900_000 {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        assert!(start.elapsed() < Duration::from_secs(120), "no recording");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // SIGSTOP: the model process is alive (its node too) but sends nothing, not even its
+    // heartbeat: only the timeout can tell.
+    let pid = child_pid(child.id(), "model").expect("no model process");
+    let stopped = Command::new("kill")
+        .args(["-STOP", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(stopped.success());
+    let stopped_at = Instant::now();
+    let o = wait_output(child, Duration::from_secs(60));
+    // The launcher kills a survivor that does not end; this is in case it did not.
+    let _ = Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .stderr(Stdio::null())
+        .status();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(6), "{stderr}");
+    assert!(
+        stderr.contains("model process") && stderr.contains("no answer for 300 control ticks"),
+        "{stderr}"
+    );
+    // Not before the timeout (0.3 s of wall time).
+    assert!(stopped_at.elapsed() >= Duration::from_millis(300));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(s["fault"]["process"], "model", "{s}");
+    let sup = &s["hil"]["supervisor"];
+    assert_eq!(sup["reason"]["process"], "model", "{sup}");
+    assert!(sup.get("parked_tick").is_some(), "not parked: {sup}");
+    let rec = Recording::read(&out).unwrap();
+    assert_eq!(rec.cut, None, "the file was closed");
+}

@@ -52,29 +52,34 @@ pub struct CouplingArgs {
     /// measurement behind the default).
     #[arg(long, value_enum, default_value = "event")]
     pub wait: WaitArg,
-    /// A peer that does not answer for this long is taken as lost, s (wall clock).
-    #[arg(long, default_value_t = 10.0, value_parser = parse_timeout)]
-    pub peer_timeout_s: f64,
+    /// A peer that sends nothing (no reply, no heartbeat) for this many control ticks of wall
+    /// time (1 ms each by default) is taken as lost.
+    #[arg(long, default_value_t = 10_000, value_parser = parse_timeout_ticks)]
+    pub peer_timeout_ticks: u64,
 }
 
-fn parse_timeout(s: &str) -> Result<f64, String> {
-    let v: f64 = s
+/// Heartbeats come every 20 ms: a timeout below 100 control ticks would take a busy peer for
+/// a lost one.
+fn parse_timeout_ticks(s: &str) -> Result<u64, String> {
+    const VALID: &str = "valid is 100 to 600000 control ticks";
+    let v: u64 = s
         .parse()
-        .map_err(|_| format!("{s:?} is not a number; valid is 0.1 to 600 s"))?;
-    if (0.1..=600.0).contains(&v) {
+        .map_err(|_| format!("{s:?} is not a whole number; {VALID}"))?;
+    if (100..=600_000).contains(&v) {
         Ok(v)
     } else {
-        Err(format!("{v} is out of range; valid is 0.1 to 600 s"))
+        Err(format!("{v} is out of range; {VALID}"))
     }
 }
 
 impl CouplingArgs {
-    /// The options of run `run_id`.
-    pub fn options(&self, run_id: String) -> IpcOptions {
+    /// The options of run `run_id` whose control period is `control_period_s`.
+    pub fn options(&self, run_id: String, control_period_s: f64) -> IpcOptions {
         IpcOptions {
             run_id,
             wait: self.wait.into(),
-            peer_timeout_s: self.peer_timeout_s,
+            peer_timeout_ticks: self.peer_timeout_ticks,
+            control_period_s,
             clock: match self.clock {
                 ClockArg::Lockstep => hil_cli::ipc::realtime::Clock::Lockstep,
                 ClockArg::Realtime => hil_cli::ipc::realtime::Clock::Realtime,
@@ -99,7 +104,8 @@ pub struct ProcessArgs {
 impl ProcessArgs {
     fn load(&self) -> Result<(IpcOptions, RunConfig), CliError> {
         let config = RunConfig::load(self.config.as_deref())?;
-        Ok((self.coupling.options(self.run_id.clone()), config))
+        let period_s = config.control_period_s();
+        Ok((self.coupling.options(self.run_id.clone(), period_s), config))
     }
 }
 
@@ -245,9 +251,10 @@ pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
     match (args.udp, args.run_id) {
         (Some(port), _) => hil_cli::ipc::bench::echo_udp(port)
             .map_err(|e| super::error::IoFailure::IpcBench(format!("UDP echo: {e}")).into()),
-        (None, Some(id)) => Ok(hil_cli::ipc::bench::echo_iceoryx(
-            &args.coupling.options(id),
-        )?),
+        (None, Some(id)) => Ok(hil_cli::ipc::bench::echo_iceoryx(&args.coupling.options(
+            id,
+            transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64,
+        ))?),
         (None, None) => Err(super::error::IoFailure::IpcBench(
             "bench-echo needs --run-id or --udp".into(),
         )

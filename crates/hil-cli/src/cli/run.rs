@@ -179,7 +179,7 @@ fn run_processes(
             summary_json: outputs.summary_json.clone(),
             live,
             live_wait,
-            ipc: coupling.options(fresh_run_id()),
+            ipc: coupling.options(fresh_run_id(), config.control_period_s()),
         },
     )?;
     print_stdout(&launched.transfer_stdout)?;

@@ -132,7 +132,8 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
     let options = IpcOptions {
         run_id: format!("{}-echo-{}", super::launch::fresh_run_id(), wait.name()),
         wait,
-        peer_timeout_s: 10.0,
+        peer_timeout_ticks: 10_000,
+        control_period_s: transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64,
         clock: super::realtime::Clock::Lockstep,
     };
     let mut child = spawn_echo(
@@ -323,7 +324,9 @@ pub fn bench_realtime(
                 IpcOptions {
                     run_id: super::launch::fresh_run_id(),
                     wait: WaitStrategy::Event,
-                    peer_timeout_s: 10.0,
+                    peer_timeout_ticks: 10_000,
+                    control_period_s: transfer::BASE_TICK_S
+                        * transfer::TICKS_PER_CONTROL_PERIOD as f64,
                     clock: super::realtime::Clock::Realtime,
                 },
             )
@@ -398,7 +401,9 @@ pub fn bench_ipc(
                 IpcOptions {
                     run_id: super::launch::fresh_run_id(),
                     wait: w,
-                    peer_timeout_s: 10.0,
+                    peer_timeout_ticks: 10_000,
+                    control_period_s: transfer::BASE_TICK_S
+                        * transfer::TICKS_PER_CONTROL_PERIOD as f64,
                     clock: super::realtime::Clock::Lockstep,
                 },
             );

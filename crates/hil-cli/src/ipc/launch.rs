@@ -147,8 +147,8 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
             .arg(&args.ipc.run_id)
             .arg("--wait")
             .arg(args.ipc.wait.name())
-            .arg("--peer-timeout-s")
-            .arg(args.ipc.peer_timeout_s.to_string())
+            .arg("--peer-timeout-ticks")
+            .arg(args.ipc.peer_timeout_ticks.to_string())
             .arg("--clock")
             .arg(args.ipc.clock.name());
     };
@@ -256,7 +256,7 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
         }
         // Survivors that do not end within the grace time after a fault are killed.
         if let Some(t) = fault_at {
-            if t.elapsed() > Duration::from_secs_f64(args.ipc.peer_timeout_s * 3.0 + 5.0) {
+            if t.elapsed() > args.ipc.peer_timeout() * 3 + Duration::from_secs(5) {
                 for p in procs.iter_mut().filter(|p| p.status.is_none()) {
                     let _ = p.child.kill();
                 }

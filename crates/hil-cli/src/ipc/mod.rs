@@ -92,11 +92,29 @@ pub struct IpcOptions {
     pub run_id: String,
     /// How to wait.
     pub wait: WaitStrategy,
-    /// A peer that has not answered for this long is taken as lost, s (wall clock: it never
-    /// enters the physics).
-    pub peer_timeout_s: f64,
+    /// A peer that has sent nothing (no reply, no heartbeat) for this many control ticks of
+    /// wall time is taken as lost (the wall clock never enters the physics).
+    pub peer_timeout_ticks: u64,
+    /// The run's control period, s: the length of one of those ticks.
+    pub control_period_s: f64,
     /// Which clock drives the run.
     pub clock: realtime::Clock,
+}
+
+impl IpcOptions {
+    /// The peer timeout as wall time.
+    pub fn peer_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.peer_timeout_ticks as f64 * self.control_period_s)
+    }
+
+    /// The peer timeout for a message: `10000 control ticks (10.0 s, --peer-timeout-ticks)`.
+    pub fn peer_timeout_text(&self) -> String {
+        format!(
+            "{} control ticks ({:.1} s, --peer-timeout-ticks)",
+            self.peer_timeout_ticks,
+            self.peer_timeout().as_secs_f64()
+        )
+    }
 }
 
 /// Why the coupling failed.
@@ -171,6 +189,14 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
                 .map_err(ice(format!("notify on {}", self.name)))?;
         }
         Ok(n)
+    }
+
+    /// Sends `value` without waking the receiver: it finds it at its next wake-up (a
+    /// notification of a later [`Outbox::send`], or its wait's 1 ms timeout).
+    pub fn send_quietly(&self, value: T) -> Result<usize, IpcError> {
+        self.publisher
+            .send_copy(value)
+            .map_err(ice(format!("send on {}", self.name)))
     }
 }
 
@@ -651,7 +677,7 @@ impl Link {
         let mut last_check = start;
         let mut last_heard = start;
         let mut spins = 0;
-        let timeout = Duration::from_secs_f64(self.options.peer_timeout_s);
+        let timeout = self.options.peer_timeout();
         let from_code = wire::peer_code(from);
         loop {
             if let Some(r) = poll()? {
@@ -686,10 +712,7 @@ impl Link {
                 if now.duration_since(last_heard) >= timeout {
                     return Err(IpcError::PeerLost {
                         peer: from,
-                        why: format!(
-                            "no answer for {:.1} s (--peer-timeout-s)",
-                            self.options.peer_timeout_s
-                        ),
+                        why: format!("no answer for {}", self.options.peer_timeout_text()),
                     });
                 }
             }
@@ -711,7 +734,7 @@ impl Link {
         Q: std::fmt::Debug + ZeroCopySend + Copy + 'static,
         R: std::fmt::Debug + ZeroCopySend + Copy + 'static,
     {
-        let deadline = Instant::now() + Duration::from_secs_f64(self.options.peer_timeout_s);
+        let deadline = Instant::now() + self.options.peer_timeout();
         loop {
             out.send(msg)?;
             for _ in 0..20 {
@@ -726,8 +749,8 @@ impl Link {
                 return Err(IpcError::PeerLost {
                     peer,
                     why: format!(
-                        "no answer to the hello within {:.1} s (--peer-timeout-s)",
-                        self.options.peer_timeout_s
+                        "no answer to the hello within {}",
+                        self.options.peer_timeout_text()
                     ),
                 });
             }

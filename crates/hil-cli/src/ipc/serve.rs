@@ -688,7 +688,15 @@ impl RecordFeed {
             return;
         }
         self.sent += 1;
-        if let Err(e) = self.ticks.send(TickRecord::of(t, self.sent, timing)) {
+        let record = TickRecord::of(t, self.sent, timing);
+        // With the real-time clock the recorder is woken once per window, not per tick: a
+        // wake-up is a system call in the loop and a context switch on a shared core.
+        let sent = if self.wait || self.sent % RECORD_WINDOW_TICKS == 0 {
+            self.ticks.send(record)
+        } else {
+            self.ticks.send_quietly(record)
+        };
+        if let Err(e) = sent {
             self.lost = Some((Peer::Recorder, e.to_string()));
             return;
         }
@@ -717,8 +725,7 @@ impl RecordFeed {
 /// Waits until `peer` reported one of `states`.
 fn wait_state(link: &Rc<RefCell<Link>>, peer: Peer, states: &[u32]) -> Result<(), IpcError> {
     let code = wire::peer_code(peer);
-    let deadline = std::time::Instant::now()
-        + std::time::Duration::from_secs_f64(link.borrow().options().peer_timeout_s);
+    let deadline = std::time::Instant::now() + link.borrow().options().peer_timeout();
     loop {
         let mut found = false;
         link.borrow_mut().poll_status(|s| {
