@@ -289,55 +289,93 @@ fn a_process_started_by_hand_with_a_bad_run_id_is_refused() {
 }
 
 #[test]
-fn the_real_time_clock_paces_the_same_physics_and_reports_its_lateness() {
+fn the_real_time_clock_walks_the_stride_and_records_every_ticks_timing() {
     let dir = tempfile::tempdir().unwrap();
     let (lockstep, _, lockstep_json) = run(dir.path(), "lockstep", &[]);
     assert_ok(&lockstep);
     let (rt, rt_mcap, rt_json) = run(dir.path(), "realtime", &["--clock", "realtime"]);
     assert_ok(&rt);
-    // Pacing changes when the ticks happen, not what they compute.
+    let read = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (ls, s) = (read(&lockstep_json), read(&rt_json));
+    // The bench steps on the wall clock and late commands are applied late, so the physics
+    // may differ from lockstep by a few ticks of command latency: the same stride, ending in
+    // order, not the same bits.
+    assert_eq!(s["completed"], true, "{s}");
+    assert_eq!(s["fell"], false, "{s}");
     assert_eq!(
-        std::fs::read_to_string(&lockstep_json).unwrap(),
-        std::fs::read_to_string(&rt_json).unwrap()
+        s["hil"]["supervisor"]["reason"],
+        serde_json::Value::Null,
+        "{s}"
+    );
+    assert_eq!(
+        s["events"].as_array().map(Vec::len),
+        ls["events"].as_array().map(Vec::len)
+    );
+    let (t, lt) = (s["ticks"].as_f64().unwrap(), ls["ticks"].as_f64().unwrap());
+    assert!(
+        (t - lt).abs() <= 0.02 * lt,
+        "{t} ticks against lockstep's {lt}"
     );
     let out = String::from_utf8_lossy(&rt.stdout);
     let line = out
         .lines()
         .find(|l| l.starts_with("real-time clock: "))
         .unwrap_or_else(|| panic!("no timing line: {out}"));
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rt_json).unwrap()).unwrap();
-    let bench_ticks = s["hil"]["start_ticks"].as_u64().unwrap()
-        + s["ticks"].as_u64().unwrap_or(0)
-        + s["hil"]["park_ticks"].as_u64().unwrap();
-    // Every bench tick of the run was paced: the start, the stride and the park, and the
-    // ticks up to the end of the last control period (the bench steps on to the next
-    // control tick by itself).
+    assert!(
+        line.contains("missed:") && line.contains("command latency"),
+        "{line}"
+    );
     let paced: u64 = line["real-time clock: ".len()..]
         .split_whitespace()
         .next()
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("{line}"));
-    assert_eq!(paced, bench_ticks.next_multiple_of(5), "{line}");
-    assert!(line.contains("missed:"), "{line}");
+    // The bench stepped at least through the start, the stride and the park (it steps on
+    // its clock until the shutdown).
+    let used = s["hil"]["start_ticks"].as_u64().unwrap()
+        + s["ticks"].as_u64().unwrap()
+        + s["hil"]["park_ticks"].as_u64().unwrap();
+    assert!(paced >= used, "{paced} paced, {used} used: {line}");
     // The stderr says what real-time set-up each process got.
     let err = String::from_utf8_lossy(&rt.stderr);
     assert!(err.contains("bench process: "), "{err}");
-    // Every HiL tick's timing is in the recording, as the bench measured it.
+    // Every HiL tick's timing is in the recording, as the bench measured it; a step applies
+    // at most one control tick's commands (a late set may be dropped for a newer one, a
+    // missed deadline, but not most of them).
     let rec = Recording::read(&rt_mcap).unwrap();
     assert_eq!(rec.run_value("clock"), Some("realtime"));
     let timing: Vec<serde_json::Value> = rec.decode("/bench/timing").unwrap();
     assert_eq!(timing.len() as u64, s["ticks"].as_u64().unwrap());
     let mut bench_tick = 0;
+    let mut applied = 0;
     for t in &timing {
         let (late, step) = (t["lateness_us"].as_f64(), t["step_us"].as_f64());
         assert!(late.is_some_and(|l| l >= 0.0), "{t}");
         assert!(step.is_some_and(|s| s > 0.0 && s < 1e6), "{t}");
         assert_eq!(t["missed"].as_bool(), Some(late.unwrap() > 200.0), "{t}");
+        if t["commands_applied"] == true {
+            applied += 1;
+            assert!(
+                t["command_latency_us"].as_f64().is_some_and(|c| c >= 0.0),
+                "{t}"
+            );
+        } else {
+            assert_eq!(t["command_latency_us"].as_f64(), Some(0.0), "{t}");
+        }
         let b = t["bench_tick"].as_u64().unwrap();
-        assert!(b > bench_tick, "bench ticks in order: {t}");
+        if bench_tick > 0 {
+            assert_eq!(b, bench_tick + 1, "one frame per bench tick, in order: {t}");
+        }
         bench_tick = b;
     }
+    let control_ticks = timing.len() / 5;
+    assert!(
+        2 * applied >= control_ticks && applied <= control_ticks + 1,
+        "{applied} command sets applied over {} ticks",
+        timing.len()
+    );
     // Lockstep recordings have no timing channel (they equal the in-process file).
     let rec = Recording::read(&dir.path().join("lockstep.mcap")).unwrap();
     assert!(rec.channel("/bench/timing").is_none());

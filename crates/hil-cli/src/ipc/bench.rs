@@ -295,8 +295,10 @@ pub struct RealtimeTotals {
     pub ticks: u64,
     /// Paced time, s (ticks x 0.2 ms).
     pub paced_s: f64,
-    /// Lateness of the step requests over all ticks, µs (whole µs).
+    /// The bench's own lateness over all ticks, µs (whole µs).
     pub lateness: Latency,
+    /// The command latency over all control ticks, µs (whole µs).
+    pub command_latency: Latency,
     /// Base ticks later than 0.2 ms.
     pub missed_ticks: u64,
     /// Control ticks later than 1 ms.
@@ -313,7 +315,7 @@ pub fn bench_realtime(
     let config_toml = toml::to_string(config).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
     let dir = std::env::temp_dir().join(format!("hil-cli-bench-rt-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(io("scratch folder"))?;
-    let mut all = Vec::new();
+    let (mut all, mut commands) = (Vec::new(), Vec::new());
     let (mut runs, mut missed, mut missed_control) = (0, 0, 0);
     while (all.len() as f64) * transfer::BASE_TICK_S < seconds {
         let args = super::launch::LaunchArgs {
@@ -338,13 +340,16 @@ pub fn bench_realtime(
         runs += 1;
         missed += t["missed_ticks"].as_u64().unwrap_or(0);
         missed_control += t["missed_control_ticks"].as_u64().unwrap_or(0);
-        all.extend(
-            t["lateness_us"]
+        let seconds_of = |key: &str| -> Vec<f64> {
+            t[key]
                 .as_array()
                 .into_iter()
                 .flatten()
-                .map(|v| v.as_f64().unwrap_or(f64::NAN) * 1e-6),
-        );
+                .map(|v| v.as_f64().unwrap_or(f64::NAN) * 1e-6)
+                .collect()
+        };
+        all.extend(seconds_of("lateness_us"));
+        commands.extend(seconds_of("command_latency_us"));
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(RealtimeTotals {
@@ -352,6 +357,7 @@ pub fn bench_realtime(
         ticks: all.len() as u64,
         paced_s: all.len() as f64 * transfer::BASE_TICK_S,
         lateness: Latency::of(&mut all),
+        command_latency: Latency::of(&mut commands),
         missed_ticks: missed,
         missed_control_ticks: missed_control,
     })
@@ -485,10 +491,12 @@ impl IpcBench {
                 "real-time clock (--wait event, recording on): {} runs, {} ticks = {:.1} s paced\n",
                 r.runs, r.ticks, r.paced_s
             ));
-            s.push_str(&row("request lateness", &r.lateness));
+            s.push_str(&row("command latency", &r.command_latency));
+            s.push_str(&row("bench lateness", &r.lateness));
             s.push_str(&format!(
-                "missed: {} of {} base ticks (> 0.2 ms late), {} control ticks (> 1 ms late; goal 0)\n",
-                r.missed_ticks, r.ticks, r.missed_control_ticks
+                "missed: {} of {} base ticks (bench > 0.2 ms late), {} of {} control ticks \
+                 (commands > 1 ms late or dropped; goal 0)\n",
+                r.missed_ticks, r.ticks, r.missed_control_ticks, r.command_latency.samples
             ));
         }
         s

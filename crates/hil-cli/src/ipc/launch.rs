@@ -243,6 +243,10 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
                     fault = Some((p.peer, describe(&s)));
                     fault_at = Some(Instant::now());
                     let _ = link.status(state::FAULT, 0, Some(p.peer));
+                } else if !s.success() {
+                    // A transfer process that failed with its own error: the survivors still
+                    // hear of it (a free-running bench has no other way but its timeout).
+                    let _ = link.status(state::FAULT, 0, Some(p.peer));
                 }
             }
         }
@@ -315,13 +319,16 @@ pub fn timing_of(bench_stdout: &str) -> Option<serde_json::Value> {
 pub fn timing_text(t: &serde_json::Value) -> String {
     let us = |k: &str, q: &str| t[k][q].as_f64().unwrap_or(f64::NAN);
     format!(
-        "real-time clock: {} ticks paced at 0.2 ms; request lateness p50 {:.1} us, p99 {:.1} us, \
-         p99.9 {:.1} us, max {:.1} us; bench step p50 {:.1} us, max {:.1} us; missed: {} base \
-         ticks (> 0.2 ms late), {} control ticks (> 1 ms late)\n",
+        "real-time clock: {} ticks paced at 0.2 ms; command latency p50 {:.1} us, p99 {:.1} us, \
+         p99.9 {:.1} us, max {:.1} us; bench lateness p99 {:.1} us, max {:.1} us; bench step \
+         p50 {:.1} us, max {:.1} us; missed: {} base ticks (bench > 0.2 ms late), {} control \
+         ticks (commands > 1 ms late or dropped)\n",
         t["ticks"],
-        us("lateness", "p50_us"),
+        us("command_latency", "p50_us"),
+        us("command_latency", "p99_us"),
+        us("command_latency", "p999_us"),
+        us("command_latency", "max_us"),
         us("lateness", "p99_us"),
-        us("lateness", "p999_us"),
         us("lateness", "max_us"),
         us("service", "p50_us"),
         us("service", "max_us"),

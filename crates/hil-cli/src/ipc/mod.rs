@@ -595,6 +595,11 @@ impl Link {
         Ok(self.faults.first().copied())
     }
 
+    /// Whether the supervisor reported `peer` lost (as of the last [`Link::poll_status`]).
+    pub fn is_reported_lost(&self, peer: Peer) -> bool {
+        self.faults.contains(&peer)
+    }
+
     /// The first of `peers` whose node is dead (or gone after it was seen alive).
     pub fn dead_peer(&mut self, peers: &[Peer]) -> Option<Peer> {
         let mut alive = Vec::new();

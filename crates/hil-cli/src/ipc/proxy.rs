@@ -5,7 +5,9 @@
 //! number, so the loop over them ([`transfer::HilLoop`]) computes exactly what it computes
 //! over the in-process bench and model. The bench is asked once per control period: it steps
 //! on to the next control tick with the commands it holds, and each `step` takes the next of
-//! its frames ([`BenchRequest`]).
+//! its frames ([`BenchRequest`]). With the real-time clock the bench steps on the wall clock
+//! instead, the commands go out as soon as they are computed, and each `step` takes the next
+//! frame; a frame missed because this process fell too far behind stops the run.
 
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
@@ -38,6 +40,10 @@ pub mod topic {
     pub const RUN_END: &str = "run/end";
 }
 
+/// Frames the transfer process may fall behind a free-running bench before it loses one
+/// (51 ms of base ticks).
+pub const FREE_RUN_FRAMES: usize = 256;
+
 /// The bench process, seen from the transfer process.
 pub struct RemoteBench {
     link: SharedLink,
@@ -50,6 +56,10 @@ pub struct RemoteBench {
     ticks_per_control: u64,
     /// Frames of the current request still to come.
     pending: u64,
+    /// The real-time clock: the bench steps on its own; commands are sent when applied.
+    free_running: bool,
+    /// A request has started the bench (real-time clock).
+    started: bool,
     /// The timing of the latest frame (shared with the recorder feed).
     timing: Rc<Cell<TickTiming>>,
     seq: u64,
@@ -58,18 +68,26 @@ pub struct RemoteBench {
 
 impl RemoteBench {
     /// Connects to the bench process: hello, layout check, its current frame. The loop over
-    /// it runs its controller every `ticks_per_control` base ticks.
-    pub fn connect(link: SharedLink, ticks_per_control: u64) -> Result<Self, IpcError> {
+    /// it runs its controller every `ticks_per_control` base ticks; `free_running`: the bench
+    /// steps on the wall clock (the real-time clock).
+    pub fn connect(
+        link: SharedLink,
+        ticks_per_control: u64,
+        free_running: bool,
+    ) -> Result<Self, IpcError> {
         let ticks_per_control = ticks_per_control.max(1);
+        // Room for a whole control period of frames and more; with the real-time clock,
+        // FREE_RUN_FRAMES of them (this process may fall that far behind the bench).
+        let frames = if free_running {
+            FREE_RUN_FRAMES
+        } else {
+            (2 * ticks_per_control as usize).max(16)
+        };
         let (request, reply) = {
             let l = link.borrow();
             (
                 l.outbox::<BenchRequest>(topic::BENCH_REQUEST)?,
-                // Room for a whole control period of frames and more.
-                l.inbox::<BenchReply>(
-                    topic::BENCH_REPLY,
-                    (2 * ticks_per_control as usize).max(16),
-                )?,
+                l.inbox::<BenchReply>(topic::BENCH_REPLY, frames)?,
             )
         };
         let mut b = Self {
@@ -81,6 +99,8 @@ impl RemoteBench {
             base_tick_s: transfer::BASE_TICK_S,
             ticks_per_control,
             pending: 0,
+            free_running,
+            started: false,
             timing: Rc::default(),
             seq: 0,
             lost: None,
@@ -102,6 +122,7 @@ impl RemoteBench {
             commands: self.commands,
             ticks: ticks as u32,
             reserved: 0,
+            tick: self.frame.tick,
         };
         self.request.send(msg)?;
         if repeat {
@@ -115,12 +136,32 @@ impl RemoteBench {
         self.next_frame()
     }
 
+    /// Real-time clock: sends the commands (the first request starts the bench).
+    fn start_or_send(&mut self) -> Result<(), BenchError> {
+        self.seq += 1;
+        self.started = true;
+        let sent = self.request.send(BenchRequest {
+            header: Header::new(kind::STEP, self.seq),
+            commands: self.commands,
+            ticks: 0,
+            reserved: 0,
+            tick: self.frame.tick,
+        });
+        sent.map(|_| ()).map_err(|e| {
+            let text = e.to_string();
+            self.lost = Some(e);
+            BenchError::Lost(text)
+        })
+    }
+
     /// Waits for the next frame of the current request.
     fn next_frame(&mut self) -> Result<BenchReply, IpcError> {
-        let seq = self.seq;
+        let (seq, any) = (self.seq, self.free_running);
         self.link
             .borrow_mut()
-            .wait_for(&self.reply, Peer::Bench, &[], |r| r.header.seq == seq)
+            .wait_for(&self.reply, Peer::Bench, &[], |r| {
+                r.header.kind == kind::STEP && (any || r.header.seq == seq)
+            })
     }
 
     /// The timing of the latest frame, updated on every step (zero in lockstep).
@@ -153,6 +194,11 @@ impl Bench for RemoteBench {
         {
             return Err(BenchError::NonFiniteCommand { leg, value: *value });
         }
+        self.commands = *commands;
+        if self.free_running {
+            // Out at once: the bench applies them at its first slot after they arrive.
+            return self.start_or_send();
+        }
         if self.pending > 0 {
             // The bench has stepped on with the old commands already.
             return Err(BenchError::Hardware(format!(
@@ -161,7 +207,6 @@ impl Bench for RemoteBench {
                 self.frame.tick, self.ticks_per_control
             )));
         }
-        self.commands = *commands;
         Ok(())
     }
 
@@ -174,7 +219,12 @@ impl Bench for RemoteBench {
             self.lost = Some(e);
             return Err(BenchError::Lost("the status service failed".into()));
         }
-        let r = if self.pending == 0 {
+        let r = if self.free_running {
+            if !self.started {
+                self.start_or_send()?;
+            }
+            self.next_frame()
+        } else if self.pending == 0 {
             // Up to the next control tick.
             let ticks = self.ticks_per_control - self.frame.tick % self.ticks_per_control;
             self.pending = ticks;
@@ -190,7 +240,17 @@ impl Bench for RemoteBench {
                 return Err(BenchError::Lost(text));
             }
         };
-        self.pending -= 1;
+        self.pending = self.pending.saturating_sub(1);
+        if self.free_running && r.frame.tick != self.frame.tick + 1 {
+            let e = BenchError::Hardware(format!(
+                "frames lost: the transfer process fell more than {FREE_RUN_FRAMES} ticks behind \
+                 the bench (expected bench tick {}, got {})",
+                self.frame.tick + 1,
+                r.frame.tick
+            ));
+            self.frame = r.frame;
+            return Err(e);
+        }
         if r.error != wire::bench_error::NONE {
             // The bench ended the batch at the failed tick.
             self.pending = 0;

@@ -1,16 +1,17 @@
-//! `--clock realtime`: the bench process paces the run by the wall clock, one base tick
-//! (0.2 ms) per slot, and measures how late each tick's request came; the processes lock
-//! their memory, take a real-time priority and a core where the system lets them, and say
-//! plainly where it does not.
+//! `--clock realtime`: the bench process steps on the wall clock, one base tick (0.2 ms) per
+//! slot, whatever the others do, as a real bench's drives and sensor do; the transfer and
+//! model processes react to its frames, and the commands of a control tick are applied at the
+//! first slot after they arrive. The processes lock their memory, take a real-time priority
+//! and a core where the system lets them, and say plainly where it does not.
 //!
-//! A tick's lateness is how long after the start of its slot the bench could begin it: on a
-//! control tick, when the transfer process's commands arrived; between control ticks the
-//! bench steps on by itself ([`super::wire::BenchRequest`]), late only if it is still
-//! catching up. Zero when it was early: the bench then waits for the slot. A base tick misses
-//! its deadline when it is later than one base tick (its frame comes after its slot ended); a
-//! control tick (every fifth) misses when it is later than the 1 ms control period. The
-//! physics is that of lockstep: the same requests in the same order, only paced. Every tick's
-//! lateness and step time go into the recording ([`super::wire::TickTiming`]).
+//! Measured per tick, and recorded ([`super::wire::TickTiming`]): the bench's own lateness
+//! (how long after the start of its slot it could begin the step; a base tick misses its
+//! deadline when that is more than one base tick) and its step time; per control tick, the
+//! command latency: from the start of the control tick's slot to the start of the step that
+//! applied its commands. A control tick misses its deadline when that is more than the 1 ms
+//! control period, or when its commands were never applied (a newer set came first). Commands
+//! that came in time are applied at their own tick, so a run without a late command computes
+//! what lockstep computes; each late one shifts the physics by the ticks it was late.
 #![allow(unsafe_code)]
 
 use std::time::{Duration, Instant};
@@ -55,6 +56,7 @@ pub struct Pacer {
     start: Option<(Instant, u64)>,
     lateness_s: Vec<f64>,
     service_s: Vec<f64>,
+    command_latency_s: Vec<f64>,
     missed_ticks: u64,
     missed_control_ticks: u64,
     slot_start: Option<Instant>,
@@ -65,16 +67,20 @@ pub struct Pacer {
 pub struct Timing {
     /// Ticks paced.
     pub ticks: u64,
-    /// Lateness of the step requests, µs.
+    /// The bench's own lateness at the start of each step, µs.
     pub lateness: Latency,
-    /// The bench's time per step (request in to frame out), µs.
+    /// The bench's time per step (commands in to frame out), µs.
     pub service: Latency,
-    /// Base ticks later than one base tick.
+    /// Per control tick: from the start of its slot to the step that applied its commands, µs.
+    pub command_latency: Latency,
+    /// Base ticks the bench began later than one base tick.
     pub missed_ticks: u64,
-    /// Control ticks later than the 1 ms control period.
+    /// Control ticks whose commands came later than the control period, or never.
     pub missed_control_ticks: u64,
     /// Every tick's lateness, whole µs (for `bench ipc`'s totals over several runs).
     pub lateness_us: Vec<u32>,
+    /// Every control tick's command latency, whole µs (likewise).
+    pub command_latency_us: Vec<u32>,
 }
 
 impl Pacer {
@@ -88,6 +94,7 @@ impl Pacer {
             start: None,
             lateness_s: Vec::with_capacity(PRESIZED_TICKS),
             service_s: Vec::with_capacity(PRESIZED_TICKS),
+            command_latency_s: Vec::with_capacity(PRESIZED_TICKS / 5),
             missed_ticks: 0,
             missed_control_ticks: 0,
             slot_start: None,
@@ -98,26 +105,49 @@ impl Pacer {
     /// the step begins; returns that lateness, s.
     pub fn wait_slot(&mut self, tick: u64) -> f64 {
         let now = Instant::now();
-        let (t0, k0) = *self.start.get_or_insert((now, tick));
-        let deadline = t0 + self.dt * (tick - k0) as u32;
+        let deadline = self.slot(tick, now);
         let mut late_s = 0.0;
         if now < deadline {
             self.sleep_until(deadline);
-            self.lateness_s.push(0.0);
         } else {
             let late = now - deadline;
             late_s = late.as_secs_f64();
-            self.lateness_s.push(late_s);
             if late > self.dt {
                 self.missed_ticks += 1;
             }
-            if tick % self.ticks_per_control == 0 && late > self.dt * self.ticks_per_control as u32
-            {
-                self.missed_control_ticks += 1;
-            }
         }
+        self.lateness_s.push(late_s);
         self.slot_start = Some(Instant::now());
         late_s
+    }
+
+    /// The start of `tick`'s slot (the first call starts the clock at `now`).
+    fn slot(&mut self, tick: u64, now: Instant) -> Instant {
+        let (t0, k0) = *self.start.get_or_insert((now, tick));
+        t0 + self.dt * tick.saturating_sub(k0) as u32
+    }
+
+    /// The commands of control tick `for_tick` are applied in the step begun with
+    /// [`Pacer::wait_slot`]; records and returns their latency, s.
+    pub fn commands_applied(&mut self, for_tick: u64) -> f64 {
+        let now = self.slot_start.unwrap_or_else(Instant::now);
+        let latency_s = now
+            .saturating_duration_since(self.slot(for_tick, now))
+            .as_secs_f64();
+        self.command_latency_s.push(latency_s);
+        if latency_s > self.control_period_s() {
+            self.missed_control_ticks += 1;
+        }
+        latency_s
+    }
+
+    /// The commands of a control tick were never applied (a newer set came first).
+    pub fn commands_dropped(&mut self) {
+        self.missed_control_ticks += 1;
+    }
+
+    fn control_period_s(&self) -> f64 {
+        self.dt.as_secs_f64() * self.ticks_per_control as f64
     }
 
     /// Marks the end of the step begun with [`Pacer::wait_slot`]; returns the step's time, s.
@@ -153,15 +183,20 @@ impl Pacer {
             ticks: self.lateness_s.len() as u64,
             lateness: Latency::of(&mut self.lateness_s.clone()),
             service: Latency::of(&mut self.service_s.clone()),
+            command_latency: Latency::of(&mut self.command_latency_s.clone()),
             missed_ticks: self.missed_ticks,
             missed_control_ticks: self.missed_control_ticks,
-            lateness_us: self
-                .lateness_s
-                .iter()
-                .map(|l| (l * 1e6).round().min(u32::MAX as f64) as u32)
-                .collect(),
+            lateness_us: whole_us(&self.lateness_s),
+            command_latency_us: whole_us(&self.command_latency_s),
         }
     }
+}
+
+/// Durations in whole µs.
+fn whole_us(s: &[f64]) -> Vec<u32> {
+    s.iter()
+        .map(|l| (l * 1e6).round().min(u32::MAX as f64) as u32)
+        .collect()
 }
 
 /// Locks the process's memory, gives it SCHED_FIFO (the bench 80, transfer and model 70, the

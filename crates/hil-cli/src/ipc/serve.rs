@@ -102,9 +102,9 @@ fn lost_of(e: IpcError, tick: u64) -> Result<Ended, ServeError> {
 /// requests (one per control period, [`BenchRequest`]). Parks on its own if the transfer
 /// process is lost.
 pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, ServeError> {
-    let mut link = Link::new(options, Peer::Bench)?;
-    let mut bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
-    let mut pacer = realtime_start(options, Peer::Bench).then(|| {
+    let link = Link::new(options, Peer::Bench)?;
+    let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+    let pacer = realtime_start(options, Peer::Bench).then(|| {
         Pacer::new(
             bench.base_tick_s(),
             u64::from(config.transfer.control_period_ticks),
@@ -113,65 +113,198 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
     });
     let requests = link.inbox::<BenchRequest>(topic::BENCH_REQUEST, 16)?;
     let replies = link.outbox::<BenchReply>(topic::BENCH_REPLY)?;
-    let hanging = bench.read_frame().wrench.force_n;
+    let hanging_n = bench.read_frame().wrench.force_n;
     link.status(state::READY, 0, None)?;
-    loop {
-        let tick = bench.read_frame().tick;
-        let req = match link.wait_for(&requests, Peer::Transfer, &[], |_| true) {
-            Ok(r) => r,
-            Err(e) => return bench_alone(&mut link, e, tick, bench, config, hanging),
-        };
-        match req.header.kind {
-            kind::HELLO => {
-                link.check_layout(Peer::Transfer, &req.header)?;
-                replies.send(bench_reply(&req, &bench, Ok(()), TickTiming::default()))?;
-            }
-            kind::STEP => step_batch(&mut bench, &req, pacer.as_mut(), &replies)?,
-            _ => {
-                link.status(state::DONE, tick, None)?;
-                if let Some(p) = &pacer {
-                    println!(
-                        "timing: {}",
-                        serde_json::to_string(&p.timing()).expect("timing serialises")
-                    );
-                }
-                return Ok(Ended::Done);
-            }
-        }
+    BenchServer {
+        link,
+        bench,
+        requests,
+        replies,
+        config,
+        hanging_n,
     }
+    .serve(pacer)
 }
 
-/// A step request: the commands, then `req.ticks` base ticks (each in its slot under the
-/// real-time clock), a frame after each; a bench error ends the batch early, reported in the
-/// frame of the tick that failed.
-fn step_batch(
-    bench: &mut VirtualBench,
-    req: &BenchRequest,
-    mut pacer: Option<&mut Pacer>,
-    replies: &super::Outbox<BenchReply>,
-) -> Result<(), IpcError> {
-    for i in 0..req.ticks.max(1) {
-        let mut timing = TickTiming::default();
-        if let Some(p) = pacer.as_deref_mut() {
-            timing.lateness_s = p.wait_slot(bench.read_frame().tick);
-        }
-        let r = if i == 0 {
-            bench
-                .apply_leg_commands(&req.commands)
-                .and_then(|()| bench.step())
-        } else {
-            bench.step()
-        };
-        if let Some(p) = pacer.as_deref_mut() {
-            timing.step_s = p.step_done();
-        }
-        let failed = r.is_err();
-        replies.send(bench_reply(req, bench, r, timing))?;
-        if failed {
-            break;
+/// The bench process's state.
+struct BenchServer<'a> {
+    link: Link,
+    bench: VirtualBench,
+    requests: super::Inbox<BenchRequest>,
+    replies: super::Outbox<BenchReply>,
+    config: &'a RunConfig,
+    /// The sensor's reading before the run (the foot hanging free), N.
+    hanging_n: [f64; 3],
+}
+
+impl BenchServer<'_> {
+    /// Serves requests until the shutdown: in lockstep a batch of ticks per request; with the
+    /// real-time clock (`pacer`), the first step request starts [`BenchServer::free_run`].
+    fn serve(mut self, mut pacer: Option<Pacer>) -> Result<Ended, ServeError> {
+        loop {
+            let tick = self.bench.read_frame().tick;
+            let req = match self
+                .link
+                .wait_for(&self.requests, Peer::Transfer, &[], |_| true)
+            {
+                Ok(r) => r,
+                Err(e) => return self.alone(e, tick),
+            };
+            match (req.header.kind, pacer.take()) {
+                (kind::HELLO, p) => {
+                    pacer = p;
+                    self.link.check_layout(Peer::Transfer, &req.header)?;
+                    let hello = bench_reply(&req, &self.bench, Ok(()), TickTiming::default());
+                    self.replies.send(hello)?;
+                }
+                (kind::STEP, Some(p)) if req.ticks == 0 => return self.free_run(p, req),
+                (kind::STEP, mut p) => {
+                    self.step_batch(&req, p.as_mut())?;
+                    pacer = p;
+                }
+                (_, p) => return self.done(tick, p.as_ref()),
+            }
         }
     }
-    Ok(())
+
+    /// A lockstep step request: the commands, then `req.ticks` base ticks, a frame after
+    /// each; a bench error ends the batch early, reported in the frame of the tick that
+    /// failed.
+    fn step_batch(
+        &mut self,
+        req: &BenchRequest,
+        mut pacer: Option<&mut Pacer>,
+    ) -> Result<(), IpcError> {
+        for i in 0..req.ticks.max(1) {
+            let mut timing = TickTiming::default();
+            if let Some(p) = pacer.as_deref_mut() {
+                timing.lateness_s = p.wait_slot(self.bench.read_frame().tick);
+            }
+            let r = if i == 0 {
+                let applied = self.bench.apply_leg_commands(&req.commands);
+                applied.and_then(|()| self.bench.step())
+            } else {
+                self.bench.step()
+            };
+            if let Some(p) = pacer.as_deref_mut() {
+                timing.step_s = p.step_done();
+            }
+            let failed = r.is_err();
+            self.replies
+                .send(bench_reply(req, &self.bench, r, timing))?;
+            if failed {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// The real-time clock: one base tick per slot of the wall clock until the shutdown,
+    /// starting with `first`'s commands; each step applies the newest commands that arrived
+    /// (an older set not yet applied is dropped, and counted as a missed control tick). Every
+    /// 25 ticks (5 ms) it checks that the transfer process is alive. A bench error goes back
+    /// to serving requests one by one.
+    fn free_run(mut self, mut pacer: Pacer, first: BenchRequest) -> Result<Ended, ServeError> {
+        let mut next = Some(first);
+        let mut last = first;
+        let mut last_heard = std::time::Instant::now();
+        loop {
+            let tick = self.bench.read_frame().tick;
+            let mut timing = TickTiming {
+                lateness_s: pacer.wait_slot(tick),
+                ..Default::default()
+            };
+            while let Some(r) = self.requests.try_receive()? {
+                last_heard = std::time::Instant::now();
+                match r.header.kind {
+                    kind::STEP => {
+                        if next.replace(r).is_some() {
+                            pacer.commands_dropped();
+                        }
+                    }
+                    kind::HELLO => {}
+                    _ => return self.done(tick, Some(&pacer)),
+                }
+            }
+            let mut stepped = Ok(());
+            if let Some(r) = next.take() {
+                timing.command_latency_s = pacer.commands_applied(r.tick);
+                timing.commands_applied = 1;
+                stepped = self.bench.apply_leg_commands(&r.commands);
+                last = r;
+            }
+            let stepped = stepped.and_then(|()| self.bench.step());
+            timing.step_s = pacer.step_done();
+            let failed = stepped.is_err();
+            self.replies
+                .send(bench_reply(&last, &self.bench, stepped, timing))?;
+            self.link.heartbeat(tick)?;
+            if failed {
+                return self.serve(Some(pacer));
+            }
+            if tick % 25 == 0 {
+                if let Err(e) = self.transfer_alive(&mut last_heard) {
+                    return self.alone(e, tick);
+                }
+            }
+        }
+    }
+
+    /// While free-running: the transfer process is lost if the supervisor reported it (it
+    /// reports any child that ends without success) or if it sent nothing (no request, no
+    /// heartbeat) for the peer timeout. Not the node list: reading it from the file system
+    /// took up to a millisecond here, a missed tick.
+    fn transfer_alive(&mut self, last_heard: &mut std::time::Instant) -> Result<(), IpcError> {
+        let code = wire::peer_code(Peer::Transfer);
+        let mut heard = false;
+        self.link.poll_status(|s| heard |= s.process == code)?;
+        if heard {
+            *last_heard = std::time::Instant::now();
+        }
+        let why = if self.link.is_reported_lost(Peer::Transfer) {
+            "the supervisor reported it lost".to_string()
+        } else if last_heard.elapsed() >= self.link.options().peer_timeout() {
+            format!("no answer for {}", self.link.options().peer_timeout_text())
+        } else {
+            return Ok(());
+        };
+        Err(IpcError::PeerLost {
+            peer: Peer::Transfer,
+            why,
+        })
+    }
+
+    /// The shutdown: reports `done`, and the pacing's figures on stdout.
+    fn done(&self, tick: u64, pacer: Option<&Pacer>) -> Result<Ended, ServeError> {
+        self.link.status(state::DONE, tick, None)?;
+        if let Some(p) = pacer {
+            println!(
+                "timing: {}",
+                serde_json::to_string(&p.timing()).expect("timing serialises")
+            );
+        }
+        Ok(Ended::Done)
+    }
+
+    /// The transfer process is lost (`e`, noticed at bench tick `tick`): the bench parks the
+    /// platform on its own ([`park_alone`]) and reports `safe`.
+    fn alone(self, e: IpcError, tick: u64) -> Result<Ended, ServeError> {
+        let ended = match lost_of(e, tick)? {
+            Ended::Safe {
+                lost, why, tick, ..
+            } => Ended::Safe {
+                lost,
+                why,
+                tick,
+                parked: Some(park_alone(self.bench, self.config, self.hanging_n)?),
+            },
+            d => d,
+        };
+        if let Ended::Safe { lost, tick, .. } = &ended {
+            self.link.status(state::SAFE, *tick, Some(*lost))?;
+        }
+        Ok(ended)
+    }
 }
 
 /// The reply to `req`: the bench's frame now and the step's result as a wire error code.
@@ -201,33 +334,6 @@ fn bench_reply(
         }
     }
     reply
-}
-
-/// The bench lost its transfer process (`e`, noticed at bench tick `tick`): it parks the
-/// platform on its own ([`park_alone`]) and reports `safe`.
-fn bench_alone(
-    link: &mut Link,
-    e: IpcError,
-    tick: u64,
-    bench: VirtualBench,
-    config: &RunConfig,
-    hanging_n: [f64; 3],
-) -> Result<Ended, ServeError> {
-    let ended = match lost_of(e, tick)? {
-        Ended::Safe {
-            lost, why, tick, ..
-        } => Ended::Safe {
-            lost,
-            why,
-            tick,
-            parked: Some(park_alone(bench, config, hanging_n)?),
-        },
-        d => d,
-    };
-    if let Ended::Safe { lost, tick, .. } = &ended {
-        link.status(state::SAFE, *tick, Some(*lost))?;
-    }
-    Ok(ended)
 }
 
 /// With the real-time clock: the process's real-time set-up, reported on stderr. True if the
@@ -533,6 +639,7 @@ pub fn run_transfer(
     let mut bench = RemoteBench::connect(
         link.clone(),
         u64::from(config.transfer.control_period_ticks),
+        realtime,
     )?;
     let timing = bench.timing();
     if record {

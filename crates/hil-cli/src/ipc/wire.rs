@@ -59,13 +59,16 @@ impl Header {
     }
 }
 
-/// Transfer -> bench: the leg commands to hold, then `ticks` base ticks.
+/// Transfer -> bench: the leg commands to hold from bench tick `tick` on.
 ///
 /// The bench needs new commands only on a control tick: between two, it holds the last ones.
-/// So the transfer process sends one request per control period, and the bench steps on to
-/// the next control tick by itself, sending a frame after each base tick, while the transfer
-/// and model processes work through the frames (lockstep still: a tick's only input from the
-/// transfer process is the commands, and they were sent before it).
+/// So the transfer process sends one request per control period. In lockstep the bench then
+/// steps `ticks` base ticks by itself, to the next control tick, sending a frame after each,
+/// while the transfer and model processes work through the frames (lockstep still: a tick's
+/// only input from the transfer process is the commands, and they were sent before it). With
+/// `ticks` 0 (the real-time clock) the bench steps on the wall clock until the shutdown and
+/// applies each request's commands at the first slot after it arrives
+/// ([`crate::ipc::realtime`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct BenchRequest {
@@ -73,10 +76,12 @@ pub struct BenchRequest {
     pub header: Header,
     /// Drive force per leg, N (applied, then `ticks` base ticks, on [`kind::STEP`]).
     pub commands: LegCommands,
-    /// Base ticks to step with these commands (at least one).
+    /// Base ticks to step with these commands; 0: step on the wall clock.
     pub ticks: u32,
     /// Padding, zero.
     pub reserved: u32,
+    /// The bench tick the commands are for (a control tick).
+    pub tick: u64,
 }
 
 /// Bench error codes of [`BenchReply::error`].
@@ -119,6 +124,13 @@ pub struct TickTiming {
     pub lateness_s: f64,
     /// The bench's time for the step (commands in to frame out), s.
     pub step_s: f64,
+    /// With `commands_applied`: from the start of the slot of the control tick the commands
+    /// were for to this step, which applied them, s.
+    pub command_latency_s: f64,
+    /// 1 if this step applied a control tick's commands.
+    pub commands_applied: u32,
+    /// Padding, zero.
+    pub reserved: u32,
 }
 
 /// Transfer -> model: the interface wrench of the tick.

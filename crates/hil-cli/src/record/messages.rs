@@ -239,6 +239,11 @@ pub struct TimingMsg {
     pub step_us: N,
     /// Later than one base tick: the tick missed its deadline.
     pub missed: bool,
+    /// The step applied a control tick's commands.
+    pub commands_applied: bool,
+    /// With `commands_applied`: their latency from the start of that control tick's slot, µs
+    /// (0 otherwise).
+    pub command_latency_us: N,
 }
 
 /// A sagittal foot pose.
@@ -717,6 +722,8 @@ pub fn timing(
         lateness_us: N(t.lateness_s * 1e6),
         step_us: N(t.step_s * 1e6),
         missed: t.lateness_s > base_tick_s,
+        commands_applied: t.commands_applied == 1,
+        command_latency_us: N(t.command_latency_s * 1e6),
     }
 }
 
