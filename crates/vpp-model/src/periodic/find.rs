@@ -30,7 +30,7 @@ use nalgebra::{Complex, DMatrix, DVector};
 
 use super::parameters::{self, STABILISER_GAIN_KEY};
 use super::stride::{
-    section_scale, start_of, state_at_tick, stride, with_start, SectionState, StrideError,
+    section_scale, start_of, state_at_tick, stride, with_start, SectionState, Stride, StrideError,
     SECTION_KEYS,
 };
 use crate::model::ModelKind;
@@ -540,245 +540,200 @@ pub fn find(
     settings: &FinderSettings,
     mut progress: impl FnMut(&Progress),
 ) -> Result<FixedPoint, FindError> {
-    config.validate()?;
-    let mut gain_range = None;
-    let mut params: Vec<(String, f64, f64)> = Vec::new();
-    let mut base = config.clone();
-    // The gait is searched without the stabiliser: with its references at the gait's own
-    // speeds it does not move the gait.
-    base.stabiliser = StabiliserConfig::None;
-    let scale = section_scale(&base);
-    let z0 = start_of(config);
-    let mut state_bounds = [(f64::NEG_INFINITY, f64::INFINITY); 5];
-    let mut held = [None; 5];
-    // The gait is searched at the config's forward speed unless `model.initial.vx_mps` is
-    // freed: with it free the solutions form a family one dimension larger.
-    state_bounds[1] = (z0[1] / scale[1], z0[1] / scale[1]);
-    held[1] = Some(z0[1]);
-    for f in free {
-        let key = parameters::canonical_key(&f.key).ok_or_else(|| FindError::UnknownParameter {
-            key: f.key.clone(),
-            valid: parameters::parameter_keys().join(", "),
-        })?;
-        if !(f.lo.is_finite() && f.hi.is_finite() && f.lo <= f.hi) {
-            return Err(FindError::BadBounds {
-                key: key.to_string(),
-                lo: f.lo,
-                hi: f.hi,
-            });
-        }
-        if key == STABILISER_GAIN_KEY {
-            gain_range = Some((f.lo, f.hi));
-        } else if let Some(i) = SECTION_KEYS.iter().position(|k| *k == key) {
-            state_bounds[i] = (f.lo / scale[i], f.hi / scale[i]);
-            held[i] = (f.lo == f.hi).then_some(f.lo);
-        } else if f.lo == f.hi {
-            parameters::set(&mut base, key, f.lo);
-        } else {
-            params.push((key.to_string(), f.lo, f.hi));
-        }
-    }
-    base.validate()?;
+    let unknowns = Unknowns::new(config, free)?;
     let mut p = Problem {
-        scale,
-        state_bounds,
-        held,
-        max_ticks: max_ticks(&base),
-        base,
+        scale: unknowns.scale,
+        state_bounds: unknowns.state_bounds,
+        held: unknowns.held,
+        max_ticks: max_ticks(&unknowns.base),
+        base: unknowns.base,
         kind,
-        free: &params,
+        free: &unknowns.params,
         strides: 0,
     };
-    let mut u: Vec<f64> = (0..5)
-        .map(|i| (z0[i] / scale[i]).clamp(state_bounds[i].0, state_bounds[i].1))
-        .collect();
-    for (key, lo, hi) in &params {
-        let v = parameters::get(config, key).expect("a known key");
-        u.push(((v - lo) / (hi - lo)).clamp(0.0, 1.0));
-    }
+    let u = p.start_point(config);
     let cols = p.columns();
-
-    // Stage 1: Levenberg-Marquardt on the averaged map, steps from the averaged residual.
-    let (mut r, _) = p.averaged(&u).map_err(FindError::StartFails)?;
-    let mut mu = 1e-6;
-    let mut it1 = 0;
-    let (mut jac, mut r_mean) =
-        p.slope_jacobian(&u, &r, &cols, settings.slope_step, settings.slope_points);
-    while it1 < settings.max_iterations && max_abs(&r) > settings.handover_residual * 0.01 {
-        it1 += 1;
-        let next = bounded_step(&p, &jac, &r_mean, &u, &cols, mu);
-        match p.averaged(&next) {
-            Ok((rn, _)) if rn.norm() < r.norm() => {
-                u = next;
-                r = rn;
-                mu = (mu * 0.1).max(1e-9);
-                (jac, r_mean) =
-                    p.slope_jacobian(&u, &r, &cols, settings.slope_step, settings.slope_points);
-            }
-            _ => {
-                mu *= 10.0;
-                if mu > 1e4 {
-                    break;
-                }
-            }
-        }
-        progress(&Progress::Averaged {
-            iteration: it1,
-            residual: max_abs(&r),
-            strides: p.strides,
-        });
-    }
-    let coarse = max_abs(&r).min(max_abs(&r_mean));
-    if coarse > settings.handover_residual {
-        return Err(FindError::NoFixedPoint {
-            residual: coarse,
-            tolerance: settings.handover_residual,
-            why: format!(
-                "{it1} Levenberg-Marquardt iterations on the averaged map{}",
-                bound_note(&p, &u)
-            ),
-        });
-    }
-
-    // Stage 2: Newton on the tick-locked map, restarted from points around the averaged
-    // solution (along the averaged map's solution set where it has one) until one converges
-    // inside its piece.
-    let mut it2 = 0;
-    let mut best: Option<(Vec<f64>, f64, u64)> = None;
-    // Six equations: a solution needs six unknowns (or a family of gaits).
-    let attempts = if cols.len() >= 6 {
-        settings.refine_attempts
-    } else {
-        1
-    };
-    let svd = jac.clone().svd(false, true);
-    let row_space = svd.v_t.expect("v_t requested");
-    let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-    for attempt in 0..attempts {
-        let start = if attempt == 0 {
-            u.clone()
-        } else {
-            let mut w = DVector::from_fn(cols.len(), |_, _| lcg(&mut seed));
-            if cols.len() > 5 {
-                // Along the solution set: remove the row space of the Jacobian.
-                let along = &row_space.transpose() * (&row_space * &w);
-                w -= along;
-            }
-            let radius = settings.slope_step * 0.05 * f64::from(1 << (attempt % 6));
-            let w = w.normalize() * radius;
-            let mut v = u.clone();
-            for (c, &j) in cols.iter().enumerate() {
-                let (lo, hi) = p.bounds(j);
-                v[j] = (v[j] + w[c]).clamp(lo, hi);
-            }
-            v
-        };
-        it2 += 1;
-        if let Some((v, res, ticks)) = p.refine(start, settings, &mut progress) {
-            if best.as_ref().is_none_or(|b| res < b.1) {
-                best = Some((v, res, ticks));
-            }
-        }
-        if best.as_ref().is_some_and(|b| b.1 < settings.tolerance) {
-            break;
-        }
-    }
+    let (mut u, jac, it1) = p.averaged_stage(u, &cols, settings, &mut progress)?;
+    let (locked, it2) = p.tick_locked_stage(&u, &jac, &cols, settings, &mut progress);
     let mut tick_exact = false;
     let mut locked_ticks = 0;
-    if let Some((v, res, ticks)) = best {
-        if res < settings.tolerance {
-            u = v;
-            tick_exact = true;
-            locked_ticks = ticks;
-        }
+    if let Some((v, ticks)) = locked {
+        u = v;
+        tick_exact = true;
+        locked_ticks = ticks;
     }
     if tick_exact && kind == ModelKind::Amputee {
-        // The residual leg's state is part of the orbit too: start it where the orbit ends
-        // and refine again (it decays by ~1e-6 over a swing, so this converges at once).
-        for _ in 0..3 {
-            let c = p.config(&u).map_err(FindError::StartFails)?;
-            let end = state_at_tick(&c, kind, locked_ticks).map_err(FindError::StartFails)?;
-            p.base.initial.upper_length_m = Some(end.upper_leg.0);
-            p.base.initial.upper_rate_mps = Some(end.upper_leg.1);
-            match p.refine(u.clone(), settings, &mut progress) {
-                Some((v, res, ticks)) if res < settings.tolerance && ticks == locked_ticks => u = v,
-                _ => {
-                    tick_exact = false;
-                    break;
-                }
-            }
-        }
+        tick_exact = p.carry_upper_leg(&mut u, locked_ticks, settings, &mut progress)?;
     }
 
-    // The result, checked by an ordinary stride from the written config.
-    let eps = settings.end_offset_m;
-    let found = p.config(&u).map_err(FindError::StartFails)?;
-    let z = p.state(&u);
-    let s = stride(&found, kind, p.max_ticks).map_err(FindError::StartFails)?;
-    let l0 = found.leg.rest_length_m;
-    let (residual, residual_scaled) = if tick_exact && s.ticks == locked_ticks {
-        let res: [f64; 6] = core::array::from_fn(|i| {
-            if i < 5 {
-                s.tick_state[i] - z[i]
-            } else {
-                s.tick_offset_m - eps
-            }
-        });
-        let scaled = (0..6)
-            .map(|i| (res[i] / if i < 5 { p.scale[i] } else { l0 }).abs())
-            .fold(0.0, f64::max);
-        (res, scaled)
-    } else {
-        tick_exact = false;
-        let res: [f64; 6] = core::array::from_fn(|i| if i < 5 { s.section[i] - z[i] } else { 0.0 });
-        let scaled = (0..5)
-            .map(|i| (res[i] / p.scale[i]).abs())
-            .fold(0.0, f64::max);
-        (res, scaled)
-    };
-    let upper_leg_residual = match (found.initial.upper_length_m, found.initial.upper_rate_mps) {
-        (Some(l), Some(v)) if kind == ModelKind::Amputee => [s.upper_leg.0 - l, s.upper_leg.1 - v],
-        _ if kind == ModelKind::Amputee => [
-            s.upper_leg.0 - found.amputated_leg.upper_rest_length_m,
-            s.upper_leg.1,
-        ],
-        _ => [0.0; 2],
-    };
-    let residual_scaled = residual_scaled
-        .max((upper_leg_residual[0] / l0).abs())
-        .max((upper_leg_residual[1] / p.scale[1]).abs());
+    let checked = p.check(&u, tick_exact, locked_ticks, settings)?;
+    let found = checked.config;
+    let z = checked.state;
+    let s = checked.stride;
     let right_mid = s.right_midstance_speed_mps.unwrap_or(f64::NAN);
     let (eigenvalues, spectral_radius, n) =
         stability(&found, kind, &z, settings).map_err(FindError::StartFails)?;
     p.strides += n;
 
+    let (stabilised, n) = stabilise(
+        &found,
+        kind,
+        &z,
+        unknowns.gain_range,
+        right_mid,
+        settings,
+        &mut progress,
+    )?;
+    p.strides += n;
     let mut result_config = found.clone();
-    let stabilised = match gain_range {
-        None => None,
-        Some((lo, hi)) => {
-            // At tick 0 the model takes the start speed as the left-midstance speed.
-            let reference_mps = [z[1], right_mid];
-            let (st, n) = choose_gain(
-                &found,
-                kind,
-                &z,
-                (lo, hi),
-                reference_mps,
-                settings,
-                &mut progress,
-            )
-            .map_err(FindError::StartFails)?;
-            p.strides += n;
-            result_config.stabiliser = stabiliser_config(&st, settings);
-            Some(st)
-        }
+    if let Some(st) = &stabilised {
+        result_config.stabiliser = stabiliser_config(st, settings);
+    }
+    Ok(FixedPoint {
+        kind,
+        config: result_config,
+        state: z,
+        parameters: moved_parameters(config, &found, &unknowns.params, free),
+        residual: checked.residual,
+        upper_leg_residual: checked.upper_leg_residual,
+        residual_scaled: checked.residual_scaled,
+        ticks: s.ticks,
+        tick_exact: checked.tick_exact,
+        right_midstance_speed_mps: right_mid,
+        eigenvalues,
+        spectral_radius,
+        stabilised,
+        strides: p.strides,
+        iterations: (it1, it2),
+    })
+}
+
+/// The stabiliser of the gait at `z` (config `found`) if its gain is free (in `gain_range`):
+/// the gain with the smallest spectral radius, the references at the gait's own midstance
+/// speeds (`right_mid_mps` at right midstance); with the strides it simulated.
+fn stabilise(
+    found: &ModelConfig,
+    kind: ModelKind,
+    z: &SectionState,
+    gain_range: Option<(f64, f64)>,
+    right_mid_mps: f64,
+    settings: &FinderSettings,
+    progress: &mut impl FnMut(&Progress),
+) -> Result<(Option<Stabilised>, usize), FindError> {
+    let Some((lo, hi)) = gain_range else {
+        return Ok((None, 0));
     };
-    let parameters = params
+    // At tick 0 the model takes the start speed as the left-midstance speed.
+    let reference_mps = [z[1], right_mid_mps];
+    let (st, n) = choose_gain(found, kind, z, (lo, hi), reference_mps, settings, progress)
+        .map_err(FindError::StartFails)?;
+    Ok((Some(st), n))
+}
+
+/// What `free` makes of the search: the config searched (held parameters set, the stabiliser
+/// off), the parameters it moves, the section coordinates' bounds and held values, the
+/// stabiliser's gain range.
+struct Unknowns {
+    /// The config searched.
+    base: ModelConfig,
+    /// The moved parameters: key, lower and upper bound in the key's unit.
+    params: Vec<(String, f64, f64)>,
+    /// Froude scale of the section coordinates.
+    scale: SectionState,
+    /// Bounds of the section coordinates, Froude units (equal: held).
+    state_bounds: [(f64, f64); 5],
+    /// The held section coordinates' values, SI.
+    held: [Option<f64>; 5],
+    /// The stabiliser's gain range, deg/(m/s), if it is free.
+    gain_range: Option<(f64, f64)>,
+}
+
+impl Unknowns {
+    /// Checks `config` and the keys and bounds of `free` and sorts them into the unknowns.
+    fn new(config: &ModelConfig, free: &[FreeParameter]) -> Result<Unknowns, FindError> {
+        config.validate()?;
+        let mut gain_range = None;
+        let mut params: Vec<(String, f64, f64)> = Vec::new();
+        let mut base = config.clone();
+        // The gait is searched without the stabiliser: with its references at the gait's own
+        // speeds it does not move the gait.
+        base.stabiliser = StabiliserConfig::None;
+        let scale = section_scale(&base);
+        let z0 = start_of(config);
+        let mut state_bounds = [(f64::NEG_INFINITY, f64::INFINITY); 5];
+        let mut held = [None; 5];
+        // The gait is searched at the config's forward speed unless `model.initial.vx_mps` is
+        // freed: with it free the solutions form a family one dimension larger.
+        state_bounds[1] = (z0[1] / scale[1], z0[1] / scale[1]);
+        held[1] = Some(z0[1]);
+        for f in free {
+            let key =
+                parameters::canonical_key(&f.key).ok_or_else(|| FindError::UnknownParameter {
+                    key: f.key.clone(),
+                    valid: parameters::parameter_keys().join(", "),
+                })?;
+            if !(f.lo.is_finite() && f.hi.is_finite() && f.lo <= f.hi) {
+                return Err(FindError::BadBounds {
+                    key: key.to_string(),
+                    lo: f.lo,
+                    hi: f.hi,
+                });
+            }
+            if key == STABILISER_GAIN_KEY {
+                gain_range = Some((f.lo, f.hi));
+            } else if let Some(i) = SECTION_KEYS.iter().position(|k| *k == key) {
+                state_bounds[i] = (f.lo / scale[i], f.hi / scale[i]);
+                held[i] = (f.lo == f.hi).then_some(f.lo);
+            } else if f.lo == f.hi {
+                parameters::set(&mut base, key, f.lo);
+            } else {
+                params.push((key.to_string(), f.lo, f.hi));
+            }
+        }
+        base.validate()?;
+        Ok(Unknowns {
+            base,
+            params,
+            scale,
+            state_bounds,
+            held,
+            gain_range,
+        })
+    }
+}
+
+/// The found point checked by an ordinary stride from its config.
+struct Checked {
+    /// The config of the found point.
+    config: ModelConfig,
+    /// Its section state, SI.
+    state: SectionState,
+    /// The stride walked from it.
+    stride: Stride,
+    /// See [`FixedPoint::residual`].
+    residual: [f64; 6],
+    /// See [`FixedPoint::upper_leg_residual`].
+    upper_leg_residual: [f64; 2],
+    /// See [`FixedPoint::residual_scaled`].
+    residual_scaled: f64,
+    /// Whether the stride ended on the locked tick count of a tick-exact point.
+    tick_exact: bool,
+}
+
+/// The moved parameters with their old and new values: those the search moved, then those
+/// `free` held at a value.
+fn moved_parameters(
+    config: &ModelConfig,
+    found: &ModelConfig,
+    params: &[(String, f64, f64)],
+    free: &[FreeParameter],
+) -> Vec<MovedParameter> {
+    params
         .iter()
         .map(|(key, lo, hi)| MovedParameter {
             key: key.clone(),
             old: parameters::get(config, key).expect("a known key"),
-            new: parameters::get(&found, key).expect("a known key"),
+            new: parameters::get(found, key).expect("a known key"),
             lo: *lo,
             hi: *hi,
         })
@@ -792,24 +747,243 @@ pub fn find(
                 hi: f.hi,
             })
         }))
-        .collect();
-    Ok(FixedPoint {
-        kind,
-        config: result_config,
-        state: z,
-        parameters,
-        residual,
-        upper_leg_residual,
-        residual_scaled,
-        ticks: s.ticks,
-        tick_exact,
-        right_midstance_speed_mps: right_mid,
-        eigenvalues,
-        spectral_radius,
-        stabilised,
-        strides: p.strides,
-        iterations: (it1, it2),
-    })
+        .collect()
+}
+
+impl Problem<'_> {
+    /// The search's start: `config`'s section state (Froude units) and parameter values
+    /// (fractions of their ranges), clamped into the bounds.
+    fn start_point(&self, config: &ModelConfig) -> Vec<f64> {
+        let z0 = start_of(config);
+        let mut u: Vec<f64> = (0..5)
+            .map(|i| (z0[i] / self.scale[i]).clamp(self.state_bounds[i].0, self.state_bounds[i].1))
+            .collect();
+        for (key, lo, hi) in self.free {
+            let v = parameters::get(config, key).expect("a known key");
+            u.push(((v - lo) / (hi - lo)).clamp(0.0, 1.0));
+        }
+        u
+    }
+
+    /// Stage 1: Levenberg-Marquardt on the averaged map from `u` in the unknowns `cols`, steps
+    /// from the residual averaged over the slope fit's points. Returns the point, the last
+    /// fitted Jacobian and the iterations; an error if the residual stays above the handover
+    /// level.
+    fn averaged_stage(
+        &mut self,
+        mut u: Vec<f64>,
+        cols: &[usize],
+        settings: &FinderSettings,
+        progress: &mut impl FnMut(&Progress),
+    ) -> Result<(Vec<f64>, DMatrix<f64>, usize), FindError> {
+        let (mut r, _) = self.averaged(&u).map_err(FindError::StartFails)?;
+        let mut mu = 1e-6;
+        let mut it1 = 0;
+        let (mut jac, mut r_mean) =
+            self.slope_jacobian(&u, &r, cols, settings.slope_step, settings.slope_points);
+        while it1 < settings.max_iterations && max_abs(&r) > settings.handover_residual * 0.01 {
+            it1 += 1;
+            let next = bounded_step(self, &jac, &r_mean, &u, cols, mu);
+            match self.averaged(&next) {
+                Ok((rn, _)) if rn.norm() < r.norm() => {
+                    u = next;
+                    r = rn;
+                    mu = (mu * 0.1).max(1e-9);
+                    (jac, r_mean) = self.slope_jacobian(
+                        &u,
+                        &r,
+                        cols,
+                        settings.slope_step,
+                        settings.slope_points,
+                    );
+                }
+                _ => {
+                    mu *= 10.0;
+                    if mu > 1e4 {
+                        break;
+                    }
+                }
+            }
+            progress(&Progress::Averaged {
+                iteration: it1,
+                residual: max_abs(&r),
+                strides: self.strides,
+            });
+        }
+        let coarse = max_abs(&r).min(max_abs(&r_mean));
+        if coarse > settings.handover_residual {
+            return Err(FindError::NoFixedPoint {
+                residual: coarse,
+                tolerance: settings.handover_residual,
+                why: format!(
+                    "{it1} Levenberg-Marquardt iterations on the averaged map{}",
+                    bound_note(self, &u)
+                ),
+            });
+        }
+        Ok((u, jac, it1))
+    }
+
+    /// Stage 2: Newton on the tick-locked map, restarted from points around the averaged
+    /// solution `u` (along the averaged map's solution set, from its Jacobian `jac`, where it
+    /// has one) until one converges inside its piece. Returns the converged point and its
+    /// stride's tick count (`None`: none converged) and the attempts made.
+    fn tick_locked_stage(
+        &mut self,
+        u: &[f64],
+        jac: &DMatrix<f64>,
+        cols: &[usize],
+        settings: &FinderSettings,
+        progress: &mut impl FnMut(&Progress),
+    ) -> (Option<(Vec<f64>, u64)>, usize) {
+        let mut it2 = 0;
+        let mut best: Option<(Vec<f64>, f64, u64)> = None;
+        // Six equations: a solution needs six unknowns (or a family of gaits).
+        let attempts = if cols.len() >= 6 {
+            settings.refine_attempts
+        } else {
+            1
+        };
+        let svd = jac.clone().svd(false, true);
+        let row_space = svd.v_t.expect("v_t requested");
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        for attempt in 0..attempts {
+            let start = if attempt == 0 {
+                u.to_vec()
+            } else {
+                self.restart_point(u, cols, &row_space, attempt, &mut seed, settings)
+            };
+            it2 += 1;
+            if let Some((v, res, ticks)) = self.refine(start, settings, progress) {
+                if best.as_ref().is_none_or(|b| res < b.1) {
+                    best = Some((v, res, ticks));
+                }
+            }
+            if best.as_ref().is_some_and(|b| b.1 < settings.tolerance) {
+                break;
+            }
+        }
+        let converged = best
+            .filter(|(_, res, _)| *res < settings.tolerance)
+            .map(|(v, _, ticks)| (v, ticks));
+        (converged, it2)
+    }
+
+    /// Restart `attempt` of stage 2: a deterministic pseudo-random point around `u` in the
+    /// unknowns `cols` (with more than five, along the solution set: the Jacobian's row space
+    /// `row_space` removed), at a radius that doubles from attempt to attempt over a cycle of
+    /// six, clamped into the bounds.
+    fn restart_point(
+        &self,
+        u: &[f64],
+        cols: &[usize],
+        row_space: &DMatrix<f64>,
+        attempt: usize,
+        seed: &mut u64,
+        settings: &FinderSettings,
+    ) -> Vec<f64> {
+        let mut w = DVector::from_fn(cols.len(), |_, _| lcg(seed));
+        if cols.len() > 5 {
+            // Along the solution set: remove the row space of the Jacobian.
+            let along = &row_space.transpose() * (row_space * &w);
+            w -= along;
+        }
+        let radius = settings.slope_step * 0.05 * f64::from(1 << (attempt % 6));
+        let w = w.normalize() * radius;
+        let mut v = u.to_vec();
+        for (c, &j) in cols.iter().enumerate() {
+            let (lo, hi) = self.bounds(j);
+            v[j] = (v[j] + w[c]).clamp(lo, hi);
+        }
+        v
+    }
+
+    /// The amputee's residual leg is part of the orbit too: starts it where the orbit from
+    /// `u` ends (after `locked_ticks`) and refines `u` again, three times. Returns whether
+    /// every refinement converged on the same tick count (the orbit is still tick-exact).
+    fn carry_upper_leg(
+        &mut self,
+        u: &mut Vec<f64>,
+        locked_ticks: u64,
+        settings: &FinderSettings,
+        progress: &mut impl FnMut(&Progress),
+    ) -> Result<bool, FindError> {
+        // The leg's state decays by ~1e-6 over a swing, so this converges at once.
+        for _ in 0..3 {
+            let c = self.config(u).map_err(FindError::StartFails)?;
+            let end = state_at_tick(&c, self.kind, locked_ticks).map_err(FindError::StartFails)?;
+            self.base.initial.upper_length_m = Some(end.upper_leg.0);
+            self.base.initial.upper_rate_mps = Some(end.upper_leg.1);
+            match self.refine(u.clone(), settings, progress) {
+                Some((v, res, ticks)) if res < settings.tolerance && ticks == locked_ticks => {
+                    *u = v
+                }
+                _ => return Ok(false),
+            }
+        }
+        Ok(true)
+    }
+
+    /// The found point `u` checked by an ordinary stride from its config: the residual of the
+    /// tick-locked map if the point is `tick_exact` and the stride ends on `locked_ticks`,
+    /// else that of the averaged map (and the point is not tick-exact); for the amputee the
+    /// residual leg's state after the stride against its start.
+    fn check(
+        &self,
+        u: &[f64],
+        tick_exact: bool,
+        locked_ticks: u64,
+        settings: &FinderSettings,
+    ) -> Result<Checked, FindError> {
+        let eps = settings.end_offset_m;
+        let found = self.config(u).map_err(FindError::StartFails)?;
+        let z = self.state(u);
+        let s = stride(&found, self.kind, self.max_ticks).map_err(FindError::StartFails)?;
+        let l0 = found.leg.rest_length_m;
+        let tick_exact = tick_exact && s.ticks == locked_ticks;
+        let (residual, residual_scaled) = if tick_exact {
+            let res: [f64; 6] = core::array::from_fn(|i| {
+                if i < 5 {
+                    s.tick_state[i] - z[i]
+                } else {
+                    s.tick_offset_m - eps
+                }
+            });
+            let scaled = (0..6)
+                .map(|i| (res[i] / if i < 5 { self.scale[i] } else { l0 }).abs())
+                .fold(0.0, f64::max);
+            (res, scaled)
+        } else {
+            let res: [f64; 6] =
+                core::array::from_fn(|i| if i < 5 { s.section[i] - z[i] } else { 0.0 });
+            let scaled = (0..5)
+                .map(|i| (res[i] / self.scale[i]).abs())
+                .fold(0.0, f64::max);
+            (res, scaled)
+        };
+        let amputee = self.kind == ModelKind::Amputee;
+        let upper_leg_residual = match (found.initial.upper_length_m, found.initial.upper_rate_mps)
+        {
+            (Some(l), Some(v)) if amputee => [s.upper_leg.0 - l, s.upper_leg.1 - v],
+            _ if amputee => [
+                s.upper_leg.0 - found.amputated_leg.upper_rest_length_m,
+                s.upper_leg.1,
+            ],
+            _ => [0.0; 2],
+        };
+        let residual_scaled = residual_scaled
+            .max((upper_leg_residual[0] / l0).abs())
+            .max((upper_leg_residual[1] / self.scale[1]).abs());
+        Ok(Checked {
+            config: found,
+            state: z,
+            stride: s,
+            residual,
+            upper_leg_residual,
+            residual_scaled,
+            tick_exact,
+        })
+    }
 }
 
 /// Which free parameters sit at a bound, for the "no fixed point" message.
