@@ -24,7 +24,7 @@ use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::prelude::*;
 use transfer::Wrench;
 
-use crate::config::{FootConfig, SensorConfig};
+use crate::config::{FootConfig, FootSprings, SensorConfig};
 
 /// Collision group of the ground plate.
 pub(crate) const GROUND_GROUP: Group = Group::GROUP_1;
@@ -104,19 +104,8 @@ pub fn build_foot(
     let r = foot.contact_radius_m;
     let pivot = DVec3::new(0.0, 0.0, -h + r);
 
-    // Keel: adapter + sensor lower half; CoM halfway down the pylon.
-    let keel_mass = foot.keel_mass_kg + sensor.lower_mass_kg;
-    let keel_com = DVec3::new(0.0, 0.0, -0.5 * h);
-    let keel_inertia = box_inertia(keel_mass, 0.08, 0.06, h);
-    let keel = world.insert_body(
-        RigidBodyBuilder::dynamic()
-            .pose(foot_pose_world)
-            .can_sleep(false)
-            .additional_mass_properties(MassProperties::new(keel_com, keel_mass, keel_inertia)),
-    );
-    // Load inertia about the sensor origin (axes of S), kg m^2: sets the
-    // sensor element's rotational damping below.
-    let mut load_inertia_kg_m2 = inertia_about(keel_mass, keel_com, keel_inertia);
+    let (keel, keel_mass, mut load_inertia_kg_m2) =
+        insert_keel(world, foot_pose_world, foot, sensor);
     let mid = world.insert_collider(
         foot_collider(
             foot,
@@ -124,83 +113,24 @@ pub fn build_foot(
         ),
         Some(keel),
     );
-
-    // A segment of signed length (heel < 0, toe > 0): mass properties in the
-    // segment's frame (origin at the pivot, same orientation as F).
-    let segment_mass = |len_signed: f64, mass: f64| {
-        let len = len_signed.abs();
-        (
-            DVec3::new(0.5 * len_signed, 0.0, 0.0),
-            box_inertia(mass, len, foot.width_m, 2.0 * r),
-        )
-    };
-    let segments = [
-        (-foot.heel_length_m, foot.heel_mass_kg),
-        (foot.forefoot_length_m, foot.forefoot_mass_kg),
-    ];
     let (heel, heel_col, forefoot, toe_col) = match foot.springs() {
         None => {
-            // Rigid foot: the segments' masses and colliders on the keel.
-            let mut cols = [mid; 2];
-            for (i, &(len_signed, mass)) in segments.iter().enumerate() {
-                let (com, inertia) = segment_mass(len_signed, mass);
-                let com_f = pivot + com;
-                load_inertia_kg_m2 += inertia_about(mass, com_f, inertia);
-                let collider = ColliderBuilder::ball(r)
-                    .mass_properties(MassProperties::new(com_f - pivot, mass, inertia))
-                    .translation(pivot)
-                    .collision_groups(InteractionGroups::none());
-                world.insert_collider(collider, Some(keel));
-                cols[i] = world.insert_collider(
-                    foot_collider(foot, pivot + DVec3::new(len_signed, 0.0, 0.0)),
-                    Some(keel),
-                );
-            }
-            (keel, cols[0], keel, cols[1])
+            let [heel_col, toe_col] =
+                insert_rigid_segments(world, keel, foot, pivot, &mut load_inertia_kg_m2);
+            (keel, heel_col, keel, toe_col)
         }
         Some(springs) => {
             let seg_pose = foot_pose_world * Pose::from_translation(pivot);
-            let params = [
-                (
-                    springs.heel_stiffness_n_per_m,
-                    springs.heel_damping_n_s_per_m,
-                ),
-                (
-                    springs.forefoot_stiffness_n_per_m,
-                    springs.forefoot_damping_n_s_per_m,
-                ),
-            ];
-            let mut out = Vec::with_capacity(2);
-            for (&(len_signed, mass), (k_lin_n_per_m, d_lin_n_s_per_m)) in
-                segments.iter().zip(params)
-            {
-                let len = len_signed.abs();
-                let (com, inertia) = segment_mass(len_signed, mass);
-                load_inertia_kg_m2 += inertia_about(mass, pivot + com, inertia);
-                let body = world.insert_body(
-                    RigidBodyBuilder::dynamic()
-                        .pose(seg_pose)
-                        .can_sleep(false)
-                        .additional_mass_properties(MassProperties::new(com, mass, inertia)),
-                );
-                let col = world.insert_collider(
-                    foot_collider(foot, DVec3::new(len_signed, 0.0, 0.0)),
-                    Some(body),
-                );
-                let theta_max_rad = (springs.max_deflection_m / len).min(0.5);
-                // Linear stiffness / damping at the contact -> torsional: k l^2.
-                let joint = RevoluteJointBuilder::new(DVec3::Y)
-                    .local_anchor1(pivot)
-                    .local_anchor2(DVec3::ZERO)
-                    .contacts_enabled(false)
-                    .motor_model(MotorModel::ForceBased)
-                    .motor_position(0.0, k_lin_n_per_m * len * len, d_lin_n_s_per_m * len * len)
-                    .limits([-theta_max_rad, theta_max_rad])
-                    .build();
-                world.insert_impulse_joint(keel, body, joint);
-                out.push((body, col));
-            }
-            (out[0].0, out[0].1, out[1].0, out[1].1)
+            let [(heel, heel_col), (forefoot, toe_col)] = insert_sprung_segments(
+                world,
+                keel,
+                foot,
+                &springs,
+                seg_pose,
+                pivot,
+                &mut load_inertia_kg_m2,
+            );
+            (heel, heel_col, forefoot, toe_col)
         }
     };
 
@@ -222,6 +152,140 @@ pub fn build_foot(
         sensor_joint,
         load_mass_kg,
     }
+}
+
+/// Inserts the keel (adapter + sensor lower half; CoM halfway down the pylon) at
+/// `foot_pose_world`. Returns its handle, its mass, kg, and its inertia about the
+/// sensor origin (axes of S), kg m^2: the start of the load inertia that sets the
+/// sensor element's rotational damping.
+fn insert_keel(
+    world: &mut PhysicsWorld,
+    foot_pose_world: Pose,
+    foot: &FootConfig,
+    sensor: &SensorConfig,
+) -> (RigidBodyHandle, f64, DVec3) {
+    let h = foot.height_m;
+    let keel_mass = foot.keel_mass_kg + sensor.lower_mass_kg;
+    let keel_com = DVec3::new(0.0, 0.0, -0.5 * h);
+    let keel_inertia = box_inertia(keel_mass, 0.08, 0.06, h);
+    let keel = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .pose(foot_pose_world)
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(keel_com, keel_mass, keel_inertia)),
+    );
+    (
+        keel,
+        keel_mass,
+        inertia_about(keel_mass, keel_com, keel_inertia),
+    )
+}
+
+/// The heel and forefoot segments: signed length (heel < 0, toe > 0), m, and mass,
+/// kg.
+fn segments(foot: &FootConfig) -> [(f64, f64); 2] {
+    [
+        (-foot.heel_length_m, foot.heel_mass_kg),
+        (foot.forefoot_length_m, foot.forefoot_mass_kg),
+    ]
+}
+
+/// A segment's mass properties in the segment's frame (origin at the pivot, same
+/// orientation as F), for its signed length `len_signed`, m, and `mass`, kg: the
+/// centre of mass, m, and the principal inertia there, kg m^2.
+fn segment_mass(foot: &FootConfig, len_signed: f64, mass: f64) -> (DVec3, DVec3) {
+    let len = len_signed.abs();
+    (
+        DVec3::new(0.5 * len_signed, 0.0, 0.0),
+        box_inertia(mass, len, foot.width_m, 2.0 * foot.contact_radius_m),
+    )
+}
+
+/// A rigid foot: the segments' masses and contact colliders on the keel (their
+/// inertia about S added to `load_inertia_kg_m2`). Returns the heel and toe
+/// colliders.
+fn insert_rigid_segments(
+    world: &mut PhysicsWorld,
+    keel: RigidBodyHandle,
+    foot: &FootConfig,
+    pivot: DVec3,
+    load_inertia_kg_m2: &mut DVec3,
+) -> [ColliderHandle; 2] {
+    let r = foot.contact_radius_m;
+    let mut cols = Vec::with_capacity(2);
+    for (len_signed, mass) in segments(foot) {
+        let (com, inertia) = segment_mass(foot, len_signed, mass);
+        let com_f = pivot + com;
+        *load_inertia_kg_m2 += inertia_about(mass, com_f, inertia);
+        let collider = ColliderBuilder::ball(r)
+            .mass_properties(MassProperties::new(com_f - pivot, mass, inertia))
+            .translation(pivot)
+            .collision_groups(InteractionGroups::none());
+        world.insert_collider(collider, Some(keel));
+        cols.push(world.insert_collider(
+            foot_collider(foot, pivot + DVec3::new(len_signed, 0.0, 0.0)),
+            Some(keel),
+        ));
+    }
+    [cols[0], cols[1]]
+}
+
+/// A sprung foot: the heel and forefoot segments as bodies at `seg_pose` (the
+/// pivot's world pose), each joined to the keel by a revolute joint about y whose
+/// motor spring is the segment's linear spring at its contact, `k l^2` (and
+/// damping `d l^2`), with end stops at the maximum deflection (their inertia about
+/// S added to `load_inertia_kg_m2`). Returns the heel's and the forefoot's body
+/// and collider.
+fn insert_sprung_segments(
+    world: &mut PhysicsWorld,
+    keel: RigidBodyHandle,
+    foot: &FootConfig,
+    springs: &FootSprings,
+    seg_pose: Pose,
+    pivot: DVec3,
+    load_inertia_kg_m2: &mut DVec3,
+) -> [(RigidBodyHandle, ColliderHandle); 2] {
+    let params = [
+        (
+            springs.heel_stiffness_n_per_m,
+            springs.heel_damping_n_s_per_m,
+        ),
+        (
+            springs.forefoot_stiffness_n_per_m,
+            springs.forefoot_damping_n_s_per_m,
+        ),
+    ];
+    let mut out = Vec::with_capacity(2);
+    for ((len_signed, mass), (k_lin_n_per_m, d_lin_n_s_per_m)) in
+        segments(foot).into_iter().zip(params)
+    {
+        let len = len_signed.abs();
+        let (com, inertia) = segment_mass(foot, len_signed, mass);
+        *load_inertia_kg_m2 += inertia_about(mass, pivot + com, inertia);
+        let body = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(seg_pose)
+                .can_sleep(false)
+                .additional_mass_properties(MassProperties::new(com, mass, inertia)),
+        );
+        let col = world.insert_collider(
+            foot_collider(foot, DVec3::new(len_signed, 0.0, 0.0)),
+            Some(body),
+        );
+        let theta_max_rad = (springs.max_deflection_m / len).min(0.5);
+        // Linear stiffness / damping at the contact -> torsional: k l^2.
+        let joint = RevoluteJointBuilder::new(DVec3::Y)
+            .local_anchor1(pivot)
+            .local_anchor2(DVec3::ZERO)
+            .contacts_enabled(false)
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(0.0, k_lin_n_per_m * len * len, d_lin_n_s_per_m * len * len)
+            .limits([-theta_max_rad, theta_max_rad])
+            .build();
+        world.insert_impulse_joint(keel, body, joint);
+        out.push((body, col));
+    }
+    [out[0], out[1]]
 }
 
 /// Adds a point-like payload (a test weight clamped to the adapter) of
