@@ -216,8 +216,49 @@ pub fn config_toml(original: &HilConfig, fp: &FixedPoint, origin: &str) -> Strin
         model: fp.config.clone(),
     };
     let body = toml::to_string(&found).expect("a model config serialises");
+    let old = old_values(original, fp);
+    let mut out = config_header(fp, origin);
+    let mut section = String::new();
+    for line in body.lines() {
+        let t = line.trim();
+        if t.starts_with('[') && t.ends_with(']') {
+            section = t.trim_matches(|c| c == '[' || c == ']').to_string();
+            let _ = writeln!(out, "{line}");
+            continue;
+        }
+        let Some((key, value)) = t.split_once(" = ") else {
+            let _ = writeln!(out, "{line}");
+            continue;
+        };
+        let full = format!("{section}.{key}");
+        let same = |was: &str| {
+            let was = was.strip_prefix("was ").unwrap_or(was);
+            match (was.parse::<f64>(), value.parse::<f64>()) {
+                (Ok(a), Ok(b)) => a == b,
+                _ => was == value,
+            }
+        };
+        let changed = old
+            .iter()
+            .find(|(k, _)| *k == full)
+            .filter(|(_, was)| !same(was.split(" (").next().unwrap_or(was)));
+        match changed {
+            Some((_, was)) => {
+                let _ = writeln!(out, "{line}  # gait find: {was}");
+            }
+            None => {
+                let _ = writeln!(out, "{line}");
+            }
+        }
+    }
+    out
+}
+
+/// The old value of every key the search may have written (`was ...`, for the comments of
+/// [`config_toml`]): the moved parameters with their bounds, the start state, the residual
+/// leg's start, the stabiliser's kind if it was chosen.
+fn old_values(original: &HilConfig, fp: &FixedPoint) -> Vec<(String, String)> {
     let o = &original.model;
-    // The old value of every key the search wrote.
     let mut old: Vec<(String, String)> = fp
         .parameters
         .iter()
@@ -252,6 +293,12 @@ pub fn config_toml(original: &HilConfig, fp: &FixedPoint, origin: &str) -> Strin
         };
         old.push(("model.stabiliser.kind".into(), was));
     }
+    old
+}
+
+/// The comment lines at the head of [`config_toml`]: the model and where the search started
+/// (`origin`), the method, the result and its eigenvalues.
+fn config_header(fp: &FixedPoint, origin: &str) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -294,39 +341,6 @@ pub fn config_toml(original: &HilConfig, fp: &FixedPoint, origin: &str) -> Strin
     }
     let _ = writeln!(out, "# Values the search changed carry their old value.");
     let _ = writeln!(out);
-    let mut section = String::new();
-    for line in body.lines() {
-        let t = line.trim();
-        if t.starts_with('[') && t.ends_with(']') {
-            section = t.trim_matches(|c| c == '[' || c == ']').to_string();
-            let _ = writeln!(out, "{line}");
-            continue;
-        }
-        let Some((key, value)) = t.split_once(" = ") else {
-            let _ = writeln!(out, "{line}");
-            continue;
-        };
-        let full = format!("{section}.{key}");
-        let same = |was: &str| {
-            let was = was.strip_prefix("was ").unwrap_or(was);
-            match (was.parse::<f64>(), value.parse::<f64>()) {
-                (Ok(a), Ok(b)) => a == b,
-                _ => was == value,
-            }
-        };
-        let changed = old
-            .iter()
-            .find(|(k, _)| *k == full)
-            .filter(|(_, was)| !same(was.split(" (").next().unwrap_or(was)));
-        match changed {
-            Some((_, was)) => {
-                let _ = writeln!(out, "{line}  # gait find: {was}");
-            }
-            None => {
-                let _ = writeln!(out, "{line}");
-            }
-        }
-    }
     out
 }
 

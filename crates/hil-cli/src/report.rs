@@ -127,57 +127,10 @@ pub fn load(path: &Path) -> Result<Loaded, ReportError> {
 
 /// Decodes a recording read with [`Recording::read`].
 pub fn from_recording(recording: Recording) -> Result<Loaded, ReportError> {
-    let path = recording.path.clone();
-    let path = path.as_path();
     let (kind, model) = recorded_model(&recording)?;
-    let states: Vec<msg::ModelStateMsg> = recording.decode(topic::MODEL_STATE)?;
-    let left: Vec<msg::LegMsg> = recording.decode(topic::LEG_LEFT)?;
-    let right: Vec<msg::LegMsg> = recording.decode(topic::LEG_RIGHT)?;
-    let wrench: Vec<msg::InterfaceWrenchMsg> = recording.decode(topic::INTERFACE_WRENCH)?;
-    let command: Vec<msg::InterfaceCommandMsg> = recording.decode(topic::INTERFACE_COMMAND)?;
-    let events: Vec<msg::EventsMsg> = recording.decode(topic::EVENTS)?;
-    let n = [
-        states.len(),
-        left.len(),
-        right.len(),
-        wrench.len(),
-        command.len(),
-    ]
-    .into_iter()
-    .min()
-    .unwrap_or(0);
-    let mut samples = Vec::with_capacity(n);
-    for i in 0..n {
-        let t = states[i].tick;
-        if [left[i].tick, right[i].tick, wrench[i].tick, command[i].tick] != [t; 4]
-            || (i > 0 && t != states[i - 1].tick + 1)
-        {
-            if recording.cut.is_some() {
-                break;
-            }
-            return Err(invalid(
-                path,
-                format!("the model channels are not one message per tick at message {i} (tick {t}); a tick was dropped while recording?"),
-            ));
-        }
-        samples.push(msg::sample_from(
-            &states[i],
-            &left[i],
-            &right[i],
-            &wrench[i],
-            &command[i],
-        ));
-    }
-    let mut by_tick: BTreeMap<u64, [Option<GaitEvent>; 4]> = BTreeMap::new();
-    for e in &events {
-        let parsed = msg::parse_events(e)
-            .ok_or_else(|| invalid(path, format!("bad gait event at tick {}", e.tick)))?;
-        by_tick.insert(e.tick, parsed);
-    }
-    let ev: Vec<[Option<GaitEvent>; 4]> = samples
-        .iter()
-        .map(|s| by_tick.get(&s.tick).copied().unwrap_or([None; 4]))
-        .collect();
+    let channels = ModelChannels::decode(&recording)?;
+    let samples = channels.samples(&recording)?;
+    let ev = channels.events_of(&recording.path, &samples)?;
     let mut tracker = RunTracker::new(StopRule::Ticks(u64::MAX), model.integration.time_step_s);
     for (s, e) in samples.iter().zip(&ev) {
         tracker.observe(s, e, s.tick + 1);
@@ -211,6 +164,92 @@ pub fn from_recording(recording: Recording) -> Result<Loaded, ReportError> {
         body_weight_n: bw,
         recorder,
     })
+}
+
+/// The model's channels of a recording, decoded.
+struct ModelChannels {
+    states: Vec<msg::ModelStateMsg>,
+    left: Vec<msg::LegMsg>,
+    right: Vec<msg::LegMsg>,
+    wrench: Vec<msg::InterfaceWrenchMsg>,
+    command: Vec<msg::InterfaceCommandMsg>,
+    events: Vec<msg::EventsMsg>,
+}
+
+impl ModelChannels {
+    /// Decodes the model's channels of `recording`.
+    fn decode(recording: &Recording) -> Result<Self, ReportError> {
+        Ok(ModelChannels {
+            states: recording.decode(topic::MODEL_STATE)?,
+            left: recording.decode(topic::LEG_LEFT)?,
+            right: recording.decode(topic::LEG_RIGHT)?,
+            wrench: recording.decode(topic::INTERFACE_WRENCH)?,
+            command: recording.decode(topic::INTERFACE_COMMAND)?,
+            events: recording.decode(topic::EVENTS)?,
+        })
+    }
+
+    /// The samples, one per tick in tick order: an error if the channels with one message
+    /// per tick are not that (in a cut `recording`: the samples up to there).
+    fn samples(&self, recording: &Recording) -> Result<Vec<Sample>, ReportError> {
+        let n = [
+            self.states.len(),
+            self.left.len(),
+            self.right.len(),
+            self.wrench.len(),
+            self.command.len(),
+        ]
+        .into_iter()
+        .min()
+        .unwrap_or(0);
+        let mut samples = Vec::with_capacity(n);
+        for i in 0..n {
+            let t = self.states[i].tick;
+            if [
+                self.left[i].tick,
+                self.right[i].tick,
+                self.wrench[i].tick,
+                self.command[i].tick,
+            ] != [t; 4]
+                || (i > 0 && t != self.states[i - 1].tick + 1)
+            {
+                if recording.cut.is_some() {
+                    break;
+                }
+                return Err(invalid(
+                    &recording.path,
+                    format!("the model channels are not one message per tick at message {i} (tick {t}); a tick was dropped while recording?"),
+                ));
+            }
+            samples.push(msg::sample_from(
+                &self.states[i],
+                &self.left[i],
+                &self.right[i],
+                &self.wrench[i],
+                &self.command[i],
+            ));
+        }
+        Ok(samples)
+    }
+
+    /// The gait events of each of `samples` (none at a tick without an events message); an
+    /// error names `path` if a message does not parse.
+    fn events_of(
+        &self,
+        path: &Path,
+        samples: &[Sample],
+    ) -> Result<Vec<[Option<GaitEvent>; 4]>, ReportError> {
+        let mut by_tick: BTreeMap<u64, [Option<GaitEvent>; 4]> = BTreeMap::new();
+        for e in &self.events {
+            let parsed = msg::parse_events(e)
+                .ok_or_else(|| invalid(path, format!("bad gait event at tick {}", e.tick)))?;
+            by_tick.insert(e.tick, parsed);
+        }
+        Ok(samples
+            .iter()
+            .map(|s| by_tick.get(&s.tick).copied().unwrap_or([None; 4]))
+            .collect())
+    }
 }
 
 impl Loaded {
@@ -465,22 +504,7 @@ pub fn replay(run: &Loaded) -> Result<Replay, ReportError> {
         body_weight_n: run.body_weight_n,
         torque_scale_n_m: run.body_weight_n * run.model.leg.rest_length_m,
     };
-    let rec = &run.recording;
-    let raw = |t: &str| -> Vec<&[u8]> { rec.messages_on(t).map(|m| m.data.as_slice()).collect() };
-    let state = raw(topic::MODEL_STATE);
-    let left = raw(topic::LEG_LEFT);
-    let right = raw(topic::LEG_RIGHT);
-    let wrench = raw(topic::INTERFACE_WRENCH);
-    let command = raw(topic::INTERFACE_COMMAND);
-    let mut events: BTreeMap<u64, &[u8]> = BTreeMap::new();
-    for (m, d) in run
-        .recording
-        .decode::<msg::EventsMsg>(topic::EVENTS)?
-        .iter()
-        .zip(raw(topic::EVENTS))
-    {
-        events.insert(m.tick, d);
-    }
+    let recorded_messages = RecordedMessages::new(&run.recording)?;
     let mut out = Replay {
         ticks: 0,
         mismatched_ticks: 0,
@@ -505,57 +529,114 @@ pub fn replay(run: &Loaded) -> Result<Replay, ReportError> {
             }
         };
         out.ticks += 1;
-        let replayed: [Compared; 6] = [
+        out.compare(
+            sample.tick,
+            &recorded_messages.compared(i, &sample, &ev, &k),
+        );
+    }
+    Ok(out)
+}
+
+/// The recorded model messages, raw: those of the channels with one message per tick by
+/// message index, the events by tick.
+struct RecordedMessages<'a> {
+    state: Vec<&'a [u8]>,
+    left: Vec<&'a [u8]>,
+    right: Vec<&'a [u8]>,
+    wrench: Vec<&'a [u8]>,
+    command: Vec<&'a [u8]>,
+    events: BTreeMap<u64, &'a [u8]>,
+}
+
+impl<'a> RecordedMessages<'a> {
+    /// The model messages of `rec` (the events' ticks decoded).
+    fn new(rec: &'a Recording) -> Result<Self, ReportError> {
+        let raw =
+            |t: &str| -> Vec<&'a [u8]> { rec.messages_on(t).map(|m| m.data.as_slice()).collect() };
+        let mut events: BTreeMap<u64, &[u8]> = BTreeMap::new();
+        for (m, d) in rec
+            .decode::<msg::EventsMsg>(topic::EVENTS)?
+            .iter()
+            .zip(raw(topic::EVENTS))
+        {
+            events.insert(m.tick, d);
+        }
+        Ok(RecordedMessages {
+            state: raw(topic::MODEL_STATE),
+            left: raw(topic::LEG_LEFT),
+            right: raw(topic::LEG_RIGHT),
+            wrench: raw(topic::INTERFACE_WRENCH),
+            command: raw(topic::INTERFACE_COMMAND),
+            events,
+        })
+    }
+
+    /// Each model message of the replayed `sample` (events `ev`, scales `k`), serialised,
+    /// beside the recorded one at message index `i` (the events: at the sample's tick).
+    fn compared(
+        &self,
+        i: usize,
+        sample: &Sample,
+        ev: &[Option<GaitEvent>; 4],
+        k: &Scales,
+    ) -> [Compared<'a>; 6] {
+        [
             (
                 topic::MODEL_STATE,
-                serde_json::to_vec(&msg::model_state(&sample, &k)).expect("serialises"),
-                Some(state[i]),
+                serde_json::to_vec(&msg::model_state(sample, k)).expect("serialises"),
+                Some(self.state[i]),
             ),
             (
                 topic::LEG_LEFT,
-                serde_json::to_vec(&msg::leg(&sample, &sample.left, &k)).expect("serialises"),
-                Some(left[i]),
+                serde_json::to_vec(&msg::leg(sample, &sample.left, k)).expect("serialises"),
+                Some(self.left[i]),
             ),
             (
                 topic::LEG_RIGHT,
-                serde_json::to_vec(&msg::leg(&sample, &sample.right, &k)).expect("serialises"),
-                Some(right[i]),
+                serde_json::to_vec(&msg::leg(sample, &sample.right, k)).expect("serialises"),
+                Some(self.right[i]),
             ),
             (
                 topic::INTERFACE_WRENCH,
-                serde_json::to_vec(&msg::interface_wrench(&sample)).expect("serialises"),
-                Some(wrench[i]),
+                serde_json::to_vec(&msg::interface_wrench(sample)).expect("serialises"),
+                Some(self.wrench[i]),
             ),
             (
                 topic::INTERFACE_COMMAND,
-                serde_json::to_vec(&msg::interface_command(&sample)).expect("serialises"),
-                Some(command[i]),
+                serde_json::to_vec(&msg::interface_command(sample)).expect("serialises"),
+                Some(self.command[i]),
             ),
             (
                 topic::EVENTS,
-                msg::events(&sample, &ev)
+                msg::events(sample, ev)
                     .map(|e| serde_json::to_vec(&e).expect("serialises"))
                     .unwrap_or_default(),
-                events.get(&sample.tick).copied(),
+                self.events.get(&sample.tick).copied(),
             ),
-        ];
+        ]
+    }
+}
+
+impl Replay {
+    /// Compares one tick's replayed messages with the recorded ones: a tick with any
+    /// difference is counted, the first difference kept.
+    fn compare(&mut self, tick: u64, replayed: &[Compared]) {
         let mut bad = false;
-        for (t, mine, theirs) in &replayed {
+        for (t, mine, theirs) in replayed {
             let theirs = theirs.unwrap_or(&[]);
             if mine.as_slice() != theirs {
                 bad = true;
-                if out.first_mismatch.is_none() {
+                if self.first_mismatch.is_none() {
                     let a: Value = serde_json::from_slice(theirs).unwrap_or(Value::Null);
                     let b: Value = serde_json::from_slice(mine).unwrap_or(Value::Null);
                     let (field, x, y) = first_difference(&a, &b, "")
                         .unwrap_or_else(|| ("(bytes)".into(), String::new(), String::new()));
-                    out.first_mismatch = Some((sample.tick, t.to_string(), field, x, y));
+                    self.first_mismatch = Some((tick, t.to_string(), field, x, y));
                 }
             }
         }
         if bad {
-            out.mismatched_ticks += 1;
+            self.mismatched_ticks += 1;
         }
     }
-    Ok(out)
 }

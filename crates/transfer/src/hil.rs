@@ -584,25 +584,9 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             stats.max_force_n = stats
                 .max_force_n
                 .max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
-            let model_start = loop_start.map(|_| std::time::Instant::now());
-            let stepped = self.model.step_into(&adapted.interface, &mut sample);
-            if let (Some(l), Some(m)) = (loop_start, model_start) {
-                self.platform
-                    .add_times(m.elapsed().as_secs_f64(), l.elapsed().as_secs_f64());
-            }
-            let events = match stepped {
-                Ok(e) => e,
-                Err(ModelFault::Step(e)) => {
-                    tracker.diverged(e);
-                    self.supervisor
-                        .stop(Some(StopReason::ModelDiverged), self.platform.tick());
-                    break;
-                }
-                Err(ModelFault::Lost(process)) => {
-                    self.supervisor
-                        .stop(Some(StopReason::PeerLost { process }), self.platform.tick());
-                    break;
-                }
+            let Some(events) = self.step_model(&adapted, &mut sample, &mut tracker, loop_start)
+            else {
+                break;
             };
             sink(&HilTick {
                 sample: &sample,
@@ -617,21 +601,72 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
                 control: control.as_ref(),
                 supervisor: &self.supervisor,
             });
-            let cycles = tracker.outcome().gait_cycles.len();
-            let done = tracker.observe(&sample, &events, self.model.tick());
-            if tracker.outcome().gait_cycles.len() > cycles {
-                stats.end_stride();
-            }
-            if done {
-                break;
-            }
-            if self.model.has_fallen() {
-                tracker.fell();
-                self.supervisor
-                    .stop(Some(StopReason::ModelFell), self.platform.tick());
+            if self.end_of_tick(&mut tracker, &mut stats, &sample, &events) {
                 break;
             }
         }
+        self.finish_run(tracker, stats)
+    }
+
+    /// The model's step with the `adapted` interface wrench into `sample`, timed when the
+    /// platform loop is profiling (the tick began at `loop_start`). Returns the tick's events;
+    /// `None` after a fault, which stops the supervisor (a divergence is also noted in
+    /// `tracker`).
+    fn step_model(
+        &mut self,
+        adapted: &Adapted,
+        sample: &mut Sample,
+        tracker: &mut RunTracker,
+        loop_start: Option<std::time::Instant>,
+    ) -> Option<[Option<GaitEvent>; 4]> {
+        let model_start = loop_start.map(|_| std::time::Instant::now());
+        let stepped = self.model.step_into(&adapted.interface, sample);
+        if let (Some(l), Some(m)) = (loop_start, model_start) {
+            self.platform
+                .add_times(m.elapsed().as_secs_f64(), l.elapsed().as_secs_f64());
+        }
+        let reason = match stepped {
+            Ok(e) => return Some(e),
+            Err(ModelFault::Step(e)) => {
+                tracker.diverged(e);
+                StopReason::ModelDiverged
+            }
+            Err(ModelFault::Lost(process)) => StopReason::PeerLost { process },
+        };
+        self.supervisor.stop(Some(reason), self.platform.tick());
+        None
+    }
+
+    /// The end of a model tick: `tracker` observes `sample` and its `events` (a completed
+    /// gait cycle closes the stride's counts in `stats`); a fall stops the supervisor.
+    /// Returns whether the run ends here (the stop rule met, or the model fell).
+    fn end_of_tick(
+        &mut self,
+        tracker: &mut RunTracker,
+        stats: &mut RunStats,
+        sample: &Sample,
+        events: &[Option<GaitEvent>; 4],
+    ) -> bool {
+        let cycles = tracker.outcome().gait_cycles.len();
+        let done = tracker.observe(sample, events, self.model.tick());
+        if tracker.outcome().gait_cycles.len() > cycles {
+            stats.end_stride();
+        }
+        if done {
+            return true;
+        }
+        if self.model.has_fallen() {
+            tracker.fell();
+            self.supervisor
+                .stop(Some(StopReason::ModelFell), self.platform.tick());
+            return true;
+        }
+        false
+    }
+
+    /// After the loop: closes the last stride's counts, stops the supervisor (without a
+    /// reason if it still runs), parks the platform and gathers the outcome.
+    fn finish_run(&mut self, tracker: RunTracker, mut stats: RunStats) -> HilOutcome {
         if stats.stride.control_ticks > 0 {
             stats.end_stride();
         }

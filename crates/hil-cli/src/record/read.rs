@@ -164,6 +164,60 @@ impl Iterator for Records<'_> {
     }
 }
 
+/// A recording being read: what its records so far hold.
+struct Reading {
+    /// The recording so far.
+    rec: Recording,
+    /// The schemas by id: name, encoding, data.
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    /// The MCAP footer was read.
+    saw_footer: bool,
+    /// The run's metadata record was read.
+    saw_run: bool,
+}
+
+impl Reading {
+    /// Takes one record: the run's and the summary's metadata, a schema, a channel (with its
+    /// schema, read before it), a message, the footer; any other record is passed over.
+    fn take(&mut self, r: Record<'static>) {
+        let rec = &mut self.rec;
+        match r {
+            Record::Metadata(m) if m.name == RUN_METADATA => {
+                rec.run = m.metadata;
+                self.saw_run = true;
+            }
+            Record::Metadata(m) if m.name == SUMMARY_METADATA => rec.summary = Some(m.metadata),
+            Record::Schema { header, data } => {
+                self.schemas
+                    .insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                let (name, enc, data) = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                rec.channels.insert(
+                    c.id,
+                    ChannelInfo {
+                        id: c.id,
+                        topic: c.topic,
+                        message_encoding: c.message_encoding,
+                        schema_name: name,
+                        schema_encoding: enc,
+                        schema_data: data,
+                    },
+                );
+            }
+            Record::Message { header, data } => rec.messages.push(RecordedMessage {
+                channel_id: header.channel_id,
+                sequence: header.sequence,
+                log_time_ns: header.log_time,
+                publish_time_ns: header.publish_time,
+                data: data.into_owned(),
+            }),
+            Record::Footer(_) => self.saw_footer = true,
+            _ => {}
+        }
+    }
+}
+
 impl Recording {
     /// Reads `path`.
     pub fn read(path: &Path) -> Result<Recording, ReadError> {
@@ -182,69 +236,43 @@ impl Recording {
             });
         }
         let complete_magic = buf.len() >= 2 * MAGIC.len() && buf.ends_with(MAGIC);
-        let mut rec = Recording {
-            path: path.to_path_buf(),
-            run: BTreeMap::new(),
-            summary: None,
-            channels: BTreeMap::new(),
-            messages: Vec::new(),
-            cut: None,
+        let mut reading = Reading {
+            rec: Recording {
+                path: path.to_path_buf(),
+                run: BTreeMap::new(),
+                summary: None,
+                channels: BTreeMap::new(),
+                messages: Vec::new(),
+                cut: None,
+            },
+            schemas: BTreeMap::new(),
+            saw_footer: false,
+            saw_run: false,
         };
-        let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
-        let mut saw_footer = false;
-        let mut saw_run = false;
-        let reader = Records::new(buf);
-        for r in reader {
-            let r = match r {
-                Ok(r) => r,
+        for r in Records::new(buf) {
+            match r {
+                Ok(r) => reading.take(r),
                 Err(e) => {
-                    if !saw_run {
+                    if !reading.saw_run {
                         return Err(ReadError::Corrupt {
                             path: path.to_path_buf(),
                             message: e.to_string(),
                         });
                     }
-                    rec.cut = Some(format!(
+                    reading.rec.cut = Some(format!(
                         "the file is cut or damaged after {} messages: {e}",
-                        rec.messages.len()
+                        reading.rec.messages.len()
                     ));
                     break;
                 }
-            };
-            match r {
-                Record::Metadata(m) if m.name == RUN_METADATA => {
-                    rec.run = m.metadata;
-                    saw_run = true;
-                }
-                Record::Metadata(m) if m.name == SUMMARY_METADATA => rec.summary = Some(m.metadata),
-                Record::Schema { header, data } => {
-                    schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
-                }
-                Record::Channel(c) => {
-                    let (name, enc, data) = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                    rec.channels.insert(
-                        c.id,
-                        ChannelInfo {
-                            id: c.id,
-                            topic: c.topic,
-                            message_encoding: c.message_encoding,
-                            schema_name: name,
-                            schema_encoding: enc,
-                            schema_data: data,
-                        },
-                    );
-                }
-                Record::Message { header, data } => rec.messages.push(RecordedMessage {
-                    channel_id: header.channel_id,
-                    sequence: header.sequence,
-                    log_time_ns: header.log_time,
-                    publish_time_ns: header.publish_time,
-                    data: data.into_owned(),
-                }),
-                Record::Footer(_) => saw_footer = true,
-                _ => {}
             }
         }
+        let Reading {
+            mut rec,
+            saw_footer,
+            saw_run,
+            ..
+        } = reading;
         if !saw_run {
             return Err(ReadError::Foreign {
                 path: path.to_path_buf(),
