@@ -28,6 +28,38 @@ pub struct SwingConfig {
     /// (the platform's pitch within this of the model's swing pitch), rad: a foot the platform
     /// has not yet turned back from its take-off pose (toe still dragging) does not land.
     pub touchdown_pitch_tolerance_rad: f64,
+    /// How the blend from the take-off pose to the swing pose is timed (absent: `fixed`).
+    #[serde(default, skip_serializing_if = "SwingPlan::is_fixed")]
+    pub plan: SwingPlan,
+}
+
+/// The timing of the swing's blend from the take-off pose to the swing pose.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum SwingPlan {
+    /// Minimum jerk over `retract_time_s`, whatever the platform can do (the default).
+    #[default]
+    Fixed,
+    /// Over the time the platform needs for the move: at take-off the transfer computes the leg
+    /// lengths of the take-off pose and of the swing pose held clear of the ground, and plans
+    /// the blend as the time-optimal rest-to-rest move of the leg that travels farthest
+    /// (accelerate at the legs' acceleration limit, coast at their speed limit, brake), slowed
+    /// by `margin` (time `margin x` the optimum: speed `/ margin`, acceleration `/ margin^2`).
+    /// The other legs travel less on nearly the same path, so the whole move stays within the
+    /// limits the limiter enforces, and the foot arrives at its touch-down pitch as early as
+    /// the platform allows instead of lagging a blend it cannot follow. At least
+    /// `retract_time_s`.
+    PlatformLimits {
+        /// Time of the planned blend over the platform's time-optimal move, >= 1.
+        margin: f64,
+    },
+}
+
+impl SwingPlan {
+    /// True for the default, [`SwingPlan::Fixed`].
+    pub fn is_fixed(&self) -> bool {
+        *self == SwingPlan::Fixed
+    }
 }
 
 /// Where the bench anchors the ground of a prosthetic stance.
@@ -159,6 +191,7 @@ impl Default for TransferConfig {
                 lift_m: 0.01,
                 clearance_m: 0.003,
                 touchdown_pitch_tolerance_rad: 0.05,
+                plan: SwingPlan::Fixed,
             },
             start: StartConfig {
                 approach_time_s: 0.5,
@@ -261,6 +294,13 @@ impl TransferConfig {
             s.clearance_m,
             R::closed(0.0, 0.1, "m"),
         )?;
+        if let SwingPlan::PlatformLimits { margin } = s.plan {
+            check(
+                "transfer.swing.plan.margin",
+                margin,
+                R::closed(1.0, 5.0, "(times the platform's time-optimal move)"),
+            )?;
+        }
         let st = &self.start;
         check(
             "transfer.start.approach_time_s",
@@ -354,6 +394,25 @@ mod tests {
             e.contains("transfer.max_anchor_offset_m") && e.contains("[0, 0.1]"),
             "{e}"
         );
+        // The swing plan's margin: one range check, the key named.
+        for bad in [0.5, 6.0, f64::NAN] {
+            let mut c = TransferConfig::default();
+            c.swing.plan = SwingPlan::PlatformLimits { margin: bad };
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("transfer.swing.plan.margin"), "{e}");
+        }
+        let mut c = TransferConfig::default();
+        c.swing.plan = SwingPlan::PlatformLimits { margin: 1.2 };
+        c.validate().unwrap();
+        // Absent from a config: the fixed blend, and the default serialises without it.
+        assert_eq!(TransferConfig::default().swing.plan, SwingPlan::Fixed);
+        let text = toml::to_string(&TransferConfig::default().swing).unwrap();
+        assert!(!text.contains("plan"), "{text}");
+        let planned: SwingConfig = toml::from_str(&format!(
+            "{text}\n[plan]\nkind = \"platform_limits\"\nmargin = 1.2\n"
+        ))
+        .unwrap();
+        assert_eq!(planned.plan, SwingPlan::PlatformLimits { margin: 1.2 });
         // Absent from a config: the model's anchor, as before.
         assert_eq!(
             TransferConfig::default().touchdown_anchor,

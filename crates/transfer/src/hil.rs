@@ -21,7 +21,7 @@ use vpp_model::{GaitEvent, Leg, LegPhase, Model, ModelConfig, ModelKind, ParamEr
 
 use crate::adapt::{Adapted, ForceAdaptation};
 use crate::bench::{Bench, BenchError, SensorFrame};
-use crate::config::{ForceCorrection, Rollover, TouchdownAnchor, TransferConfig};
+use crate::config::{ForceCorrection, Rollover, SwingPlan, TouchdownAnchor, TransferConfig};
 use crate::contact::ContactDetector;
 use crate::delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
@@ -198,11 +198,74 @@ pub struct HilOutcome {
     pub estimated_delay_s: Option<f64>,
 }
 
-/// The swing shaping's memory: where and when the foot left the ground.
+/// The swing shaping's memory: where and when the foot left the ground, and the planned
+/// blend (`transfer.swing.plan = "platform_limits"`; `None`: minimum jerk over
+/// `retract_time_s`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct TakeOff {
     pose: SagittalPose,
     tick: u64,
+    plan: Option<RestToRest>,
+}
+
+/// A time-optimal rest-to-rest move of one leg over `distance_m`: accelerate at `accel_mps2`,
+/// coast at `speed_mps` (if the distance allows reaching it), brake at `accel_mps2`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestToRest {
+    /// Distance to travel, m (>= 0).
+    pub distance_m: f64,
+    /// Speed limit, m/s (> 0).
+    pub speed_mps: f64,
+    /// Acceleration limit, m/s^2 (> 0).
+    pub accel_mps2: f64,
+}
+
+impl RestToRest {
+    /// Duration of the acceleration (and of the braking) phase, s.
+    fn accel_time_s(&self) -> f64 {
+        (self.speed_mps / self.accel_mps2).min((self.distance_m / self.accel_mps2).sqrt())
+    }
+
+    /// The move's duration, s: `d / v + v / a` when the speed limit is reached
+    /// (`d >= v^2 / a`), else `2 sqrt(d / a)`.
+    pub fn duration_s(&self) -> f64 {
+        let d = self.distance_m.max(0.0);
+        let (v, a) = (self.speed_mps, self.accel_mps2);
+        if d >= v * v / a {
+            d / v + v / a
+        } else {
+            2.0 * (d / a).sqrt()
+        }
+    }
+
+    /// The fraction of the distance covered `t_s` after the start, in [0, 1].
+    pub fn fraction(&self, t_s: f64) -> f64 {
+        let d = self.distance_m;
+        let total = self.duration_s();
+        if d <= 0.0 || total <= 0.0 {
+            return 1.0;
+        }
+        let t = t_s.clamp(0.0, total);
+        let a = self.accel_mps2;
+        let ta = self.accel_time_s();
+        let s = if t < ta {
+            0.5 * a * t * t
+        } else if t <= total - ta {
+            0.5 * a * ta * ta + a * ta * (t - ta)
+        } else {
+            d - 0.5 * a * (total - t) * (total - t)
+        };
+        (s / d).clamp(0.0, 1.0)
+    }
+
+    /// The same move `margin` times slower (speed `/ margin`, acceleration `/ margin^2`).
+    pub fn slowed(self, margin: f64) -> Self {
+        Self {
+            speed_mps: self.speed_mps / margin,
+            accel_mps2: self.accel_mps2 / (margin * margin),
+            ..self
+        }
+    }
 }
 
 /// The model, the transfer system and a bench, coupled. The model is the in-process
@@ -358,9 +421,10 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         let tick = self.platform.tick();
         if cmd.stance != self.last_stance {
             self.delay.reset();
-            self.take_off = (!cmd.stance).then_some(TakeOff {
+            self.take_off = (!cmd.stance).then(|| TakeOff {
                 pose: self.last_target,
                 tick,
+                plan: self.swing_plan(&self.last_target, &target),
             });
             self.last_stance = cmd.stance;
             // The stance's ground where the foot landed (TouchdownAnchor::Actual).
@@ -392,10 +456,15 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
                 target.z_m = target.z_m.max(clear);
             }
             if let Some(t) = self.take_off {
-                let tau =
-                    (tick - t.tick) as f64 * self.platform.bench().base_tick_s() / s.retract_time_s;
+                let elapsed_s = (tick - t.tick) as f64 * self.platform.bench().base_tick_s();
+                let (tau, b) = match t.plan {
+                    None => {
+                        let tau = elapsed_s / s.retract_time_s;
+                        (tau, min_jerk(tau))
+                    }
+                    Some(p) => (elapsed_s / p.duration_s(), p.fraction(elapsed_s)),
+                };
                 if tau < 1.0 {
-                    let b = min_jerk(tau);
                     let (from, to) = (t.pose.to_array(), target.to_array());
                     let mut p = [0.0; 3];
                     for i in 0..3 {
@@ -415,6 +484,32 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         }
         self.last_target = target;
         target
+    }
+
+    /// The planned swing blend (`transfer.swing.plan = "platform_limits"`): the time-optimal
+    /// rest-to-rest move, slowed by the margin, of the leg that travels farthest from the
+    /// take-off pose `from` to the swing pose `to` held clear of the ground (its pitch, the
+    /// contact height at that pitch plus the clearance). `None` for the fixed blend, and for a
+    /// plan shorter than `retract_time_s` (the fixed blend is then within the limits too).
+    fn swing_plan(&self, from: &SagittalPose, to: &SagittalPose) -> Option<RestToRest> {
+        let SwingPlan::PlatformLimits { margin } = self.config.swing.plan else {
+            return None;
+        };
+        let clear = SagittalPose {
+            z_m: self.foot.contact_height_m(to.pitch_rad) + self.config.swing.clearance_m,
+            ..*to
+        };
+        let geometry = self.platform.controller().geometry();
+        let l0 = geometry.leg_lengths_m(&self.mounting.plate_pose(from));
+        let l1 = geometry.leg_lengths_m(&self.mounting.plate_pose(&clear));
+        let distance_m = (0..LEGS).fold(0.0_f64, |m, i| m.max((l1[i] - l0[i]).abs()));
+        let plan = RestToRest {
+            distance_m,
+            speed_mps: geometry.limits.max_speed_mps,
+            accel_mps2: geometry.limits.max_accel_mps2,
+        }
+        .slowed(margin);
+        (plan.duration_s() > self.config.swing.retract_time_s).then_some(plan)
     }
 
     /// The measured foot pose (always) and the force correction for the tracking error
@@ -759,7 +854,57 @@ pub fn park<B: Bench>(
 
 #[cfg(test)]
 mod tests {
-    use super::min_jerk;
+    use super::{min_jerk, RestToRest};
+
+    #[test]
+    fn rest_to_rest_moves() {
+        // Speed limit reached: d = 0.18 m at 0.5 m/s, 10 m/s^2: 0.05 s up, 0.31 s coasting,
+        // 0.05 s down.
+        let m = RestToRest {
+            distance_m: 0.18,
+            speed_mps: 0.5,
+            accel_mps2: 10.0,
+        };
+        assert!((m.duration_s() - 0.41).abs() < 1e-12);
+        assert_eq!(m.fraction(0.0), 0.0);
+        assert!((m.fraction(0.05) - 0.0125 / 0.18).abs() < 1e-12);
+        assert!((m.fraction(0.205) - 0.5).abs() < 1e-12);
+        assert!((m.fraction(0.41) - 1.0).abs() < 1e-12);
+        assert_eq!(m.fraction(1.0), 1.0);
+        // Not reached: 2 sqrt(d / a), the speed peaks at sqrt(d a) < v.
+        let m = RestToRest {
+            distance_m: 0.01,
+            speed_mps: 0.5,
+            accel_mps2: 10.0,
+        };
+        assert!((m.duration_s() - 2.0 * 0.001_f64.sqrt()).abs() < 1e-12);
+        assert!((m.fraction(0.001_f64.sqrt()) - 0.5).abs() < 1e-12);
+        // Slowed by 2: twice the time, the same path.
+        let s = m.slowed(2.0);
+        assert!((s.duration_s() - 2.0 * m.duration_s()).abs() < 1e-12);
+        assert!((s.fraction(0.02) - m.fraction(0.01)).abs() < 1e-12);
+        // The fraction never decreases, and the speed never exceeds the limit.
+        let m = RestToRest {
+            distance_m: 0.18,
+            speed_mps: 0.5,
+            accel_mps2: 10.0,
+        };
+        let dt = 1e-4;
+        let mut last = 0.0;
+        for k in 1..=4200 {
+            let f = m.fraction(k as f64 * dt);
+            assert!(f >= last);
+            assert!((f - last) * 0.18 / dt <= 0.5 + 1e-9);
+            last = f;
+        }
+        // Nothing to move: already there.
+        let z = RestToRest {
+            distance_m: 0.0,
+            ..m
+        };
+        assert_eq!(z.duration_s(), 0.0);
+        assert_eq!(z.fraction(0.0), 1.0);
+    }
 
     #[test]
     fn min_jerk_profile() {

@@ -48,12 +48,12 @@ pub use bench::{
     TICKS_PER_CONTROL_PERIOD,
 };
 pub use config::{
-    ForceCorrection, Rollover, StartConfig, SwingConfig, TouchdownAnchor, TransferConfig,
+    ForceCorrection, Rollover, StartConfig, SwingConfig, SwingPlan, TouchdownAnchor, TransferConfig,
 };
 pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
-pub use hil::{park, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts};
+pub use hil::{park, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, RestToRest};
 pub use model_port::{ModelFault, NumericalModel};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
 pub use supervisor::{

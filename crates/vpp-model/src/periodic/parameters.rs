@@ -17,6 +17,10 @@ const PARAMETERS: &[(&str, Access)] = &[
     ("model.leg.touchdown_angle_deg", |c| {
         &mut c.leg.touchdown_angle_deg
     }),
+    // Counted in whole ticks by the model: a search holds it (`KEY=V`) rather than moves it.
+    ("model.leg.min_swing_time_s", |c| {
+        &mut c.leg.min_swing_time_s
+    }),
     ("model.amputated_leg.upper_stiffness_n_per_m", |c| {
         &mut c.amputated_leg.upper_stiffness_n_per_m
     }),
