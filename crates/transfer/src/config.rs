@@ -48,7 +48,9 @@ pub enum SwingPlan {
     /// The other legs travel less on nearly the same path, so the whole move stays within the
     /// limits the limiter enforces, and the foot arrives at its touch-down pitch as early as
     /// the platform allows instead of lagging a blend it cannot follow. At least
-    /// `retract_time_s`.
+    /// `retract_time_s`. The foot is also kept clear of the ground until the model's minimum
+    /// swing (`model.leg.min_swing_time_s`) has passed: the model takes no touch-down before,
+    /// and a foot lowered to the model's (descending) swing pose would press into the ground.
     PlatformLimits {
         /// Time of the planned blend over the platform's time-optimal move, >= 1.
         margin: f64,

@@ -274,6 +274,8 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     platform: PlatformLoop<B>,
     model: M,
     model_foot_height_m: f64,
+    /// The model's minimum swing in model ticks (`model.leg.min_swing_time_s`).
+    min_swing_ticks: u64,
     mounting: Mounting,
     foot: FootGeometry,
     config: TransferConfig,
@@ -380,6 +382,9 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             platform,
             model,
             model_foot_height_m: model_config.amputated_leg.foot_height_m,
+            min_swing_ticks: (model_config.leg.min_swing_time_s
+                / model_config.integration.time_step_s)
+                .round() as u64,
             mounting,
             foot,
             config: transfer.clone(),
@@ -447,7 +452,13 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             // yet turned the foot to its touch-down pitch (a contact would not land it).
             let pitch_ready = (self.actual_foot.pitch_rad - target.pitch_rad).abs()
                 <= s.touchdown_pitch_tolerance_rad;
-            if !self.touchdown_allowed(&cmd) || !pitch_ready {
+            // With the planned swing also until the model's minimum swing has passed (the model
+            // takes no touch-down before; a foot lowered earlier would press into the ground).
+            let in_min_swing = !s.plan.is_fixed()
+                && self
+                    .take_off
+                    .is_some_and(|t| tick - t.tick < self.min_swing_ticks);
+            if !self.touchdown_allowed(&cmd) || !pitch_ready || in_min_swing {
                 let clear = self
                     .foot
                     .contact_height_m(target.pitch_rad)
