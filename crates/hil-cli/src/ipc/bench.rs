@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use transfer::Peer;
 
+use super::realtime::Pacer;
 use super::wire::{kind, BenchReply, BenchRequest, Header};
 use super::{IpcError, IpcOptions, Link, WaitStrategy};
 
@@ -284,6 +285,57 @@ pub struct IpcBench {
     pub stride: Vec<StrideTimes>,
     /// The real-time clock over repeated strides (none if not asked for).
     pub realtime: Option<RealtimeTotals>,
+    /// The machine's own floor over as long: a paced thread that does no work.
+    pub machine: Option<MachineFloor>,
+}
+
+/// How late a thread that only waits for its 0.2 ms slots wakes, with the bench's real-time
+/// set-up and its way of waiting ([`Pacer`]): what the machine itself (kernel, hypervisor)
+/// costs, below which no run can go.
+#[derive(Debug, Clone, Serialize)]
+pub struct MachineFloor {
+    /// What the real-time set-up got.
+    pub setup: Vec<String>,
+    /// Slots paced.
+    pub ticks: u64,
+    /// Wake-up lateness, µs.
+    pub lateness: Latency,
+    /// Slots woken later than one base tick.
+    pub late_base_ticks: u64,
+    /// Slots woken later than the 1 ms control period.
+    pub late_over_control_period: u64,
+}
+
+/// Paces an idle thread for `seconds` on the bench's slots (see [`MachineFloor`]).
+pub fn machine_floor(seconds: f64) -> MachineFloor {
+    std::thread::spawn(move || {
+        let setup = super::realtime::setup(Peer::Bench, WaitStrategy::Event);
+        let ticks = (seconds / transfer::BASE_TICK_S).round() as u64;
+        let mut pacer = Pacer::new(
+            transfer::BASE_TICK_S,
+            transfer::TICKS_PER_CONTROL_PERIOD,
+            WaitStrategy::Event,
+        );
+        for k in 0..ticks {
+            pacer.wait_slot(k);
+            pacer.step_done();
+        }
+        let t = pacer.timing();
+        let period_us = transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64 * 1e6;
+        MachineFloor {
+            setup,
+            ticks,
+            late_base_ticks: t.missed_ticks,
+            late_over_control_period: t
+                .lateness_us
+                .iter()
+                .filter(|&&l| f64::from(l) > period_us)
+                .count() as u64,
+            lateness: t.lateness,
+        }
+    })
+    .join()
+    .expect("the pacing thread does not panic")
 }
 
 /// The real-time clock's figures over several paced runs (`--wait event`, recording on).
@@ -388,6 +440,32 @@ pub fn bench_ipc(
         .iter()
         .map(|(_, l)| l.p50_us)
         .fold(f64::INFINITY, f64::min);
+    let stride = stride_times(exe, config, strides, repeats)?;
+    let realtime = (realtime_s > 0.0)
+        .then(|| bench_realtime(exe, config, realtime_s))
+        .transpose()?;
+    let machine = (realtime_s > 0.0).then(|| machine_floor(realtime_s));
+    Ok(IpcBench {
+        realtime,
+        machine,
+        round_trips,
+        payload_bytes: std::mem::size_of::<BenchReply>(),
+        iceoryx2,
+        udp,
+        in_process,
+        udp_over_iceoryx2_p50: udp.p50_us / best,
+        stride,
+    })
+}
+
+/// The stride's wall time in one process and in four lockstep processes (each wait strategy
+/// but spin), best of `repeats`.
+fn stride_times(
+    exe: &Path,
+    config: &crate::run_config::RunConfig,
+    strides: u32,
+    repeats: usize,
+) -> Result<Vec<StrideTimes>, IpcBenchError> {
     let mut stride = Vec::new();
     let config_toml = toml::to_string(config).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
     let mut single = f64::INFINITY;
@@ -431,19 +509,7 @@ pub fn bench_ipc(
             speed_ratio: single / multi,
         });
     }
-    let realtime = (realtime_s > 0.0)
-        .then(|| bench_realtime(exe, config, realtime_s))
-        .transpose()?;
-    Ok(IpcBench {
-        realtime,
-        round_trips,
-        payload_bytes: std::mem::size_of::<BenchReply>(),
-        iceoryx2,
-        udp,
-        in_process,
-        udp_over_iceoryx2_p50: udp.p50_us / best,
-        stride,
-    })
+    Ok(stride)
 }
 
 impl IpcBench {
@@ -497,6 +563,18 @@ impl IpcBench {
                 "missed: {} of {} base ticks (bench > 0.2 ms late), {} of {} control ticks \
                  (commands > 1 ms late or dropped; goal 0)\n",
                 r.missed_ticks, r.ticks, r.missed_control_ticks, r.command_latency.samples
+            ));
+        }
+        if let Some(m) = &self.machine {
+            s.push_str(&format!(
+                "the machine alone: an idle thread paced on the same slots ({}), {} slots\n",
+                m.setup.join(", "),
+                m.ticks
+            ));
+            s.push_str(&row("wake-up lateness", &m.lateness));
+            s.push_str(&format!(
+                "woken > 0.2 ms late: {} slots; > 1 ms late: {} (no run can do better)\n",
+                m.late_base_ticks, m.late_over_control_period
             ));
         }
         s

@@ -8,6 +8,7 @@
 //! cut at its last closed chunk; the supervisor then copies what can be read into the
 //! recording's place and adds the fault ([`super::recover::recover`]).
 
+use std::ffi::OsStr;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -140,80 +141,13 @@ pub fn launch(exe: &Path, args: &LaunchArgs) -> Result<Launched, LaunchError> {
 
 fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched, LaunchError> {
     let link = Link::new(&args.ipc, Peer::Supervisor)?;
-    let common = |cmd: &mut Command| {
-        cmd.arg("--config")
-            .arg(config)
-            .arg("--run-id")
-            .arg(&args.ipc.run_id)
-            .arg("--wait")
-            .arg(args.ipc.wait.name())
-            .arg("--peer-timeout-ticks")
-            .arg(args.ipc.peer_timeout_ticks.to_string())
-            .arg("--clock")
-            .arg(args.ipc.clock.name());
-    };
-    let mut procs: Vec<Proc> = Vec::new();
-    let mut spawn =
-        |peer: Peer, sub: &str, extra: &dyn Fn(&mut Command)| -> Result<(), LaunchError> {
-            let mut cmd = Command::new(exe);
-            cmd.arg(sub);
-            common(&mut cmd);
-            extra(&mut cmd);
-            cmd.stdin(Stdio::null())
-                .stdout(
-                    if matches!(peer, Peer::Transfer | Peer::Recorder | Peer::Bench) {
-                        Stdio::piped()
-                    } else {
-                        Stdio::null()
-                    },
-                )
-                .stderr(Stdio::inherit());
-            let child = cmd
-                .spawn()
-                .map_err(|source| LaunchError::Spawn { peer, source })?;
-            procs.push(Proc {
-                peer,
-                child,
-                status: None,
-            });
-            Ok(())
-        };
-    let record = args.out.is_some() || args.csv.is_some() || args.live.is_some();
-    spawn(Peer::Bench, "bench-driver", &|_| {})?;
-    spawn(Peer::Model, "model", &|_| {})?;
-    if record {
-        spawn(Peer::Recorder, "record", &|c| {
-            c.arg("--strides").arg(args.strides.to_string());
-            if let Some(o) = &args.out {
-                c.arg("--out").arg(o);
-            }
-            if let Some(o) = &args.csv {
-                c.arg("--csv").arg(o);
-            }
-            if let Some(a) = &args.live {
-                c.arg("--live").arg(a.to_string());
-                if args.live_wait {
-                    c.arg("--live-wait");
-                }
-            }
-        })?;
-    }
-    spawn(Peer::Transfer, "transfer", &|c| {
-        c.arg("--strides").arg(args.strides.to_string());
-        if !record {
-            c.arg("--no-record");
-        }
-        if let Some(o) = &args.summary_json {
-            c.arg("--summary-json").arg(o);
-        }
-    })?;
+    let mut procs = spawn_all(exe, args, config)?;
     // Read the piped outputs on threads (a full pipe must not stall a child).
     let mut readers = Vec::new();
     for p in procs.iter_mut() {
         if let Some(mut out) = p.child.stdout.take() {
-            let peer = p.peer;
             readers.push((
-                peer,
+                p.peer,
                 std::thread::spawn(move || {
                     let mut s = String::new();
                     let _ = out.read_to_string(&mut s);
@@ -222,80 +156,24 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
             ));
         }
     }
-    let mut fault: Option<(Peer, String)> = None;
-    let mut failed: Option<u8> = None;
-    let mut fault_at: Option<Instant> = None;
-    let mut interrupted = false;
-    loop {
-        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-            if let Ok(Some(s)) = p.child.try_wait() {
-                p.status = Some(s);
-                if !s.success()
-                    && fault.is_none()
-                    && !(p.peer == Peer::Transfer && s.code().is_some())
-                {
-                    // A process that ends with its own error (bad input 2, I/O 1) has printed
-                    // it: the run's status is that process's; a killed one, or one that lost a
-                    // peer (6), is a fault.
-                    if let Some(c @ (1 | 2)) = s.code() {
-                        failed = Some(c as u8);
-                    }
-                    fault = Some((p.peer, describe(&s)));
-                    fault_at = Some(Instant::now());
-                    let _ = link.status(state::FAULT, 0, Some(p.peer));
-                } else if !s.success() {
-                    // A transfer process that failed with its own error: the survivors still
-                    // hear of it (a free-running bench has no other way but its timeout).
-                    let _ = link.status(state::FAULT, 0, Some(p.peer));
-                }
-            }
-        }
-        if procs.iter().all(|p| p.status.is_some()) {
-            break;
-        }
-        if !interrupted && link.interrupted() {
-            // Ctrl-C reaches the whole process group: the transfer process stops the run in
-            // order (its interlock), the others follow its shutdown.
-            interrupted = true;
-        }
-        // Survivors that do not end within the grace time after a fault are killed.
-        if let Some(t) = fault_at {
-            if t.elapsed() > args.ipc.peer_timeout() * 3 + Duration::from_secs(5) {
-                for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-                    let _ = p.child.kill();
-                }
-            }
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    let mut transfer_stdout = String::new();
-    let mut recorder_stdout = String::new();
-    let mut bench_stdout = String::new();
+    let (fault, failed) = supervise(&link, &mut procs, args);
+    let mut outputs = [String::new(), String::new(), String::new()];
     for (peer, h) in readers {
         let s = h.join().unwrap_or_default();
         match peer {
-            Peer::Transfer => transfer_stdout = s,
-            Peer::Recorder => recorder_stdout = s,
-            Peer::Bench => bench_stdout = s,
+            Peer::Transfer => outputs[0] = s,
+            Peer::Recorder => outputs[1] = s,
+            Peer::Bench => outputs[2] = s,
             _ => {}
         }
     }
+    let [transfer_stdout, mut recorder_stdout, bench_stdout] = outputs;
     let transfer_code = procs
         .iter()
         .find(|p| p.peer == Peer::Transfer)
         .and_then(|p| p.status.and_then(|s| s.code()));
-    if fault.as_ref().is_some_and(|(p, _)| *p == Peer::Recorder) {
-        if let (Some(out), Some(rec)) = (&args.out, procs.iter().find(|p| p.peer == Peer::Recorder))
-        {
-            let tmp = crate::record::tmp_path_for(out, rec.child.id());
-            if let Ok(line) = super::recover::recover(
-                &tmp,
-                out,
-                fault.as_ref().map(|(p, w)| (p.name(), w.as_str())),
-            ) {
-                recorder_stdout = line;
-            }
-        }
+    if let Some(line) = recover_recording(args, &procs, fault.as_ref()) {
+        recorder_stdout = line;
     }
     Ok(Launched {
         transfer_stdout,
@@ -305,6 +183,138 @@ fn launch_with(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Launched,
         fault,
         failed,
     })
+}
+
+/// Starts the run's processes: the bench, the model, the recorder (if anything is recorded)
+/// and the transfer process, each with the run's config and coupling options.
+fn spawn_all(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Vec<Proc>, LaunchError> {
+    let mut procs: Vec<Proc> = Vec::new();
+    let mut spawn = |peer: Peer, sub: &str, extra: &[&OsStr]| -> Result<(), LaunchError> {
+        let mut cmd = Command::new(exe);
+        cmd.arg(sub)
+            .arg("--config")
+            .arg(config)
+            .arg("--run-id")
+            .arg(&args.ipc.run_id)
+            .arg("--wait")
+            .arg(args.ipc.wait.name())
+            .arg("--peer-timeout-ticks")
+            .arg(args.ipc.peer_timeout_ticks.to_string())
+            .arg("--clock")
+            .arg(args.ipc.clock.name())
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(match peer {
+                Peer::Transfer | Peer::Recorder | Peer::Bench => Stdio::piped(),
+                _ => Stdio::null(),
+            })
+            .stderr(Stdio::inherit());
+        let child = cmd
+            .spawn()
+            .map_err(|source| LaunchError::Spawn { peer, source })?;
+        procs.push(Proc {
+            peer,
+            child,
+            status: None,
+        });
+        Ok(())
+    };
+    let record = args.out.is_some() || args.csv.is_some() || args.live.is_some();
+    spawn(Peer::Bench, "bench-driver", &[])?;
+    spawn(Peer::Model, "model", &[])?;
+    let strides = args.strides.to_string();
+    if record {
+        let mut extra: Vec<&OsStr> = vec!["--strides".as_ref(), strides.as_ref()];
+        let live = args.live.map(|a| a.to_string());
+        for (flag, value) in [
+            ("--out", args.out.as_ref().map(|o| o.as_os_str())),
+            ("--csv", args.csv.as_ref().map(|o| o.as_os_str())),
+            ("--live", live.as_ref().map(|a| a.as_ref())),
+        ] {
+            if let Some(v) = value {
+                extra.extend([flag.as_ref(), v]);
+            }
+        }
+        if args.live.is_some() && args.live_wait {
+            extra.push("--live-wait".as_ref());
+        }
+        spawn(Peer::Recorder, "record", &extra)?;
+    }
+    let mut extra: Vec<&OsStr> = vec!["--strides".as_ref(), strides.as_ref()];
+    if !record {
+        extra.push("--no-record".as_ref());
+    }
+    if let Some(o) = &args.summary_json {
+        extra.extend(["--summary-json".as_ref(), o.as_os_str()]);
+    }
+    spawn(Peer::Transfer, "transfer", &extra)?;
+    Ok(procs)
+}
+
+/// Watches the processes until all have ended: the first that ends abnormally is the run's
+/// fault (reported to the others on the status service), with its own exit status if it
+/// failed with an error it printed (1 or 2); survivors that do not end within the grace
+/// time after any process ended abnormally (a transfer process that stopped the run for a
+/// lost peer included) are killed. Ctrl-C reaches the whole process group: the transfer
+/// process stops the run in order (its interlock), the others follow its shutdown.
+fn supervise(
+    link: &Link,
+    procs: &mut [Proc],
+    args: &LaunchArgs,
+) -> (Option<(Peer, String)>, Option<u8>) {
+    let mut fault: Option<(Peer, String)> = None;
+    let mut failed: Option<u8> = None;
+    let mut fault_at: Option<Instant> = None;
+    loop {
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            let Ok(Some(s)) = p.child.try_wait() else {
+                continue;
+            };
+            p.status = Some(s);
+            if s.success() {
+                continue;
+            }
+            // A transfer process that failed with its own error has printed it and is not
+            // a fault of the run, but the survivors still hear of it (a free-running bench
+            // has no other way but its timeout).
+            let _ = link.status(state::FAULT, 0, Some(p.peer));
+            fault_at.get_or_insert_with(Instant::now);
+            if fault.is_none() && !(p.peer == Peer::Transfer && s.code().is_some()) {
+                // A process that ends with its own error (bad input 2, I/O 1) has printed
+                // it: the run's status is that process's; a killed one, or one that lost a
+                // peer (6), is a fault.
+                if let Some(c @ (1 | 2)) = s.code() {
+                    failed = Some(c as u8);
+                }
+                fault = Some((p.peer, describe(&s)));
+            }
+        }
+        if procs.iter().all(|p| p.status.is_some()) {
+            return (fault, failed);
+        }
+        if fault_at
+            .is_some_and(|t| t.elapsed() > args.ipc.peer_timeout() * 3 + Duration::from_secs(5))
+        {
+            for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+                let _ = p.child.kill();
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// A dead recorder's cut file, recovered into place (the line to print), if the recorder
+/// was the run's fault.
+fn recover_recording(
+    args: &LaunchArgs,
+    procs: &[Proc],
+    fault: Option<&(Peer, String)>,
+) -> Option<String> {
+    let (lost, why) = fault.filter(|(p, _)| *p == Peer::Recorder)?;
+    let out = args.out.as_ref()?;
+    let rec = procs.iter().find(|p| p.peer == Peer::Recorder)?;
+    let tmp = crate::record::tmp_path_for(out, rec.child.id());
+    super::recover::recover(&tmp, out, Some((lost.name(), why.as_str()))).ok()
 }
 
 /// The bench process's timing line (`timing: {json}`), with the real-time clock.

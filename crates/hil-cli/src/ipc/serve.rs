@@ -462,134 +462,33 @@ pub fn serve_recorder(
 ) -> Result<(Ended, String), ServeError> {
     let mut link = Link::new(options, Peer::Recorder)?;
     realtime_start(options, Peer::Recorder);
-    let ticks = link.inbox::<TickRecord>(topic::RECORD_TICK, 256)?;
-    let acks = link.outbox::<Status>(topic::RECORD_ACK)?;
-    let end = link.slice_inbox(topic::RUN_END)?;
-    let mut recorder = crate::record::start_for_run(
-        config,
-        args.strides,
-        args.out.clone(),
-        args.live,
-        args.live_wait,
-        options.clock == Clock::Realtime,
-        Overflow::Wait,
-    )?;
-    let mut csv = match &args.csv {
-        Some(path) => {
-            let mut f =
-                crate::output::AtomicFile::create(path).map_err(|source| ServeError::Csv {
-                    path: path.clone(),
-                    source,
-                })?;
-            crate::trace::write_hil_header(f.writer()).map_err(|source| ServeError::Csv {
-                path: path.clone(),
-                source,
-            })?;
-            Some((f, path.clone()))
-        }
-        None => None,
+    let timed = options.clock == Clock::Realtime;
+    let ports = RecorderPorts {
+        ticks: link.inbox::<TickRecord>(topic::RECORD_TICK, 256)?,
+        acks: link.outbox::<Status>(topic::RECORD_ACK)?,
+        end: link.slice_inbox(topic::RUN_END)?,
     };
-    let mut last_tick = 0;
-    let mut received = 0u64;
-    let mut lost_ticks = 0u64;
-    let mut csv_error = None;
-    let outcome: Result<RunEnd, IpcError> = loop {
-        let got = link.wait_poll(&ticks, Peer::Transfer, &[], || {
-            if let Some(t) = ticks.try_receive()? {
-                return Ok(Some(Ok(t)));
-            }
-            Ok(end.try_receive()?.map(Err))
-        });
-        match got {
-            Ok(Ok(t)) if t.header.kind == kind::HELLO => {
-                link.check_layout(Peer::Transfer, &t.header)?;
-                acks.send(Status {
-                    header: Header::new(kind::HELLO, t.header.seq),
-                    ..Default::default()
-                })?;
-            }
-            Ok(Ok(t)) => {
-                // A gap in the sequence: ticks the subscriber's buffer overwrote (only with
-                // the real-time clock, where the loop does not wait for the recorder).
-                lost_ticks += t.header.seq.saturating_sub(received + 1);
-                received = t.header.seq;
-                last_tick = t.sample.tick;
-                let timing = (options.clock == Clock::Realtime).then_some(t.timing);
-                t.with_tick(|h| {
-                    if let Some(r) = recorder.as_mut() {
-                        r.hil_tick_timed(h, timing);
-                    }
-                    if let (Some((f, _)), None) = (csv.as_mut(), csv_error.as_ref()) {
-                        if let Err(e) = crate::trace::write_hil_row(f.writer(), h) {
-                            csv_error = Some(e);
-                        }
-                    }
-                });
-                acks.send(Status {
-                    header: Header::new(0, t.header.seq),
-                    tick: t.header.seq,
-                    ..Default::default()
-                })?;
-            }
-            Ok(Err(bytes)) => match serde_json::from_slice::<RunEnd>(&bytes) {
-                Ok(e) => break Ok(e),
-                Err(e) => {
-                    break Err(IpcError::PeerLost {
-                        peer: Peer::Transfer,
-                        why: format!("its end message does not parse: {e}"),
-                    })
-                }
-            },
-            Err(e) => break Err(e),
-        }
+    let mut w = RecordWriter {
+        recorder: crate::record::start_for_run(
+            config,
+            args.strides,
+            args.out.clone(),
+            args.live,
+            args.live_wait,
+            timed,
+            Overflow::Wait,
+        )?,
+        csv: open_csv(args.csv.as_ref())?,
+        csv_error: None,
+        timed,
+        last_tick: 0,
+        received: 0,
+        lost_ticks: 0,
     };
-    let (supervisor, summary, ended) = match outcome {
-        Ok(e) => (e.supervisor.decode(), e.summary, Ended::Done),
-        Err(e) => {
-            let ended = lost_of(e, last_tick)?;
-            let Ended::Safe {
-                lost, why, tick, ..
-            } = &ended
-            else {
-                unreachable!("lost_of gives Safe")
-            };
-            let s = SupervisorState::Stopping {
-                reason: Some(StopReason::PeerLost { process: *lost }),
-                tick: *tick,
-            };
-            let summary = serde_json::json!({
-                "fault": fault_json(*lost, why, *tick, received - lost_ticks),
-            });
-            (s, summary, ended)
-        }
-    };
-    let mut summary = summary;
-    if let Ended::Safe {
-        lost, why, tick, ..
-    } = &ended
-    {
-        summary["fault"] = fault_json(*lost, why, *tick, received - lost_ticks);
-    }
-    let mut line = String::new();
-    if let Some(r) = recorder {
-        let path = r.path().map(std::path::Path::to_path_buf);
-        let url = r.live().map(|l| l.url());
-        let stats = r.finish(Some(&supervisor), &summary)?;
-        line = stats.closing_text(path.as_deref(), url.as_deref());
-    }
-    if lost_ticks > 0 {
-        line.push_str(&format!(
-            "WARNING: the recorder fell behind and lost {lost_ticks} of {received} ticks (with \
-             the real-time clock the loop does not wait for it)\n"
-        ));
-    }
-    if let Some((f, path)) = csv {
-        if let Some(source) = csv_error {
-            return Err(ServeError::Csv { path, source });
-        }
-        f.commit()
-            .map_err(|source| ServeError::Csv { path, source })?;
-    }
+    let outcome = w.receive(&mut link, &ports);
+    let (supervisor, summary, ended) = w.outcome(outcome)?;
+    let last_tick = w.last_tick;
+    let line = w.finish(&supervisor, &summary)?;
     let code = if ended == Ended::Done {
         state::DONE
     } else {
@@ -597,6 +496,161 @@ pub fn serve_recorder(
     };
     link.status(code, last_tick, None)?;
     Ok((ended, line))
+}
+
+/// The recorder process's services.
+struct RecorderPorts {
+    ticks: super::Inbox<TickRecord>,
+    acks: super::Outbox<Status>,
+    end: super::SliceInbox,
+}
+
+/// The CSV trace at `path` (its header written), if one is asked for.
+fn open_csv(
+    path: Option<&PathBuf>,
+) -> Result<Option<(crate::output::AtomicFile, PathBuf)>, ServeError> {
+    let Some(path) = path else {
+        return Ok(None);
+    };
+    let csv_error = |source| ServeError::Csv {
+        path: path.clone(),
+        source,
+    };
+    let mut f = crate::output::AtomicFile::create(path).map_err(csv_error)?;
+    crate::trace::write_hil_header(f.writer()).map_err(csv_error)?;
+    Ok(Some((f, path.clone())))
+}
+
+/// What the recorder process writes to, and its counts.
+struct RecordWriter {
+    recorder: Option<crate::record::Recorder>,
+    csv: Option<(crate::output::AtomicFile, PathBuf)>,
+    /// The first CSV write error (the file is then not committed).
+    csv_error: Option<std::io::Error>,
+    /// The run is paced by the real-time clock: each tick's timing is recorded.
+    timed: bool,
+    /// The model tick of the last record.
+    last_tick: u64,
+    /// The sequence number of the last record.
+    received: u64,
+    /// Records lost in gaps of the sequence.
+    lost_ticks: u64,
+}
+
+impl RecordWriter {
+    /// Receives, writes and acknowledges the ticks until the run's end message (or the loss
+    /// of the transfer process).
+    fn receive(&mut self, link: &mut Link, ports: &RecorderPorts) -> Result<RunEnd, IpcError> {
+        loop {
+            let got = link.wait_poll(&ports.ticks, Peer::Transfer, &[], || {
+                if let Some(t) = ports.ticks.try_receive()? {
+                    return Ok(Some(Ok(t)));
+                }
+                Ok(ports.end.try_receive()?.map(Err))
+            })?;
+            match got {
+                Ok(t) if t.header.kind == kind::HELLO => {
+                    link.check_layout(Peer::Transfer, &t.header)?;
+                    ports.acks.send(Status {
+                        header: Header::new(kind::HELLO, t.header.seq),
+                        ..Default::default()
+                    })?;
+                }
+                Ok(t) => {
+                    self.write(&t);
+                    ports.acks.send(Status {
+                        header: Header::new(0, t.header.seq),
+                        tick: t.header.seq,
+                        ..Default::default()
+                    })?;
+                }
+                Err(bytes) => {
+                    return serde_json::from_slice::<RunEnd>(&bytes).map_err(|e| {
+                        IpcError::PeerLost {
+                            peer: Peer::Transfer,
+                            why: format!("its end message does not parse: {e}"),
+                        }
+                    })
+                }
+            }
+        }
+    }
+
+    /// Writes one tick to the file, the live view and the CSV trace.
+    fn write(&mut self, t: &TickRecord) {
+        // A gap in the sequence: ticks the subscriber's buffer overwrote (only with the
+        // real-time clock, where the loop does not wait for the recorder).
+        self.lost_ticks += t.header.seq.saturating_sub(self.received + 1);
+        self.received = t.header.seq;
+        self.last_tick = t.sample.tick;
+        let timing = self.timed.then_some(t.timing);
+        t.with_tick(|h| {
+            if let Some(r) = self.recorder.as_mut() {
+                r.hil_tick_timed(h, timing);
+            }
+            if let (Some((f, _)), None) = (self.csv.as_mut(), self.csv_error.as_ref()) {
+                if let Err(e) = crate::trace::write_hil_row(f.writer(), h) {
+                    self.csv_error = Some(e);
+                }
+            }
+        });
+    }
+
+    /// The supervisor's end state, the summary and how the process ended: the transfer
+    /// process's, or, if it was lost, a stopping supervisor and the fault record.
+    fn outcome(
+        &self,
+        received: Result<RunEnd, IpcError>,
+    ) -> Result<(SupervisorState, serde_json::Value, Ended), ServeError> {
+        let recorded = self.received - self.lost_ticks;
+        let e = match received {
+            Ok(e) => return Ok((e.supervisor.decode(), e.summary, Ended::Done)),
+            Err(e) => e,
+        };
+        let ended = lost_of(e, self.last_tick)?;
+        let Ended::Safe {
+            lost, why, tick, ..
+        } = &ended
+        else {
+            unreachable!("lost_of gives Safe")
+        };
+        let s = SupervisorState::Stopping {
+            reason: Some(StopReason::PeerLost { process: *lost }),
+            tick: *tick,
+        };
+        let summary = serde_json::json!({ "fault": fault_json(*lost, why, *tick, recorded) });
+        Ok((s, summary, ended))
+    }
+
+    /// Closes the recording and commits the CSV trace; the line to print.
+    fn finish(
+        self,
+        supervisor: &SupervisorState,
+        summary: &serde_json::Value,
+    ) -> Result<String, ServeError> {
+        let mut line = String::new();
+        if let Some(r) = self.recorder {
+            let path = r.path().map(std::path::Path::to_path_buf);
+            let url = r.live().map(|l| l.url());
+            let stats = r.finish(Some(supervisor), summary)?;
+            line = stats.closing_text(path.as_deref(), url.as_deref());
+        }
+        if self.lost_ticks > 0 {
+            line.push_str(&format!(
+                "WARNING: the recorder fell behind and lost {} of {} ticks (with the real-time \
+                 clock the loop does not wait for it)\n",
+                self.lost_ticks, self.received
+            ));
+        }
+        if let Some((f, path)) = self.csv {
+            if let Some(source) = self.csv_error {
+                return Err(ServeError::Csv { path, source });
+            }
+            f.commit()
+                .map_err(|source| ServeError::Csv { path, source })?;
+        }
+        Ok(line)
+    }
 }
 
 /// The fault record of a recording: which process was lost, when, why.
@@ -630,8 +684,6 @@ pub fn run_transfer(
 ) -> Result<TransferEnd, ServeError> {
     let link = Rc::new(RefCell::new(Link::new(options, Peer::Transfer)?));
     let realtime = realtime_start(options, Peer::Transfer);
-    let ticks = link.borrow().outbox::<TickRecord>(topic::RECORD_TICK)?;
-    let acks = link.borrow().inbox::<Status>(topic::RECORD_ACK, 256)?;
     let end = link.borrow().slice_outbox(topic::RUN_END)?;
     let m = &config.model;
     let body_weight_n = m.body.mass_kg * m.body.gravity_mps2;
@@ -642,33 +694,21 @@ pub fn run_transfer(
         realtime,
     )?;
     let timing = bench.timing();
-    if record {
-        let hello = link.borrow().hello(
-            &ticks,
-            TickRecord::hello(
-                0,
-                &transfer::Supervisor::new(&config.transfer.safety, body_weight_n),
-            ),
-            &acks,
-            Peer::Recorder,
-            |a| a.header.kind == kind::HELLO,
-        )?;
-        link.borrow().check_layout(Peer::Recorder, &hello.header)?;
-    }
+    let mut feed = match record {
+        true => Some(RecordFeed::connect(
+            &link,
+            config,
+            body_weight_n,
+            !realtime,
+        )?),
+        false => None,
+    };
     // The mounting is the bench config's (a virtual bench built here only to read it).
     let local = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
     let mounting = virtual_bench_mounting(&local, config);
     drop(local);
-    let mut feed = record.then(|| RecordFeed {
-        ticks,
-        acks,
-        sent: 0,
-        acked: 0,
-        wait: !realtime,
-        lost: None,
-    });
     let lost = Cell::new(None);
-    let mut asked = 0u64;
+    let mut interlock = Interlock { asked: 0 };
     let report = {
         // The loop borrows the proxies; they are shut down through them afterwards.
         let hil = HilLoop::with_model(
@@ -681,58 +721,109 @@ pub fn run_transfer(
             foot_geometry(&config.foot),
         )
         .map_err(RunError::from)?;
-        run_hil_on(
-            config,
-            hil,
-            stop,
-            false,
-            |t| {
-                if let Some(f) = feed.as_mut() {
-                    f.send(&link, t, timing.get());
-                    lost.set(f.lost.as_ref().map(|(p, _)| *p));
-                }
-            },
-            |_tick| {
-                if let Some(p) = lost.get() {
-                    return Some(StopReason::PeerLost { process: p });
-                }
-                asked += 1;
-                if asked % 5 == 0 {
-                    let mut l = link.borrow_mut();
-                    if let Ok(Some(p)) = l.poll_status(|_| {}) {
-                        return Some(StopReason::PeerLost { process: p });
-                    }
-                    if asked % 50 == 0 && l.interrupted() {
-                        return Some(StopReason::Interrupted);
-                    }
-                }
-                None
-            },
-        )?
+        let sink = |t: &transfer::HilTick| {
+            if let Some(f) = feed.as_mut() {
+                f.send(&link, t, timing.get());
+                lost.set(f.lost.as_ref().map(|(p, _)| *p));
+            }
+        };
+        run_hil_on(config, hil, stop, false, sink, |_| {
+            interlock.check(&link, lost.get())
+        })?
         .0
     };
     let recorder_lost = feed.as_ref().and_then(|f| f.lost.clone());
-    let mut lost_peer = recorder_lost.clone();
-    if lost_peer.is_none() {
-        if let Some(IpcError::PeerLost { peer, why }) = model.lost().or(bench.lost()) {
-            lost_peer = Some((*peer, why.clone()));
-        }
+    let lost_peer = recorder_lost
+        .clone()
+        .or_else(|| lost_proxy(&model, &bench, &report.hil.supervisor));
+    let summary = fault_summary(&report, lost_peer.as_ref());
+    if record && recorder_lost.is_none() {
+        end_recording(&link, &end, &report.hil.supervisor, &summary)?;
     }
-    if lost_peer.is_none() {
-        if let SupervisorState::Safe {
+    bench.shutdown();
+    model.shutdown();
+    let code = match lost_peer {
+        Some(_) => state::SAFE,
+        None => state::DONE,
+    };
+    let lost_process = lost_peer.as_ref().map(|(p, _)| *p);
+    let tick = report.sim.outcome.ticks;
+    link.borrow().status(code, tick, lost_process)?;
+    Ok(TransferEnd {
+        report,
+        lost: lost_peer,
+        summary,
+    })
+}
+
+/// Sends the run's end to the recorder and waits for it to close its file.
+fn end_recording(
+    link: &Rc<RefCell<Link>>,
+    end: &super::SliceOutbox,
+    supervisor: &SupervisorState,
+    summary: &serde_json::Value,
+) -> Result<(), IpcError> {
+    let msg = RunEnd {
+        supervisor: WireSupervisor::encode(supervisor),
+        summary: summary.clone(),
+    };
+    let bytes = serde_json::to_vec(&msg).expect("the end message serialises");
+    end.send(&bytes)?;
+    let _ = wait_state(link, Peer::Recorder, &[state::DONE, state::SAFE]);
+    Ok(())
+}
+
+/// The transfer process's interlock, asked once per base tick: a peer lost while feeding the
+/// recorder at once; every 5 ticks the supervisor's fault reports; every 50, Ctrl-C.
+struct Interlock {
+    asked: u64,
+}
+
+impl Interlock {
+    fn check(&mut self, link: &RefCell<Link>, lost: Option<Peer>) -> Option<StopReason> {
+        if let Some(p) = lost {
+            return Some(StopReason::PeerLost { process: p });
+        }
+        self.asked += 1;
+        if self.asked % 5 == 0 {
+            let mut l = link.borrow_mut();
+            if let Ok(Some(p)) = l.poll_status(|_| {}) {
+                return Some(StopReason::PeerLost { process: p });
+            }
+            if self.asked % 50 == 0 && l.interrupted() {
+                return Some(StopReason::Interrupted);
+            }
+        }
+        None
+    }
+}
+
+/// The peer a proxy lost (model first), or the one the supervisor's stop names.
+fn lost_proxy(
+    model: &RemoteModel,
+    bench: &RemoteBench,
+    supervisor: &SupervisorState,
+) -> Option<(Peer, String)> {
+    if let Some(IpcError::PeerLost { peer, why }) = model.lost().or(bench.lost()) {
+        return Some((*peer, why.clone()));
+    }
+    match supervisor {
+        SupervisorState::Safe {
             reason: Some(StopReason::PeerLost { process }),
             ..
         }
         | SupervisorState::ParkFailed {
             reason: Some(StopReason::PeerLost { process }),
             ..
-        } = report.hil.supervisor
-        {
-            lost_peer = Some((process, "the supervisor reported it lost".into()));
-        }
+        } => Some((*process, "the supervisor reported it lost".into())),
+        _ => None,
     }
+}
+
+/// The run's summary JSON, with the `fault` record if a peer was `lost`.
+fn fault_summary(report: &RunReport, lost: Option<&(Peer, String)>) -> serde_json::Value {
     let mut summary = report.summary_json();
-    if let Some((p, why)) = &lost_peer {
+    if let Some((p, why)) = lost {
         let stop_tick = match report.hil.supervisor {
             SupervisorState::Safe { tick, .. } | SupervisorState::ParkFailed { tick, .. } => tick,
             _ => 0,
@@ -744,33 +835,7 @@ pub fn run_transfer(
             "bench_stop_tick": stop_tick,
         });
     }
-    if record && recorder_lost.is_none() {
-        let msg = RunEnd {
-            supervisor: WireSupervisor::encode(&report.hil.supervisor),
-            summary: summary.clone(),
-        };
-        let bytes = serde_json::to_vec(&msg).expect("the end message serialises");
-        end.send(&bytes)?;
-        // Wait for the recorder to close its file.
-        let _ = wait_state(&link, Peer::Recorder, &[state::DONE, state::SAFE]);
-    }
-    bench.shutdown();
-    model.shutdown();
-    let tick = report.sim.outcome.ticks;
-    link.borrow().status(
-        if lost_peer.is_some() {
-            state::SAFE
-        } else {
-            state::DONE
-        },
-        tick,
-        lost_peer.as_ref().map(|(p, _)| *p),
-    )?;
-    Ok(TransferEnd {
-        report,
-        lost: lost_peer,
-        summary,
-    })
+    summary
 }
 
 /// The transfer process's side of the recording: each tick's record to the recorder, and in
@@ -790,6 +855,36 @@ struct RecordFeed {
 }
 
 impl RecordFeed {
+    /// Connects to the recorder process (hello, layout check); `wait`: in lockstep, for
+    /// its acknowledgements.
+    fn connect(
+        link: &RefCell<Link>,
+        config: &RunConfig,
+        body_weight_n: f64,
+        wait: bool,
+    ) -> Result<Self, ServeError> {
+        let l = link.borrow();
+        let ticks = l.outbox::<TickRecord>(topic::RECORD_TICK)?;
+        let acks = l.inbox::<Status>(topic::RECORD_ACK, 256)?;
+        let supervisor = transfer::Supervisor::new(&config.transfer.safety, body_weight_n);
+        let hello = l.hello(
+            &ticks,
+            TickRecord::hello(0, &supervisor),
+            &acks,
+            Peer::Recorder,
+            |a| a.header.kind == kind::HELLO,
+        )?;
+        l.check_layout(Peer::Recorder, &hello.header)?;
+        Ok(Self {
+            ticks,
+            acks,
+            sent: 0,
+            acked: 0,
+            wait,
+            lost: None,
+        })
+    }
+
     fn send(&mut self, link: &RefCell<Link>, t: &transfer::HilTick, timing: TickTiming) {
         if self.lost.is_some() {
             return;
