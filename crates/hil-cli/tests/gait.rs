@@ -1,12 +1,11 @@
 //! `hil-cli gait find`: the config it writes (what `sim` and `run` take), its comments, the
 //! exit status when there is no fixed point.
 
+mod common;
+
 use hil_cli::config::HilConfig;
-use hil_cli::sim::simulate_with;
 use std::process::Command;
-use vpp_model::periodic::{start_of, SectionDetector};
-use vpp_model::sim::StopRule;
-use vpp_model::{ModelKind, StabiliserConfig};
+use vpp_model::StabiliserConfig;
 
 fn hil_cli() -> Command {
     // Runs record to runs/ under the working directory: keep that out of the source tree.
@@ -87,23 +86,8 @@ fn gait_find_writes_a_config_sim_and_run_take() {
         config.model.stabiliser,
         StabiliserConfig::FootPlacement { .. }
     ));
-    let fixed = start_of(&config.model);
-    let mut detector = SectionDetector::default();
-    let mut states = Vec::new();
-    let report = simulate_with(
-        &config,
-        ModelKind::Amputee,
-        StopRule::Strides(50),
-        None,
-        |s, _| states.extend(detector.update(s)),
-    )
-    .unwrap();
-    assert!(!report.outcome.fell);
+    let (report, d50) = common::walk_from_the_section(&config, 50);
     assert_eq!(report.per_stride.len(), 50);
-    assert_eq!(states.len(), 50);
-    let d50 = (0..5)
-        .map(|i| (states[49][i] - fixed[i]).abs())
-        .fold(0.0, f64::max);
     eprintln!("50th stride's section state {d50:.2e} from the fixed point");
     assert!(d50 < 1e-6);
     // The per-stride metrics repeat (it is periodic).

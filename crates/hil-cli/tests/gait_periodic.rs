@@ -2,6 +2,8 @@
 //! twin) and its HiL on the default platform (`configs/run-gait-periodic.toml`): what it is and
 //! why the bench does not walk it beyond its first stride (README, "The HiL beyond one stride").
 
+mod common;
+
 use std::path::Path;
 
 use hil_cli::config::HilConfig;
@@ -9,7 +11,6 @@ use hil_cli::run::run_hil;
 use hil_cli::run_config::RunConfig;
 use hil_cli::sim::simulate_with;
 use transfer::{RestToRest, StopReason, SupervisorState};
-use vpp_model::periodic::{start_of, SectionDetector};
 use vpp_model::sim::StopRule;
 use vpp_model::{EventKind, Leg, ModelKind};
 
@@ -39,22 +40,7 @@ fn right_swings(events: &[vpp_model::GaitEvent]) -> Vec<(u64, u64)> {
 #[test]
 fn shipped_periodic_gait_is_a_stable_cycle_of_the_twin() {
     let config = HilConfig::load(Some(&configs().join("gait-periodic.toml"))).unwrap();
-    let fixed = start_of(&config.model);
-    let mut detector = SectionDetector::default();
-    let mut states = Vec::new();
-    let report = simulate_with(
-        &config,
-        ModelKind::Amputee,
-        StopRule::Strides(50),
-        None,
-        |s, _| states.extend(detector.update(s)),
-    )
-    .unwrap();
-    assert!(!report.outcome.fell);
-    assert_eq!(states.len(), 50);
-    let d50 = (0..5)
-        .map(|i| (states[49][i] - fixed[i]).abs())
-        .fold(0.0, f64::max);
+    let (report, d50) = common::walk_from_the_section(&config, 50);
     eprintln!("50th stride's section state {d50:.2e} from the fixed point");
     assert!(d50 < 1e-6);
     let m = report.per_stride[49].as_ref().unwrap();

@@ -158,6 +158,35 @@ fn tmp_size(out: &Path) -> u64 {
         .unwrap_or(0)
 }
 
+/// Starts `hil-cli run` recording to `out` (with `extra` flags) and returns once it is
+/// mid-stride: the recording has passed about 0.9 MB of the stride's 3.3 MB.
+fn spawn_to_mid_stride(out: &Path, json: &Path, extra: &[&str]) -> Child {
+    let mut child = Command::new(BIN)
+        .arg("run")
+        .arg("--out")
+        .arg(out)
+        .arg("--summary-json")
+        .arg(json)
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while tmp_size(out) < 900_000 {
+        if let Some(s) = child.try_wait().unwrap() {
+            let o = child.wait_with_output().unwrap();
+            panic!(
+                "the run ended ({s}) before mid-stride: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no recording");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child
+}
+
 fn wait_output(mut child: Child, limit: Duration) -> Output {
     let start = Instant::now();
     while child.try_wait().unwrap().is_none() {
@@ -181,32 +210,7 @@ fn a_killed_process_brings_the_others_to_their_safe_state_and_the_recording_is_k
     ] {
         let out = dir.path().join(format!("kill-{sub}.mcap"));
         let json = dir.path().join(format!("kill-{sub}.json"));
-        let mut child = Command::new(BIN)
-            .arg("run")
-            .arg("--out")
-            .arg(&out)
-            .arg("--summary-json")
-            .arg(&json)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        // Mid-stride: the recording has passed about 0.9 MB of the stride's 3.3 MB.
-        let start = Instant::now();
-        while tmp_size(&out) < 900_000 {
-            if let Some(s) = child.try_wait().unwrap() {
-                let o = child.wait_with_output().unwrap();
-                panic!(
-                    "{sub}: the run ended ({s}) before the kill: {}",
-                    String::from_utf8_lossy(&o.stderr)
-                );
-            }
-            assert!(
-                start.elapsed() < Duration::from_secs(120),
-                "{sub}: no recording"
-            );
-            std::thread::sleep(Duration::from_millis(2));
-        }
+        let child = spawn_to_mid_stride(&out, &json, &[]);
         let pid = child_pid(child.id(), sub).unwrap_or_else(|| panic!("no {sub} process"));
         let killed = Command::new("kill")
             .arg("-KILL")
@@ -386,21 +390,7 @@ fn a_process_that_stops_answering_is_lost_after_the_peer_timeout_in_control_tick
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped.mcap");
     let json = dir.path().join("stopped.json");
-    let mut child = Command::new(BIN)
-        .args(["run", "--peer-timeout-ticks", "300", "--out"])
-        .arg(&out)
-        .arg("--summary-json")
-        .arg(&json)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while tmp_size(&out) < 900_000 {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
-        assert!(start.elapsed() < Duration::from_secs(120), "no recording");
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    let child = spawn_to_mid_stride(&out, &json, &["--peer-timeout-ticks", "300"]);
     // SIGSTOP: the model process is alive (its node too) but sends nothing, not even its
     // heartbeat: only the timeout can tell.
     let pid = child_pid(child.id(), "model").expect("no model process");
