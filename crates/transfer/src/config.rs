@@ -296,6 +296,12 @@ impl TransferConfig {
             s.clearance_m,
             R::closed(0.0, 0.1, "m"),
         )?;
+        // Wider than the foot's whole pitch range in a swing would accept any landing.
+        check(
+            "transfer.swing.touchdown_pitch_tolerance_rad",
+            s.touchdown_pitch_tolerance_rad,
+            R::closed(0.0, 0.5, "rad"),
+        )?;
         if let SwingPlan::PlatformLimits { margin } = s.plan {
             check(
                 "transfer.swing.plan.margin",
@@ -396,6 +402,16 @@ mod tests {
             e.contains("transfer.max_anchor_offset_m") && e.contains("[0, 0.1]"),
             "{e}"
         );
+        for bad in [-0.01, 0.6, f64::NAN] {
+            let mut c = TransferConfig::default();
+            c.swing.touchdown_pitch_tolerance_rad = bad;
+            let e = c.validate().unwrap_err().to_string();
+            assert!(
+                e.contains("transfer.swing.touchdown_pitch_tolerance_rad")
+                    && e.contains("[0, 0.5]"),
+                "{e}"
+            );
+        }
         // The swing plan's margin: one range check, the key named.
         for bad in [0.5, 6.0, f64::NAN] {
             let mut c = TransferConfig::default();
