@@ -92,8 +92,10 @@ pub struct FootResult {
     /// Per metric (in [`METRICS`] order): its statistics over the strides after the first two,
     /// None if there are none.
     pub stats: Vec<(&'static str, Option<Stat>)>,
-    /// Why the run could not happen, if it could not.
+    /// Why the run could not happen (or its recording failed), if it could not.
     pub error: Option<String>,
+    /// The run's recording, with `record_dir`.
+    pub recording: Option<std::path::PathBuf>,
 }
 
 /// Two feet whose means of a metric differ by more than [`SIGMAS`] pooled standard deviations.
@@ -144,12 +146,14 @@ fn stats_of(report: &RunReport) -> Vec<(&'static str, Option<Stat>)> {
 }
 
 /// Runs the HiL of `config` with each of `feet` for `strides` gait cycles, on at most
-/// `threads` threads, and compares the feet.
+/// `threads` threads, and compares the feet; with `record_dir`, each foot's run is recorded
+/// there as `<foot>.mcap` (`hil-cli report` draws several recordings on the same axes).
 pub fn compare(
     config: &RunConfig,
     feet: &[FootConfig],
     strides: u32,
     threads: usize,
+    record_dir: Option<&std::path::Path>,
     progress: impl Fn(&str) + Sync,
 ) -> Comparison {
     let threads = threads.clamp(1, feet.len().max(1));
@@ -166,26 +170,7 @@ pub fn compare(
                 let mut c = config.clone();
                 c.foot = foot.clone();
                 progress(&format!("  {}: started", foot.name));
-                let r: Result<RunReport, RunError> =
-                    run_hil(&c, StopRule::Strides(strides), |_| {});
-                let result = match r {
-                    Ok(report) => FootResult {
-                        foot: foot.name.clone(),
-                        strides: report.sim.outcome.gait_cycles.len(),
-                        end: end_text(&report.hil.supervisor, report.sim.outcome.completed),
-                        safety_stop: report.safety_stop(),
-                        stats: stats_of(&report),
-                        error: None,
-                    },
-                    Err(e) => FootResult {
-                        foot: foot.name.clone(),
-                        strides: 0,
-                        end: "did not run".into(),
-                        safety_stop: false,
-                        stats: METRICS.iter().map(|(n, _)| (*n, None)).collect(),
-                        error: Some(e.to_string()),
-                    },
-                };
+                let result = run_foot(&c, strides, record_dir);
                 progress(&format!(
                     "  {}: {} stride(s), {}",
                     result.foot, result.strides, result.end
@@ -208,6 +193,65 @@ pub fn compare(
         feet,
         differences,
     }
+}
+
+/// One foot's HiL run of `config` (its foot set) for `strides` gait cycles, recorded into
+/// `record_dir` if given.
+fn run_foot(config: &RunConfig, strides: u32, record_dir: Option<&std::path::Path>) -> FootResult {
+    let foot = config.foot.name.clone();
+    let failed = |end: &str, error: String| FootResult {
+        foot: foot.clone(),
+        strides: 0,
+        end: end.into(),
+        safety_stop: false,
+        stats: METRICS.iter().map(|(n, _)| (*n, None)).collect(),
+        error: Some(error),
+        recording: None,
+    };
+    let path = record_dir.map(|d| d.join(format!("{}.mcap", file_stem(&foot))));
+    let mut recorder = match crate::record::start_for_run(
+        config,
+        strides,
+        path.clone(),
+        None,
+        false,
+        false,
+        crate::record::Overflow::Wait,
+    ) {
+        Ok(r) => r,
+        Err(e) => return failed("not recorded", e.to_string()),
+    };
+    let r: Result<RunReport, RunError> = run_hil(config, StopRule::Strides(strides), |t| {
+        if let Some(rec) = recorder.as_mut() {
+            rec.hil_tick(t);
+        }
+    });
+    let report = match r {
+        Ok(report) => report,
+        Err(e) => return failed("did not run", e.to_string()),
+    };
+    let closed = recorder
+        .map(|rec| rec.finish(Some(&report.hil.supervisor), &report.summary_json()))
+        .transpose();
+    FootResult {
+        foot: foot.clone(),
+        strides: report.sim.outcome.gait_cycles.len(),
+        end: end_text(&report.hil.supervisor, report.sim.outcome.completed),
+        safety_stop: report.safety_stop(),
+        stats: stats_of(&report),
+        error: closed.as_ref().err().map(|e| e.to_string()),
+        recording: path.filter(|_| closed.is_ok()),
+    }
+}
+
+/// A foot's name as a file name: letters, digits, `-` and `_` kept, anything else `_`.
+fn file_stem(name: &str) -> String {
+    name.chars()
+        .map(|c| match c {
+            'a'..='z' | 'A'..='Z' | '0'..='9' | '-' | '_' => c,
+            _ => '_',
+        })
+        .collect()
 }
 
 /// Pairs of feet whose means differ by more than [`SIGMAS`] pooled standard deviations, for
@@ -360,6 +404,7 @@ mod tests {
                 .map(|(n, _)| (*n, Stat::of(values)))
                 .collect(),
             error: None,
+            recording: None,
         }
     }
 

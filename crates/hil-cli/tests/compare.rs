@@ -52,3 +52,72 @@ fn compare_refuses_foot() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--feet"));
 }
+
+/// `--record-dir`: one recording per foot, and `report` draws them on the same axes (each
+/// figure with a series per foot, named by the foot).
+#[test]
+fn compare_records_each_foot_for_report_to_draw_together() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("feet");
+    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+        .current_dir(env!("CARGO_TARGET_TMPDIR"))
+        .args([
+            "compare",
+            "--feet",
+            "c-walk,soft",
+            "--strides",
+            "1",
+            "--record-dir",
+        ])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let files: Vec<_> = ["c-walk-like", "soft"]
+        .iter()
+        .map(|f| rec.join(format!("{f}.mcap")))
+        .collect();
+    for f in &files {
+        let r = hil_cli::record::read::Recording::read(f).unwrap();
+        assert_eq!(r.cut, None, "{}", f.display());
+        assert!(stdout.contains(&f.display().to_string()), "{stdout}");
+    }
+    let plots = dir.path().join("plots");
+    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+        .arg("report")
+        .args(&files)
+        .arg("--plots")
+        .arg(&plots)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let svg = std::fs::read_to_string(plots.join("fig9a_grf_y.svg")).unwrap();
+    for foot in ["c-walk-like", "soft"] {
+        assert!(svg.contains(foot), "no series of {foot} in the GRF figure");
+    }
+}
+
+/// `--record-dir` where no folder can be made: the command fails naming the foot.
+#[test]
+fn compare_fails_when_a_foot_cannot_be_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "not a folder").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+        .current_dir(env!("CARGO_TARGET_TMPDIR"))
+        .args([
+            "compare",
+            "--feet",
+            "soft",
+            "--strides",
+            "1",
+            "--record-dir",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("foot soft") && e.contains("a-file"), "{e}");
+}

@@ -28,6 +28,10 @@ pub struct CompareArgs {
     /// Write the table here (CSV: metric, foot, n, mean, std, differs_from).
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Record each foot's run into this folder as `<foot>.mcap` (`hil-cli report` then draws
+    /// the feet on the same axes).
+    #[arg(long)]
+    record_dir: Option<PathBuf>,
 }
 
 /// Runs every foot, prints the table, writes the outputs.
@@ -50,7 +54,8 @@ pub fn compare_command(args: CompareArgs) -> Result<(), CliError> {
         |n| n as usize,
     );
     let started = std::time::Instant::now();
-    let c = compare(&config, &feet, args.setup.strides, threads, |line| {
+    let dir = args.record_dir.as_deref();
+    let c = compare(&config, &feet, args.setup.strides, threads, dir, |line| {
         eprintln!("{line} ({:.1} s)", started.elapsed().as_secs_f64());
     });
     if let Some(path) = &args.summary_json {
@@ -67,5 +72,31 @@ pub fn compare_command(args: CompareArgs) -> Result<(), CliError> {
             source,
         })?;
     }
-    print_stdout(&c.table())
+    let mut text = c.table();
+    let recorded: Vec<String> = c
+        .feet
+        .iter()
+        .filter_map(|f| f.recording.as_ref().map(|p| p.display().to_string()))
+        .collect();
+    if !recorded.is_empty() {
+        text.push_str(&format!(
+            "recorded {}\n(all feet on the same axes: hil-cli report {} --plots DIR)\n",
+            recorded.join(", "),
+            recorded.join(" ")
+        ));
+    }
+    print_stdout(&text)?;
+    // Asked for recordings: every foot has its file, or the command fails naming it.
+    match c
+        .feet
+        .iter()
+        .find(|f| dir.is_some() && f.recording.is_none())
+    {
+        Some(f) => Err(IoFailure::CompareRecording {
+            foot: f.foot.clone(),
+            why: f.error.clone().unwrap_or_default(),
+        }
+        .into()),
+        None => Ok(()),
+    }
 }
