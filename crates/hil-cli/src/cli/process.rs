@@ -242,6 +242,9 @@ pub struct EchoArgs {
     /// Echo over UDP on this loopback port instead.
     #[arg(long)]
     udp: Option<u16>,
+    /// With `--udp`: poll the socket, spinning, instead of blocking in `recv`.
+    #[arg(long, requires = "udp")]
+    spin: bool,
     #[command(flatten)]
     coupling: CouplingArgs,
 }
@@ -249,7 +252,7 @@ pub struct EchoArgs {
 /// The echo peer of `bench ipc`.
 pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
     match (args.udp, args.run_id) {
-        (Some(port), _) => hil_cli::ipc::bench::echo_udp(port)
+        (Some(port), _) => hil_cli::ipc::bench::echo_udp(port, args.spin)
             .map_err(|e| super::error::IoFailure::IpcBench(format!("UDP echo: {e}")).into()),
         (None, Some(id)) => Ok(hil_cli::ipc::bench::echo_iceoryx(&args.coupling.options(
             id,

@@ -105,11 +105,18 @@ pub fn echo_iceoryx(options: &IpcOptions) -> Result<(), IpcError> {
 
 /// The echo process over UDP on `127.0.0.1:port`: sends every datagram back; a 1-byte one
 /// ends it.
-pub fn echo_udp(port: u16) -> std::io::Result<()> {
+pub fn echo_udp(port: u16, spin: bool) -> std::io::Result<()> {
     let socket = UdpSocket::bind(("127.0.0.1", port))?;
+    socket.set_nonblocking(spin)?;
     let mut buf = vec![0u8; 65536];
     loop {
-        let (n, from) = socket.recv_from(&mut buf)?;
+        let (n, from) = match socket.recv_from(&mut buf) {
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::hint::spin_loop();
+                continue;
+            }
+            r => r?,
+        };
         if n <= 1 {
             return Ok(());
         }
@@ -179,15 +186,20 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
 }
 
 /// One-way hop latency over a UDP loopback socket: `n` round trips of a sensor-frame-sized
-/// datagram to an echo process, halved.
-pub fn hop_udp(exe: &Path, n: usize) -> Result<Latency, IpcBenchError> {
+/// datagram to an echo process, halved; both sides block in `recv`, or with `spin` poll the
+/// socket (the like of iceoryx2's spin strategy).
+pub fn hop_udp(exe: &Path, n: usize, spin: bool) -> Result<Latency, IpcBenchError> {
     let socket = UdpSocket::bind("127.0.0.1:0").map_err(io("UDP socket"))?;
     // A free port for the echo process: bind, read it, release.
     let port = UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
         .map_err(io("UDP port"))?
         .port();
-    let mut child = spawn_echo(exe, &["--udp".into(), port.to_string()])?;
+    let mut args = vec!["--udp".to_string(), port.to_string()];
+    if spin {
+        args.push("--spin".into());
+    }
+    let mut child = spawn_echo(exe, &args)?;
     let size = std::mem::size_of::<BenchReply>();
     let result = (|| {
         socket
@@ -210,6 +222,7 @@ pub fn hop_udp(exe: &Path, n: usize) -> Result<Latency, IpcBenchError> {
         }
         socket
             .set_read_timeout(Some(Duration::from_secs(5)))
+            .and_then(|()| socket.set_nonblocking(spin))
             .map_err(io("UDP timeout"))?;
         let mut times = Vec::with_capacity(n);
         for _ in 0..n {
@@ -217,7 +230,20 @@ pub fn hop_udp(exe: &Path, n: usize) -> Result<Latency, IpcBenchError> {
             socket
                 .send_to(&msg, ("127.0.0.1", port))
                 .map_err(io("UDP send"))?;
-            socket.recv(&mut buf).map_err(io("UDP receive"))?;
+            loop {
+                match socket.recv(&mut buf) {
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                        if t.elapsed() > Duration::from_secs(5) {
+                            return Err(io("UDP receive")(e));
+                        }
+                        std::hint::spin_loop();
+                    }
+                    r => {
+                        r.map_err(io("UDP receive"))?;
+                        break;
+                    }
+                }
+            }
             times.push(t.elapsed().as_secs_f64() / 2.0);
         }
         let _ = socket.send_to(&[0u8], ("127.0.0.1", port));
@@ -253,6 +279,45 @@ pub fn hop_in_process(n: usize) -> Latency {
     Latency::of(&mut times)
 }
 
+/// One-way latency of a cache line bounced between two threads pinned to the first and the
+/// last core (each waits, spinning, for the other's store to an atomic counter): the floor of
+/// any shared-memory hop between two cores of this machine, whatever the transport.
+pub fn hop_cache_line(n: usize) -> Latency {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let cpus = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let line = std::sync::Arc::new(AtomicU64::new(0));
+    let other = line.clone();
+    let n = n as u64;
+    let echo = std::thread::spawn(move || {
+        let _ = super::realtime::pin_to(0);
+        for i in 0..n {
+            while other.load(Ordering::Acquire) != 2 * i + 1 {
+                std::hint::spin_loop();
+            }
+            other.store(2 * i + 2, Ordering::Release);
+        }
+    });
+    // On a thread of its own too: the pin must not stay on the caller (the processes it
+    // starts later would inherit it).
+    let mut times = std::thread::spawn(move || {
+        let _ = super::realtime::pin_to(cpus - 1);
+        let mut times = Vec::with_capacity(n as usize);
+        for i in 0..n {
+            let t = Instant::now();
+            line.store(2 * i + 1, Ordering::Release);
+            while line.load(Ordering::Acquire) != 2 * i + 2 {
+                std::hint::spin_loop();
+            }
+            times.push(t.elapsed().as_secs_f64() / 2.0);
+        }
+        times
+    })
+    .join()
+    .expect("the timing thread does not panic");
+    echo.join().expect("the echo thread does not panic");
+    Latency::of(&mut times)
+}
+
 /// A stride's wall time in one process and as four lockstep processes.
 #[derive(Debug, Clone, Serialize)]
 pub struct StrideTimes {
@@ -275,12 +340,18 @@ pub struct IpcBench {
     pub payload_bytes: usize,
     /// One-way hop over iceoryx2, per wait strategy.
     pub iceoryx2: Vec<(&'static str, Latency)>,
-    /// One-way hop over UDP loopback.
+    /// One-way hop over UDP loopback, both sides blocking in `recv`.
     pub udp: Latency,
+    /// One-way hop over UDP loopback, both sides polling the socket.
+    pub udp_spin: Latency,
     /// The hop as an in-process call.
     pub in_process: Latency,
-    /// UDP p50 over the best iceoryx2 p50 (the goal is at least 10).
+    /// A cache line between the two cores: the floor of any shared-memory hop.
+    pub cache_line: Latency,
+    /// Blocking UDP's p50 over the best iceoryx2 p50 (the goal is at least 10).
     pub udp_over_iceoryx2_p50: f64,
+    /// Polling UDP's p50 over the best iceoryx2 p50 (like for like with spin).
+    pub udp_polling_over_iceoryx2_p50: f64,
     /// The stride, multi-process against in-process, per wait strategy.
     pub stride: Vec<StrideTimes>,
     /// The real-time clock over repeated strides (none if not asked for).
@@ -434,8 +505,10 @@ pub fn bench_ipc(
     for w in waits {
         iceoryx2.push((w.name(), hop_iceoryx(exe, w, round_trips)?));
     }
-    let udp = hop_udp(exe, round_trips)?;
+    let udp = hop_udp(exe, round_trips, false)?;
+    let udp_spin = hop_udp(exe, round_trips, true)?;
     let in_process = hop_in_process(round_trips);
+    let cache_line = hop_cache_line(round_trips);
     let best = iceoryx2
         .iter()
         .map(|(_, l)| l.p50_us)
@@ -452,8 +525,11 @@ pub fn bench_ipc(
         payload_bytes: std::mem::size_of::<BenchReply>(),
         iceoryx2,
         udp,
+        udp_spin,
         in_process,
+        cache_line,
         udp_over_iceoryx2_p50: udp.p50_us / best,
+        udp_polling_over_iceoryx2_p50: udp_spin.p50_us / best,
         stride,
     })
 }
@@ -532,11 +608,17 @@ impl IpcBench {
         for (w, l) in &self.iceoryx2 {
             s.push_str(&row(&format!("iceoryx2 ({w})"), l));
         }
-        s.push_str(&row("UDP loopback", &self.udp));
+        s.push_str(&row("UDP loopback (blocking)", &self.udp));
+        s.push_str(&row("UDP loopback (polling)", &self.udp_spin));
         s.push_str(&row("in-process call", &self.in_process));
+        s.push_str(&row("cache line, core to core", &self.cache_line));
         s.push_str(&format!(
-            "UDP p50 / best iceoryx2 p50: {:.1}x (goal >= 10)\n",
-            self.udp_over_iceoryx2_p50
+            "UDP p50 / best iceoryx2 p50 (goal >= 10): {:.1}x blocking, {:.1}x polling; over the \
+             cache line's p50 (the most any shared-memory hop could reach here): {:.1}x, {:.1}x\n",
+            self.udp_over_iceoryx2_p50,
+            self.udp_polling_over_iceoryx2_p50,
+            self.udp.p50_us / self.cache_line.p50_us,
+            self.udp_spin.p50_us / self.cache_line.p50_us
         ));
         s.push_str(&format!(
             "{:<28} {:>12} {:>14} {:>12}\n",

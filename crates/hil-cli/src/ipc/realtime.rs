@@ -256,20 +256,25 @@ pub fn setup(me: Peer, wait: WaitStrategy) -> Vec<String> {
         _ => None,
     };
     if let Some(c) = core {
-        // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
-        let r = unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            libc::CPU_SET(c, &mut set);
-            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
-        };
-        notes.push(if r == 0 {
-            format!("pinned to CPU {c} of {cpus}")
-        } else {
-            format!(
-                "NOT pinned to CPU {c}: sched_setaffinity: {}",
-                std::io::Error::last_os_error()
-            )
+        notes.push(match pin_to(c) {
+            Ok(()) => format!("pinned to CPU {c} of {cpus}"),
+            Err(e) => format!("NOT pinned to CPU {c}: sched_setaffinity: {e}"),
         });
     }
     notes
+}
+
+/// Pins the calling thread to CPU `core`.
+pub fn pin_to(core: usize) -> std::io::Result<()> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
+    let r = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(core, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
 }
