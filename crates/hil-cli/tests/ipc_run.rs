@@ -9,6 +9,15 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_hil-cli");
 
+/// The real-time test runs alone (a write lock), the others side by side (read locks): under
+/// the real-time clock late commands change the physics, and the other tests' processes on the
+/// same two cores would make them late.
+static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    MACHINE.read().unwrap_or_else(|e| e.into_inner())
+}
+
 fn run(dir: &Path, name: &str, extra: &[&str]) -> (Output, PathBuf, PathBuf) {
     let out = dir.join(format!("{name}.mcap"));
     let json = dir.join(format!("{name}.json"));
@@ -58,6 +67,7 @@ fn first_difference(a: &Path, b: &Path) -> Option<String> {
 
 #[test]
 fn lockstep_processes_record_what_the_single_process_records_byte_for_byte() {
+    let _machine = shared();
     let dir = tempfile::tempdir().unwrap();
     let (single, single_mcap, single_json) = run(dir.path(), "single", &["--in-process"]);
     assert_ok(&single);
@@ -92,6 +102,7 @@ fn lockstep_processes_record_what_the_single_process_records_byte_for_byte() {
 
 #[test]
 fn two_runs_at_once_each_give_the_single_run() {
+    let _machine = shared();
     let dir = tempfile::tempdir().unwrap();
     let (single, single_mcap, _) = run(dir.path(), "single", &["--in-process"]);
     assert_ok(&single);
@@ -201,6 +212,7 @@ fn wait_output(mut child: Child, limit: Duration) -> Output {
 
 #[test]
 fn a_killed_process_brings_the_others_to_their_safe_state_and_the_recording_is_kept() {
+    let _machine = shared();
     let dir = tempfile::tempdir().unwrap();
     for (sub, name) in [
         ("model", "model"),
@@ -283,6 +295,7 @@ fn a_killed_process_brings_the_others_to_their_safe_state_and_the_recording_is_k
 
 #[test]
 fn a_process_started_by_hand_with_a_bad_run_id_is_refused() {
+    let _machine = shared();
     let o = Command::new(BIN)
         .args(["model", "--run-id", "no spaces/here"])
         .output()
@@ -294,6 +307,7 @@ fn a_process_started_by_hand_with_a_bad_run_id_is_refused() {
 
 #[test]
 fn the_real_time_clock_walks_the_stride_and_records_every_ticks_timing() {
+    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let (lockstep, _, lockstep_json) = run(dir.path(), "lockstep", &[]);
     assert_ok(&lockstep);
@@ -387,6 +401,7 @@ fn the_real_time_clock_walks_the_stride_and_records_every_ticks_timing() {
 
 #[test]
 fn a_process_that_stops_answering_is_lost_after_the_peer_timeout_in_control_ticks() {
+    let _machine = shared();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped.mcap");
     let json = dir.path().join("stopped.json");
