@@ -115,15 +115,8 @@ impl RemoteBench {
     /// Sends a request of `kind` over `ticks` and waits for its (first) reply; with `repeat`,
     /// as a hello ([`Link::hello`]).
     fn exchange(&mut self, kind: u32, ticks: u64, repeat: bool) -> Result<BenchReply, IpcError> {
-        self.seq += 1;
-        let seq = self.seq;
-        let msg = BenchRequest {
-            header: Header::new(kind, seq),
-            commands: self.commands,
-            ticks: ticks as u32,
-            reserved: 0,
-            tick: self.frame.tick,
-        };
+        let msg = self.next_request(kind, ticks);
+        let seq = msg.header.seq;
         self.request.send(msg)?;
         if repeat {
             return self
@@ -138,20 +131,27 @@ impl RemoteBench {
 
     /// Real-time clock: sends the commands (the first request starts the bench).
     fn start_or_send(&mut self) -> Result<(), BenchError> {
-        self.seq += 1;
         self.started = true;
-        let sent = self.request.send(BenchRequest {
-            header: Header::new(kind::STEP, self.seq),
-            commands: self.commands,
-            ticks: 0,
-            reserved: 0,
-            tick: self.frame.tick,
-        });
+        let msg = self.next_request(kind::STEP, 0);
+        let sent = self.request.send(msg);
         sent.map(|_| ()).map_err(|e| {
             let text = e.to_string();
             self.lost = Some(e);
             BenchError::Lost(text)
         })
+    }
+
+    /// The next request (a new sequence number): `kind`, the held commands for the bench's
+    /// next tick, over `ticks` base ticks (0: on the wall clock).
+    fn next_request(&mut self, kind: u32, ticks: u64) -> BenchRequest {
+        self.seq += 1;
+        BenchRequest {
+            header: Header::new(kind, self.seq),
+            commands: self.commands,
+            ticks: ticks as u32,
+            reserved: 0,
+            tick: self.frame.tick,
+        }
     }
 
     /// Waits for the next frame of the current request.
@@ -171,11 +171,8 @@ impl RemoteBench {
 
     /// Asks the bench process to end.
     pub fn shutdown(&mut self) {
-        self.seq += 1;
-        let _ = self.request.send(BenchRequest {
-            header: Header::new(kind::SHUTDOWN, self.seq),
-            ..Default::default()
-        });
+        let msg = self.next_request(kind::SHUTDOWN, 0);
+        let _ = self.request.send(msg);
     }
 
     /// The error that lost the bench, if it was lost.

@@ -87,14 +87,15 @@ impl Pacer {
     /// Pacing at `dt_s` per tick, a control tick every `ticks_per_control`, waiting for the
     /// slot with `wait`.
     pub fn new(dt_s: f64, ticks_per_control: u64, wait: WaitStrategy) -> Self {
+        let ticks_per_control = ticks_per_control.max(1);
         Self {
             dt: Duration::from_secs_f64(dt_s),
             wait,
-            ticks_per_control: ticks_per_control.max(1),
+            ticks_per_control,
             start: None,
             lateness_s: Vec::with_capacity(PRESIZED_TICKS),
             service_s: Vec::with_capacity(PRESIZED_TICKS),
-            command_latency_s: Vec::with_capacity(PRESIZED_TICKS / 5),
+            command_latency_s: Vec::with_capacity(PRESIZED_TICKS / ticks_per_control as usize + 1),
             missed_ticks: 0,
             missed_control_ticks: 0,
             slot_start: None,
