@@ -93,6 +93,12 @@ pub struct RecordingBench {
     pub dropped_ticks: u64,
     /// Runs of each kind (the best is kept).
     pub repeats: u32,
+    /// The recorder's capacity: the stride's wire records (as the recorder process receives
+    /// them, with the real-time clock's timing channel) encoded and written to MCAP as fast as
+    /// the recorder goes, ticks per second; best of `repeats`.
+    pub recorder_ticks_per_s: f64,
+    /// What the real-time clock needs: one tick per base tick, ticks per second.
+    pub needed_ticks_per_s: f64,
 }
 
 /// Why the recording benchmark could not run.
@@ -115,7 +121,7 @@ pub fn bench_recording(
     dir: &std::path::Path,
 ) -> Result<RecordingBench, RecordingBenchError> {
     use crate::record::live::{LiveServer, BACKLOG_MESSAGES};
-    use crate::record::{for_run, Outputs, Overflow, Recorder};
+    use crate::record::{for_run, Outputs, Recorder};
     let stop = StopRule::Strides(strides);
     let mut without = f64::INFINITY;
     let mut with = f64::INFINITY;
@@ -125,15 +131,24 @@ pub fn bench_recording(
     let mut ticks = 0;
     let mut foot = String::new();
     let path = dir.join("bench-recording.mcap");
+    let mut records = Vec::new();
+    let mut capacity: f64 = 0.0;
     for _ in 0..repeats.max(1) {
         let t0 = std::time::Instant::now();
         let r = crate::run::run_hil(config, stop, |_| {})?;
         without = without.min(t0.elapsed().as_secs_f64());
+        if records.is_empty() {
+            crate::run::run_hil(config, stop, |t| {
+                let seq = records.len() as u64 + 1;
+                records.push(crate::ipc::wire::TickRecord::of(t, seq, Default::default()));
+            })?;
+        }
+        capacity = capacity.max(recorder_capacity(config, strides, &records, &path)?);
         ticks = r.sim.outcome.ticks;
         foot = r.foot.clone();
         let t0 = std::time::Instant::now();
         let (info, scene) = for_run(config, strides)?;
-        let mut rec = Recorder::start(&path, &info, Some(scene), Overflow::Drop)?;
+        let mut rec = Recorder::start(&path, &info, Some(scene))?;
         let r = crate::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
         let stats = rec.finish(Some(&r.hil.supervisor), &r.summary_json())?;
         with = with.min(t0.elapsed().as_secs_f64());
@@ -148,7 +163,7 @@ pub fn bench_recording(
             file: None,
             live: Some(server),
         };
-        let mut rec = Recorder::start_outputs(outputs, &info, Some(scene), Overflow::Drop)?;
+        let mut rec = Recorder::start_outputs(outputs, &info, Some(scene))?;
         let r = crate::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
         let stats = rec.finish(Some(&r.hil.supervisor), &r.summary_json())?;
         live = live.min(t0.elapsed().as_secs_f64());
@@ -165,7 +180,28 @@ pub fn bench_recording(
         file_bytes: bytes,
         dropped_ticks: dropped,
         repeats: repeats.max(1),
+        recorder_ticks_per_s: capacity,
+        needed_ticks_per_s: 1.0 / config.model.integration.time_step_s,
     })
+}
+
+/// Ticks per second the recorder takes `records` at (what the recorder process does with each
+/// record it receives under the real-time clock, timing channel included), recorded to `path`.
+fn recorder_capacity(
+    config: &RunConfig,
+    strides: u32,
+    records: &[crate::ipc::wire::TickRecord],
+    path: &std::path::Path,
+) -> Result<f64, RecordingBenchError> {
+    let t0 = std::time::Instant::now();
+    let mut rec =
+        crate::record::start_for_run(config, strides, Some(path.to_path_buf()), None, false, true)?
+            .expect("a file to record to");
+    for r in records {
+        r.with_tick(|t| rec.hil_tick_timed(t, Some(r.timing)));
+    }
+    rec.finish(None, &serde_json::Value::Null)?;
+    Ok(records.len() as f64 / t0.elapsed().as_secs_f64())
 }
 
 impl RecordingBench {
@@ -175,7 +211,8 @@ impl RecordingBench {
             "HiL stride, foot {}, {} model ticks, best of {} runs each (start, stride, park):\n\
              {:<34} {:>10}\n{:<34} {:>10.3}\n{:<34} {:>10.3}\n{:<34} {:>9.1}%\n\
              {:<34} {:>10.3}\n{:<34} {:>9.1}%\n\
-             {:<34} {:>10.2}\n{:<34} {:>10}\n",
+             {:<34} {:>10.2}\n{:<34} {:>10}\n\
+             {:<34} {:>10.0}\n{:<34} {:>10.0}\n{:<34} {:>9.1}x\n",
             self.foot,
             self.ticks,
             self.repeats,
@@ -195,6 +232,12 @@ impl RecordingBench {
             self.file_bytes as f64 / 1e6,
             "ticks dropped by the recorder",
             self.dropped_ticks,
+            "recorder capacity [ticks/s]",
+            self.recorder_ticks_per_s,
+            "real-time clock needs [ticks/s]",
+            self.needed_ticks_per_s,
+            "recorder headroom",
+            self.recorder_ticks_per_s / self.needed_ticks_per_s,
         )
     }
 }

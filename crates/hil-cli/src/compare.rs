@@ -209,18 +209,11 @@ fn run_foot(config: &RunConfig, strides: u32, record_dir: Option<&std::path::Pat
         recording: None,
     };
     let path = record_dir.map(|d| d.join(format!("{}.mcap", file_stem(&foot))));
-    let mut recorder = match crate::record::start_for_run(
-        config,
-        strides,
-        path.clone(),
-        None,
-        false,
-        false,
-        crate::record::Overflow::Wait,
-    ) {
-        Ok(r) => r,
-        Err(e) => return failed("not recorded", e.to_string()),
-    };
+    let mut recorder =
+        match crate::record::start_for_run(config, strides, path.clone(), None, false, false) {
+            Ok(r) => r,
+            Err(e) => return failed("not recorded", e.to_string()),
+        };
     let r: Result<RunReport, RunError> = run_hil(config, StopRule::Strides(strides), |t| {
         if let Some(rec) = recorder.as_mut() {
             rec.hil_tick(t);

@@ -73,6 +73,8 @@ pub struct Loaded {
     pub body_weight_n: f64,
     /// The recorder's counts (from the summary; absent in a cut file).
     pub recorder: Option<Value>,
+    /// The run's summary JSON as recorded (absent in a cut file).
+    pub run_summary: Option<Value>,
 }
 
 fn invalid(path: &Path, message: impl Into<String>) -> ReportError {
@@ -150,7 +152,13 @@ pub fn from_recording(recording: Recording) -> Result<Loaded, ReportError> {
         .as_ref()
         .and_then(|s| s.get("recorder"))
         .and_then(|r| serde_json::from_str(r).ok());
+    let run_summary = recording
+        .summary
+        .as_ref()
+        .and_then(|s| s.get("summary"))
+        .and_then(|r| serde_json::from_str(r).ok());
     Ok(Loaded {
+        run_summary,
         command: recording.run_value("command").unwrap_or("?").to_string(),
         foot: recording.run_value("foot").unwrap_or("?").to_string(),
         recording,
@@ -278,6 +286,26 @@ impl Loaded {
         c
     }
 
+    /// What the run's summary says against taking the file as a valid real-time result: the
+    /// "not real time" mark of a run whose control ticks missed deadlines, a recording with a
+    /// gap.
+    pub fn marks(&self) -> Vec<String> {
+        let Some(summary) = &self.run_summary else {
+            return Vec::new();
+        };
+        let mut marks = Vec::new();
+        if let Some(m) = summary["real_time"]["mark"].as_str() {
+            marks.push(format!("NOT REAL TIME: {m} (--on-overrun continue)"));
+        }
+        if summary["recording"]["complete"] == Value::Bool(false) {
+            marks.push(format!(
+                "INCOMPLETE: {} of {} ticks never reached the recorder",
+                summary["recording"]["lost_ticks"], summary["recording"]["sent_ticks"]
+            ));
+        }
+        marks
+    }
+
     /// The summary JSON of this recording.
     pub fn summary_json(&self) -> Value {
         let dt = self.model.integration.time_step_s;
@@ -295,6 +323,7 @@ impl Loaded {
             "metrics_per_stride": self.per_stride,
             "channels": self.counts(),
             "recorder": self.recorder,
+            "marks": self.marks(),
         })
     }
 }
@@ -363,6 +392,9 @@ pub fn report_text(runs: &[Loaded]) -> String {
                     "  WARNING: {dropped} ticks were dropped while recording (queue overflow)"
                 );
             }
+        }
+        for line in r.marks() {
+            let _ = writeln!(s, "  {line}");
         }
         if let Some(cut) = &r.recording.cut {
             let _ = writeln!(s, "  CUT: {cut}; what follows is what could be read");

@@ -5,7 +5,7 @@
 
 use hil_cli::config::HilConfig;
 use hil_cli::record::live::LiveServer;
-use hil_cli::record::{for_sim, Outputs, Overflow, Recorder};
+use hil_cli::record::{for_sim, Outputs, Recorder};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::net::TcpStream;
@@ -30,7 +30,6 @@ fn a_viewer_that_does_not_read_loses_messages_and_it_is_reported() {
         },
         &info,
         None,
-        Overflow::Wait,
     )
     .unwrap();
 

@@ -2,7 +2,7 @@
 //! the stored config, determinism, replay, bad files and a killed writer.
 
 use hil_cli::record::read::Recording;
-use hil_cli::record::{for_run, for_sim, topic, Overflow, Recorder, SCENE_EVERY_TICKS};
+use hil_cli::record::{for_run, for_sim, topic, Recorder, SCENE_EVERY_TICKS};
 use hil_cli::run::{run_hil, RunReport};
 use hil_cli::run_config::RunConfig;
 use prost::Message as _;
@@ -27,7 +27,7 @@ fn record_run(dir: &Path, name: &str) -> (PathBuf, RunConfig, RunReport, usize, 
     let config = RunConfig::load(None).unwrap();
     let path = dir.join(name);
     let (info, scene) = for_run(&config, 1).unwrap();
-    let mut rec = Recorder::start(&path, &info, Some(scene), Overflow::Drop).unwrap();
+    let mut rec = Recorder::start(&path, &info, Some(scene)).unwrap();
     let mut control = 0;
     let mut events = 0;
     let report = run_hil(&config, StopRule::Strides(1), |t| {

@@ -131,6 +131,13 @@ pub trait Bench {
     fn base_tick_s(&self) -> f64 {
         BASE_TICK_S
     }
+
+    /// The loop stops driving the model and parks the platform from here on ([`crate::park`]).
+    /// A bench behind a link (another process, a real bench's driver) waits from now on for a
+    /// slow answer instead of giving it up after its usual timeout: the park must complete,
+    /// and only a bench that is gone counts as lost. Nothing to do for a bench in this
+    /// process (the default).
+    fn parking(&mut self) {}
 }
 
 /// A borrowed bench is a bench (the loop can run over a bench its caller keeps, e.g. a proxy
@@ -150,6 +157,10 @@ impl<B: Bench + ?Sized> Bench for &mut B {
 
     fn base_tick_s(&self) -> f64 {
         (**self).base_tick_s()
+    }
+
+    fn parking(&mut self) {
+        (**self).parking()
     }
 }
 

@@ -9,6 +9,7 @@ use vpp_model::ParamError;
 use crate::adapt::FilterConfig;
 use crate::contact::ContactConfig;
 use crate::delay::DelayConfig;
+use crate::realtime::RealtimeConfig;
 use crate::supervisor::SafetyConfig;
 
 /// The foot's path between take-off and touch-down.
@@ -160,6 +161,9 @@ pub struct TransferConfig {
     pub start: StartConfig,
     /// Safety limits.
     pub safety: SafetyConfig,
+    /// The overrun strategy of a real-time run (absent: the default, written only when set).
+    #[serde(default, skip_serializing_if = "RealtimeConfig::is_default")]
+    pub realtime: RealtimeConfig,
 }
 
 fn default_max_anchor_offset_m() -> f64 {
@@ -207,6 +211,7 @@ impl Default for TransferConfig {
                 park_timeout_s: 3.0,
                 park_tolerance_m: 0.001,
             },
+            realtime: RealtimeConfig::default(),
         }
     }
 }
@@ -355,7 +360,7 @@ impl TransferConfig {
             f.park_tolerance_m,
             R::positive(0.05, "m"),
         )?;
-        Ok(())
+        self.realtime.validate()
     }
 }
 

@@ -856,6 +856,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
 
     /// Parks the platform ([`park`]), the foot's load judged by the tared force adaptation.
     fn park(&mut self) {
+        self.platform.bench_mut().parking();
         let safety = *self.supervisor.config();
         let adapt = &mut self.adapt;
         match park(&mut self.platform, &self.park_pose, &safety, |frame| {

@@ -40,6 +40,7 @@ pub mod frames;
 pub mod hil;
 pub mod model_port;
 pub mod platform_loop;
+pub mod realtime;
 pub mod supervisor;
 
 pub use adapt::{Adapted, Biquad, FilterConfig, ForceAdaptation};
@@ -56,6 +57,7 @@ pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
 pub use hil::{park, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, RestToRest};
 pub use model_port::{ModelFault, NumericalModel};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
+pub use realtime::{OnOverrun, OverrunMonitor, RealtimeConfig};
 pub use supervisor::{
     Peer, SafetyConfig, StopReason, Supervisor, SupervisorState, NON_FINITE_INPUTS,
 };

@@ -70,6 +70,22 @@ pub enum StopReason {
     },
     /// The user interrupted the run (Ctrl-C).
     Interrupted,
+    /// The recorder fell so far behind the real-time loop that its buffer had no room left
+    /// for the next ticks: the run stops rather than lose them.
+    RecordingFellBehind {
+        /// Ticks sent and not yet taken by the recorder.
+        backlog_ticks: u64,
+        /// The buffer's capacity, ticks.
+        capacity_ticks: u64,
+    },
+    /// Control ticks missed their real-time deadlines (`transfer.realtime`, `--on-overrun
+    /// stop`).
+    Overrun {
+        /// Missed control deadlines within the window.
+        missed_control_ticks: u32,
+        /// The window, control ticks.
+        window_control_ticks: u32,
+    },
 }
 
 /// The processes of a multi-process run.
@@ -152,6 +168,22 @@ impl std::fmt::Display for StopReason {
                 write!(f, "the {process} process died or stopped answering")
             }
             StopReason::Interrupted => write!(f, "interrupted by the user"),
+            StopReason::RecordingFellBehind {
+                backlog_ticks,
+                capacity_ticks,
+            } => write!(
+                f,
+                "recording fell behind: {backlog_ticks} ticks waiting for the recorder, its \
+                 buffer holds {capacity_ticks}"
+            ),
+            StopReason::Overrun {
+                missed_control_ticks,
+                window_control_ticks,
+            } => write!(
+                f,
+                "overrun: {missed_control_ticks} control ticks missed their real-time deadline \
+                 within {window_control_ticks} (transfer.realtime, --on-overrun stop)"
+            ),
         }
     }
 }

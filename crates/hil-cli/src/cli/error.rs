@@ -177,6 +177,9 @@ pub enum IoFailure {
     /// The processes' shared-memory coupling failed.
     #[error("iceoryx2 coupling: {0}")]
     Ipc(IpcError),
+    /// The recording is missing ticks (kept as far as it goes, the gap in its summary).
+    #[error(transparent)]
+    Incomplete(ServeError),
     /// A process of the run could not be started.
     #[error(transparent)]
     Launch(LaunchError),
@@ -217,6 +220,7 @@ impl From<ServeError> for CliError {
             ServeError::Run(e) => e.into(),
             ServeError::Record(e) => e.into(),
             ServeError::Csv { source, .. } => IoFailure::Csv(source).into(),
+            e @ ServeError::TicksLost { .. } => IoFailure::Incomplete(e).into(),
             e => BadInput::Serve(e).into(),
         }
     }

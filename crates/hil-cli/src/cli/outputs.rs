@@ -4,7 +4,7 @@
 use super::args::Outputs;
 use super::error::{CliError, IoFailure};
 use hil_cli::output::{json_file, AtomicFile};
-use hil_cli::record::{default_path, BenchScene, Overflow, Recorder, RunInfo};
+use hil_cli::record::{default_path, BenchScene, Recorder, RunInfo};
 use std::io::Write;
 use std::path::Path;
 
@@ -79,10 +79,9 @@ pub fn start_recorder(
     info: RunInfo,
     scene: Option<BenchScene>,
     out: Option<std::path::PathBuf>,
-    overflow: Overflow,
 ) -> Result<Recorder, CliError> {
     let path = out.unwrap_or_else(|| default_path(&info));
-    Ok(Recorder::start(&path, &info, scene, overflow)?)
+    Ok(Recorder::start(&path, &info, scene)?)
 }
 
 /// Closes the recording; the lines to print about it.

@@ -56,6 +56,21 @@ pub struct CouplingArgs {
     /// time (1 ms each by default) is taken as lost.
     #[arg(long, default_value_t = 10_000, value_parser = parse_timeout_ticks)]
     pub peer_timeout_ticks: u64,
+    /// With --clock realtime: how far the recorder may fall behind the loop, s of model time
+    /// (the record channel's buffer in shared memory; default: the run's length at 2 s a
+    /// stride, 10 to 60 s). A recorder further behind stops the run ("recording fell
+    /// behind") instead of losing ticks.
+    #[arg(long, value_parser = parse_record_buffer_s)]
+    pub record_buffer_s: Option<f64>,
+}
+
+fn parse_record_buffer_s(s: &str) -> Result<f64, String> {
+    const VALID: &str = "valid is 0.01 to 600 s of model time";
+    match s.parse::<f64>() {
+        Ok(v) if (0.01..=600.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("{v} is out of range; {VALID}")),
+        Err(_) => Err(format!("{s:?} is not a number; {VALID}")),
+    }
 }
 
 /// Heartbeats come every 20 ms: a timeout below 100 control ticks would take a busy peer for
@@ -84,6 +99,7 @@ impl CouplingArgs {
                 ClockArg::Lockstep => hil_cli::ipc::realtime::Clock::Lockstep,
                 ClockArg::Realtime => hil_cli::ipc::realtime::Clock::Realtime,
             },
+            record_buffer_s: self.record_buffer_s,
         }
     }
 }
@@ -226,7 +242,14 @@ pub fn transfer(args: TransferArgs) -> Result<(), CliError> {
     if let Some(path) = &args.summary_json {
         write_summary(path, &end.summary)?;
     }
-    print_stdout(&super::run::report_text(&config, &end.report, args.strides))?;
+    let mut text = super::run::report_text(&config, &end.report, args.strides);
+    if let Some(mark) = end.summary["real_time"]["mark"].as_str() {
+        text.push_str(&format!(
+            "{mark}: the platform moved on late commands; this is not a real-time HiL \
+             result\n"
+        ));
+    }
+    print_stdout(&text)?;
     if let Some((process, why)) = end.lost {
         return Err(CliError::PeerLost { process, why });
     }

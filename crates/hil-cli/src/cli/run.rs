@@ -4,10 +4,10 @@ use super::args::{Outputs, RunSetup};
 use super::error::{CliError, IoFailure};
 use super::outputs::{finish_recorder, print_stdout};
 use super::process::CouplingArgs;
-use clap::Args;
+use clap::{Args, ValueEnum};
 use hil_cli::ipc::launch::{fresh_run_id, launch, LaunchArgs};
 use hil_cli::record::live;
-use hil_cli::record::{default_path, for_run, start_for_run, Overflow, Recorder};
+use hil_cli::record::{default_path, for_run, start_for_run, Recorder};
 use hil_cli::run::{comparison_table, human_summary, run_hil, RunReport};
 use hil_cli::run_config::RunConfig;
 use hil_cli::sim::simulate;
@@ -39,6 +39,21 @@ pub struct RunArgs {
     /// With --live: wait until a viewer subscribes to a channel before the run starts.
     #[arg(long, requires = "live")]
     live_wait: bool,
+    /// With --clock realtime: what missed control deadlines do (overrides the config's
+    /// `transfer.realtime.on_overrun`): `stop` parks the run after
+    /// `max_missed_control_ticks` within `window_control_ticks` (exit 4), `continue` completes
+    /// it marked "not real time".
+    #[arg(long, value_enum)]
+    on_overrun: Option<OnOverrunArg>,
+}
+
+/// What missed real-time deadlines do.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum OnOverrunArg {
+    /// Stop safely and park (exit 4).
+    Stop,
+    /// Complete the run, marked "not real time".
+    Continue,
 }
 
 fn parse_live_addr(s: &str) -> Result<SocketAddr, String> {
@@ -59,15 +74,7 @@ fn start_run_recorder(
         Some(Some(p)) => Some(p),
         Some(None) => Some(default_path(&for_run(config, strides)?.0)),
     };
-    Ok(start_for_run(
-        config,
-        strides,
-        file,
-        live,
-        wait,
-        false,
-        Overflow::Drop,
-    )?)
+    Ok(start_for_run(config, strides, file, live, wait, false)?)
 }
 
 /// Runs the HiL test, writes the outputs, prints the summary and the comparison with the
@@ -80,8 +87,15 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         outputs,
         live,
         live_wait,
+        on_overrun,
     } = args;
-    let config = setup.load()?;
+    let mut config = setup.load()?;
+    if let Some(o) = on_overrun {
+        config.transfer.realtime.on_overrun = match o {
+            OnOverrunArg::Stop => transfer::OnOverrun::Stop,
+            OnOverrunArg::Continue => transfer::OnOverrun::Continue,
+        };
+    }
     let strides = setup.strides;
     if !in_process {
         return run_processes(&config, strides, &coupling, &outputs, live, live_wait);
@@ -152,6 +166,43 @@ pub fn outcome(report: &RunReport) -> Result<(), CliError> {
     Ok(())
 }
 
+/// Seconds of the machine check before a real-time run.
+const FLOOR_CHECK_S: f64 = 0.5;
+
+/// Before a real-time run: an idle thread with the bench's real-time set-up paced on the 0.2 ms
+/// slots for [`FLOOR_CHECK_S`] (`bench ipc`'s machine floor). A machine that wakes it later
+/// than the control period cannot hold the run's deadlines either: say so, and what the
+/// overrun strategy will do.
+fn check_machine_floor(config: &RunConfig) {
+    let floor = hil_cli::ipc::bench::machine_floor(FLOOR_CHECK_S);
+    let period_us = config.control_period_s() * 1e6;
+    let late = floor.late_over_control_period;
+    if late == 0 && floor.lateness.p99_us <= period_us {
+        return;
+    }
+    let r = &config.transfer.realtime;
+    eprintln!(
+        "WARNING: this machine cannot hold the real-time deadlines: an idle real-time thread \
+         paced on the {:.1} ms slots for {FLOOR_CHECK_S} s woke later than the {:.1} ms \
+         control period {late} times (lateness p99 {:.0} us, max {:.0} us). Expect missed \
+         control deadlines: with --on-overrun {} the run {}. `hil-cli bench ipc` measures \
+         the floor longer; a machine with isolated cores (isolcpus, nohz_full), a PREEMPT_RT \
+         kernel and no other load holds them.",
+        transfer::BASE_TICK_S * 1e3,
+        period_us * 1e-3,
+        floor.lateness.p99_us,
+        floor.lateness.max_us,
+        r.on_overrun.name(),
+        match r.on_overrun {
+            transfer::OnOverrun::Stop => format!(
+                "stops after {} misses within {} control ticks (exit 4)",
+                r.max_missed_control_ticks, r.window_control_ticks
+            ),
+            transfer::OnOverrun::Continue => "completes, marked \"not real time\"".to_string(),
+        }
+    );
+}
+
 /// The run as four processes ([`launch`]): prints what the transfer process and the recorder
 /// printed; a process that died is named in the error.
 fn run_processes(
@@ -167,6 +218,9 @@ fn run_processes(
         Some(Some(p)) => Some(p),
         Some(None) => Some(default_path(&for_run(config, strides)?.0)),
     };
+    if matches!(coupling.clock, super::process::ClockArg::Realtime) {
+        check_machine_floor(config);
+    }
     let exe = std::env::current_exe().map_err(IoFailure::Exe)?;
     let launched = launch(
         &exe,

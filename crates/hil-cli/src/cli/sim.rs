@@ -5,7 +5,7 @@ use super::error::CliError;
 use super::outputs::{finish_recorder, print_stdout, start_recorder};
 use clap::{Args, ValueEnum};
 use hil_cli::config::HilConfig;
-use hil_cli::record::{for_sim, Overflow};
+use hil_cli::record::for_sim;
 use hil_cli::sim::simulate_with;
 use std::path::PathBuf;
 use vpp_model::sim::StopRule;
@@ -62,12 +62,7 @@ pub fn sim(args: SimArgs) -> Result<(), CliError> {
     let mut csv = args.outputs.create_csv()?;
     let mut recorder = match args.outputs.record_to() {
         None => None,
-        Some(out) => Some(start_recorder(
-            for_sim(&config, kind, stop)?,
-            None,
-            out,
-            Overflow::Wait,
-        )?),
+        Some(out) => Some(start_recorder(for_sim(&config, kind, stop)?, None, out)?),
     };
     let report = simulate_with(
         &config,

@@ -143,6 +143,7 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
         peer_timeout_ticks: 10_000,
         control_period_s: transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64,
         clock: super::realtime::Clock::Lockstep,
+        record_buffer_s: None,
     };
     let mut child = spawn_echo(
         exe,
@@ -453,6 +454,7 @@ pub fn bench_realtime(
                     control_period_s: transfer::BASE_TICK_S
                         * transfer::TICKS_PER_CONTROL_PERIOD as f64,
                     clock: super::realtime::Clock::Realtime,
+                    record_buffer_s: None,
                 },
             )
         };
@@ -565,6 +567,7 @@ fn stride_times(
                     control_period_s: transfer::BASE_TICK_S
                         * transfer::TICKS_PER_CONTROL_PERIOD as f64,
                     clock: super::realtime::Clock::Lockstep,
+                    record_buffer_s: None,
                 },
             );
             let t = Instant::now();

@@ -202,6 +202,13 @@ fn spawn_all(exe: &Path, args: &LaunchArgs, config: &Path) -> Result<Vec<Proc>, 
             .arg(args.ipc.peer_timeout_ticks.to_string())
             .arg("--clock")
             .arg(args.ipc.clock.name())
+            .args(
+                args.ipc
+                    .record_buffer_s
+                    .map(|s| ["--record-buffer-s".to_string(), s.to_string()])
+                    .into_iter()
+                    .flatten(),
+            )
             .args(extra)
             .stdin(Stdio::null())
             .stdout(match peer {

@@ -51,6 +51,23 @@ use wire::{Status, LAYOUT_VERSION};
 /// acknowledgements in lockstep (two control ticks of 1 ms).
 pub const RECORD_WINDOW_TICKS: u64 = 10;
 
+/// Model time the real-time clock's record channel holds at least and at most, s: the
+/// recorder may fall this far behind the loop before the run stops.
+pub const RECORD_BUFFER_S: (f64, f64) = (10.0, 60.0);
+
+/// Ticks the real-time clock's record channel holds (its buffer in shared memory, filled by
+/// the transfer process and drained by the recorder): the run's length at 2 s of model time a
+/// stride, at least [`RECORD_BUFFER_S`]`.0` and at most a minute of ticks. A recorder that
+/// falls further behind stops the run ("recording fell behind") instead of losing ticks.
+/// `--record-buffer-s` (`options.record_buffer_s`) sets it instead.
+pub fn record_buffer_ticks(options: &IpcOptions, time_step_s: f64, strides: u32) -> u64 {
+    let (lo, hi) = RECORD_BUFFER_S;
+    let model_s = options
+        .record_buffer_s
+        .unwrap_or_else(|| (2.0 * f64::from(strides)).clamp(lo, hi));
+    (model_s / time_step_s).ceil().max(2.0) as u64
+}
+
 /// How a process waits for its next message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -99,6 +116,9 @@ pub struct IpcOptions {
     pub control_period_s: f64,
     /// Which clock drives the run.
     pub clock: realtime::Clock,
+    /// With the real-time clock: the model time the record channel holds, s (`None`: from
+    /// the run's length, [`record_buffer_ticks`]).
+    pub record_buffer_s: Option<f64>,
 }
 
 impl IpcOptions {
@@ -167,6 +187,30 @@ fn ice<E: std::error::Error + Send + Sync + 'static>(
     move |e| IpcError::Iceoryx {
         what,
         source: Box::new(e),
+    }
+}
+
+/// How many subscribers a publish-subscribe service has room for, and how many messages each
+/// holds: its shared memory is `subscribers x buffer` messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Shape {
+    subscribers: usize,
+    buffer: usize,
+}
+
+impl Shape {
+    /// Every service but the real-time record channel: 8 subscribers of 256 messages.
+    const DEFAULT: Shape = Shape {
+        subscribers: 8,
+        buffer: 256,
+    };
+
+    /// One subscriber of `buffer` messages.
+    fn single(buffer: usize) -> Shape {
+        Shape {
+            subscribers: 1,
+            buffer: buffer.max(1),
+        }
     }
 }
 
@@ -329,6 +373,11 @@ pub struct Link {
     last_beat: Instant,
 }
 
+/// While the platform parks, a bench whose node is alive is waited for at least this long
+/// before it counts as lost (the peer timeout if that is longer): a slow bench on a loaded
+/// machine must not turn a park into a failed one.
+pub const PARK_PATIENCE: Duration = Duration::from_secs(60);
+
 /// How often a busy process says it is alive (a peer waiting for it resets its timeout).
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(20);
 
@@ -361,8 +410,8 @@ impl Link {
             .create::<ipc::Service>()
             .map_err(ice("create node"))?;
         node.try_cleanup_dead_nodes();
-        let status_out = Self::outbox_of(&node, options, "status", 16)?;
-        let status_in = Self::inbox_of(&node, options, "status", 64)?;
+        let status_out = Self::outbox_of(&node, options, "status", 16, Shape::DEFAULT)?;
+        let status_in = Self::inbox_of(&node, options, "status", 64, Shape::DEFAULT)?;
         Ok(Self {
             node,
             options: options.clone(),
@@ -397,6 +446,7 @@ impl Link {
         node: &Node<ipc::Service>,
         options: &IpcOptions,
         topic: &str,
+        shape: Shape,
     ) -> Result<
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
         IpcError,
@@ -406,9 +456,9 @@ impl Link {
             node.service_builder(&name)
                 .publish_subscribe::<T>()
                 .max_publishers(8)
-                .max_subscribers(8)
+                .max_subscribers(shape.subscribers)
                 .max_nodes(8)
-                .subscriber_max_buffer_size(256)
+                .subscriber_max_buffer_size(shape.buffer)
                 .history_size(0)
                 .enable_safe_overflow(true)
                 .open_or_create()
@@ -436,8 +486,9 @@ impl Link {
         options: &IpcOptions,
         topic: &str,
         loans: usize,
+        shape: Shape,
     ) -> Result<Outbox<T>, IpcError> {
-        let publisher = Self::pubsub::<T>(node, options, topic)?
+        let publisher = Self::pubsub::<T>(node, options, topic, shape)?
             .publisher_builder()
             .max_loaned_samples(loans.max(1))
             .create()
@@ -463,10 +514,11 @@ impl Link {
         options: &IpcOptions,
         topic: &str,
         buffer: usize,
+        shape: Shape,
     ) -> Result<Inbox<T>, IpcError> {
-        let subscriber = Self::pubsub::<T>(node, options, topic)?
+        let subscriber = Self::pubsub::<T>(node, options, topic, shape)?
             .subscriber_builder()
-            .buffer_size(buffer.clamp(1, 256))
+            .buffer_size(buffer.clamp(1, shape.buffer))
             .create()
             .map_err(ice(format!("subscriber {topic}")))?;
         let listener = match options.wait {
@@ -490,7 +542,28 @@ impl Link {
         &self,
         topic: &str,
     ) -> Result<Outbox<T>, IpcError> {
-        Self::outbox_of(&self.node, &self.options, topic, 4)
+        Self::outbox_of(&self.node, &self.options, topic, 4, Shape::DEFAULT)
+    }
+
+    /// A publisher on `topic` whose one subscriber holds up to `capacity` messages: the
+    /// real-time clock's record channel, where the buffer in shared memory is the recording's
+    /// backlog ([`Link::buffered_inbox`] on the other side, with the same `capacity`).
+    pub fn buffered_outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+        capacity: usize,
+    ) -> Result<Outbox<T>, IpcError> {
+        Self::outbox_of(&self.node, &self.options, topic, 4, Shape::single(capacity))
+    }
+
+    /// The subscriber of a [`Link::buffered_outbox`], holding up to `capacity` messages.
+    pub fn buffered_inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+        capacity: usize,
+    ) -> Result<Inbox<T>, IpcError> {
+        let shape = Shape::single(capacity);
+        Self::inbox_of(&self.node, &self.options, topic, shape.buffer, shape)
     }
 
     /// A subscriber on `topic` of this run, holding up to `buffer` messages.
@@ -499,7 +572,7 @@ impl Link {
         topic: &str,
         buffer: usize,
     ) -> Result<Inbox<T>, IpcError> {
-        Self::inbox_of(&self.node, &self.options, topic, buffer)
+        Self::inbox_of(&self.node, &self.options, topic, buffer, Shape::DEFAULT)
     }
 
     fn slices(
@@ -676,13 +749,26 @@ impl Link {
         inbox: &Inbox<T>,
         from: Peer,
         watch: &[Peer],
+        poll: impl FnMut() -> Result<Option<R>, IpcError>,
+    ) -> Result<R, IpcError> {
+        let timeout = self.options.peer_timeout();
+        self.wait_poll_within(inbox, from, watch, timeout, poll)
+    }
+
+    /// [`Link::wait_poll`] giving up after `timeout` of silence instead of the peer timeout
+    /// (a dead node or the supervisor's report still ends the wait at once).
+    pub fn wait_poll_within<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, R>(
+        &mut self,
+        inbox: &Inbox<T>,
+        from: Peer,
+        watch: &[Peer],
+        timeout: Duration,
         mut poll: impl FnMut() -> Result<Option<R>, IpcError>,
     ) -> Result<R, IpcError> {
         let start = Instant::now();
         let mut last_check = start;
         let mut last_heard = start;
         let mut spins = 0;
-        let timeout = self.options.peer_timeout();
         let from_code = wire::peer_code(from);
         loop {
             if let Some(r) = poll()? {
@@ -715,10 +801,11 @@ impl Link {
                     return Err(IpcError::Interrupted);
                 }
                 if now.duration_since(last_heard) >= timeout {
-                    return Err(IpcError::PeerLost {
-                        peer: from,
-                        why: format!("no answer for {}", self.options.peer_timeout_text()),
-                    });
+                    let why = match timeout == self.options.peer_timeout() {
+                        true => format!("no answer for {}", self.options.peer_timeout_text()),
+                        false => format!("no answer for {:.1} s", timeout.as_secs_f64()),
+                    };
+                    return Err(IpcError::PeerLost { peer: from, why });
                 }
             }
             inbox.idle(self.options.wait, &mut spins);

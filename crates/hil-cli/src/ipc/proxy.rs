@@ -64,6 +64,8 @@ pub struct RemoteBench {
     timing: Rc<Cell<TickTiming>>,
     seq: u64,
     lost: Option<IpcError>,
+    /// While parking: how long a silent bench whose node is alive is waited for.
+    patience: Option<std::time::Duration>,
 }
 
 impl RemoteBench {
@@ -104,6 +106,7 @@ impl RemoteBench {
             timing: Rc::default(),
             seq: 0,
             lost: None,
+            patience: None,
         };
         let r = b.exchange(kind::HELLO, 1, true)?;
         b.link.borrow().check_layout(Peer::Bench, &r.header)?;
@@ -149,7 +152,7 @@ impl RemoteBench {
             header: Header::new(kind, self.seq),
             commands: self.commands,
             ticks: ticks as u32,
-            reserved: 0,
+            parked: 0,
             tick: self.frame.tick,
         }
     }
@@ -157,11 +160,17 @@ impl RemoteBench {
     /// Waits for the next frame of the current request.
     fn next_frame(&mut self) -> Result<BenchReply, IpcError> {
         let (seq, any) = (self.seq, self.free_running);
-        self.link
-            .borrow_mut()
-            .wait_for(&self.reply, Peer::Bench, &[], |r| {
-                r.header.kind == kind::STEP && (any || r.header.seq == seq)
-            })
+        let mut link = self.link.borrow_mut();
+        let timeout = self.patience.unwrap_or(link.options().peer_timeout());
+        let reply = &self.reply;
+        link.wait_poll_within(reply, Peer::Bench, &[], timeout, || {
+            while let Some(r) = reply.try_receive()? {
+                if r.header.kind == kind::STEP && (any || r.header.seq == seq) {
+                    return Ok(Some(r));
+                }
+            }
+            Ok(None)
+        })
     }
 
     /// The timing of the latest frame, updated on every step (zero in lockstep).
@@ -169,9 +178,11 @@ impl RemoteBench {
         self.timing.clone()
     }
 
-    /// Asks the bench process to end.
-    pub fn shutdown(&mut self) {
-        let msg = self.next_request(kind::SHUTDOWN, 0);
+    /// Asks the bench process to end; `parked`: the loop parked the platform (if not, the
+    /// bench parks it on its own first).
+    pub fn shutdown(&mut self, parked: bool) {
+        let mut msg = self.next_request(kind::SHUTDOWN, 0);
+        msg.parked = u32::from(parked);
         let _ = self.request.send(msg);
     }
 
@@ -274,6 +285,11 @@ impl Bench for RemoteBench {
 
     fn base_tick_s(&self) -> f64 {
         self.base_tick_s
+    }
+
+    fn parking(&mut self) {
+        let timeout = self.link.borrow().options().peer_timeout();
+        self.patience = Some(timeout.max(super::PARK_PATIENCE));
     }
 }
 

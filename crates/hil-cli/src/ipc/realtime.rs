@@ -147,6 +147,11 @@ impl Pacer {
         self.missed_control_ticks += 1;
     }
 
+    /// Control ticks that missed their deadline so far.
+    pub fn missed_control_ticks(&self) -> u64 {
+        self.missed_control_ticks
+    }
+
     fn control_period_s(&self) -> f64 {
         self.dt.as_secs_f64() * self.ticks_per_control as f64
     }

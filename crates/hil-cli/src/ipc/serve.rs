@@ -27,7 +27,7 @@ use super::realtime::{Clock, Pacer};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::wire::{Status, TickRecord, TickTiming, WireSupervisor};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
-use crate::record::{Overflow, RecordError};
+use crate::record::RecordError;
 use crate::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
 use crate::run_config::RunConfig;
 
@@ -52,6 +52,17 @@ pub enum ServeError {
     /// The recording failed.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// Records never reached the recorder: the recording is incomplete.
+    #[error(
+        "the recording is incomplete: {lost} of {of} ticks never reached the recorder (its \
+         buffer was overwritten); the file holds the others and names the gap in its summary"
+    )]
+    TicksLost {
+        /// Ticks missing.
+        lost: u64,
+        /// Ticks sent.
+        of: u64,
+    },
     /// Writing the CSV trace failed.
     #[error("cannot write the CSV trace {path}: {source}")]
     Csv {
@@ -162,7 +173,7 @@ impl BenchServer<'_> {
                     self.step_batch(&req, p.as_mut())?;
                     pacer = p;
                 }
-                (_, p) => return self.done(tick, p.as_ref()),
+                (_, p) => return self.done(&req, tick, p.as_ref()),
             }
         }
     }
@@ -223,7 +234,7 @@ impl BenchServer<'_> {
                         }
                     }
                     kind::HELLO => {}
-                    _ => return self.done(tick, Some(&pacer)),
+                    _ => return self.done(&r, tick, Some(&pacer)),
                 }
             }
             let mut stepped = Ok(());
@@ -235,6 +246,7 @@ impl BenchServer<'_> {
             }
             let stepped = stepped.and_then(|()| self.bench.step());
             timing.step_s = pacer.step_done();
+            timing.missed_control_ticks = pacer.missed_control_ticks();
             let failed = stepped.is_err();
             self.replies
                 .send(bench_reply(&last, &self.bench, stepped, timing))?;
@@ -274,9 +286,28 @@ impl BenchServer<'_> {
         })
     }
 
-    /// The shutdown: reports `done`, and the pacing's figures on stdout.
-    fn done(&self, tick: u64, pacer: Option<&Pacer>) -> Result<Ended, ServeError> {
-        self.link.status(state::DONE, tick, None)?;
+    /// The shutdown `req`: if the transfer process could not park the platform, the bench
+    /// parks it on its own ([`park_alone`]); then it reports `done`, and the pacing's figures
+    /// on stdout.
+    fn done(
+        self,
+        req: &BenchRequest,
+        tick: u64,
+        pacer: Option<&Pacer>,
+    ) -> Result<Ended, ServeError> {
+        let link = self.link;
+        if req.parked == 0 {
+            let parked = park_alone(self.bench, self.config, self.hanging_n)?;
+            eprintln!(
+                "bench process: the transfer process ended the run without parking the \
+                 platform; {}",
+                match parked {
+                    true => "parked it on its own",
+                    false => "PARK FAILED on its own too",
+                }
+            );
+        }
+        link.status(state::DONE, tick, None)?;
         if let Some(p) = pacer {
             println!(
                 "timing: {}",
@@ -464,7 +495,7 @@ pub fn serve_recorder(
     realtime_start(options, Peer::Recorder);
     let timed = options.clock == Clock::Realtime;
     let ports = RecorderPorts {
-        ticks: link.inbox::<TickRecord>(topic::RECORD_TICK, 256)?,
+        ticks: record_inbox(&link, config, args.strides, timed)?,
         acks: link.outbox::<Status>(topic::RECORD_ACK)?,
         end: link.slice_inbox(topic::RUN_END)?,
     };
@@ -476,7 +507,6 @@ pub fn serve_recorder(
             args.live,
             args.live_wait,
             timed,
-            Overflow::Wait,
         )?,
         csv: open_csv(args.csv.as_ref())?,
         csv_error: None,
@@ -496,6 +526,28 @@ pub fn serve_recorder(
     };
     link.status(code, last_tick, None)?;
     Ok((ended, line))
+}
+
+/// The recorder's side of the record channel: in lockstep the usual 256 messages (the
+/// transfer process stays within [`RECORD_WINDOW_TICKS`] of the acknowledgements); with the
+/// real-time clock the whole backlog the recorder may fall behind
+/// ([`super::record_buffer_ticks`]).
+fn record_inbox(
+    link: &Link,
+    config: &RunConfig,
+    strides: u32,
+    timed: bool,
+) -> Result<super::Inbox<TickRecord>, IpcError> {
+    if timed {
+        let capacity = super::record_buffer_ticks(
+            link.options(),
+            config.model.integration.time_step_s,
+            strides,
+        );
+        link.buffered_inbox(topic::RECORD_TICK, capacity as usize)
+    } else {
+        link.inbox(topic::RECORD_TICK, 256)
+    }
 }
 
 /// The recorder process's services.
@@ -558,11 +610,17 @@ impl RecordWriter {
                 }
                 Ok(t) => {
                     self.write(&t);
-                    ports.acks.send(Status {
+                    let ack = Status {
                         header: Header::new(0, t.header.seq),
                         tick: t.header.seq,
                         ..Default::default()
-                    })?;
+                    };
+                    // The real-time loop reads the acknowledgements without waiting for them:
+                    // no wake-up.
+                    match self.timed {
+                        true => ports.acks.send_quietly(ack)?,
+                        false => ports.acks.send(ack)?,
+                    };
                 }
                 Err(bytes) => {
                     return serde_json::from_slice::<RunEnd>(&bytes).map_err(|e| {
@@ -629,18 +687,19 @@ impl RecordWriter {
         summary: &serde_json::Value,
     ) -> Result<String, ServeError> {
         let mut line = String::new();
+        let mut summary = summary.clone();
+        if self.lost_ticks > 0 {
+            summary["recording"] = serde_json::json!({
+                "complete": false,
+                "lost_ticks": self.lost_ticks,
+                "sent_ticks": self.received,
+            });
+        }
         if let Some(r) = self.recorder {
             let path = r.path().map(std::path::Path::to_path_buf);
             let url = r.live().map(|l| l.url());
-            let stats = r.finish(Some(supervisor), summary)?;
+            let stats = r.finish(Some(supervisor), &summary)?;
             line = stats.closing_text(path.as_deref(), url.as_deref());
-        }
-        if self.lost_ticks > 0 {
-            line.push_str(&format!(
-                "WARNING: the recorder fell behind and lost {} of {} ticks (with the real-time \
-                 clock the loop does not wait for it)\n",
-                self.lost_ticks, self.received
-            ));
         }
         if let Some((f, path)) = self.csv {
             if let Some(source) = self.csv_error {
@@ -648,6 +707,14 @@ impl RecordWriter {
             }
             f.commit()
                 .map_err(|source| ServeError::Csv { path, source })?;
+        }
+        if self.lost_ticks > 0 {
+            // The file holds what arrived and says what is missing; the run is not a result.
+            print!("{line}");
+            return Err(ServeError::TicksLost {
+                lost: self.lost_ticks,
+                of: self.received,
+            });
         }
         Ok(line)
     }
@@ -694,21 +761,24 @@ pub fn run_transfer(
         realtime,
     )?;
     let timing = bench.timing();
+    let strides = match stop {
+        StopRule::Strides(n) => n,
+        _ => 1,
+    };
     let mut feed = match record {
-        true => Some(RecordFeed::connect(
-            &link,
-            config,
-            body_weight_n,
-            !realtime,
-        )?),
+        true => Some(RecordFeed::connect(&link, config, strides, !realtime)?),
         false => None,
     };
     // The mounting is the bench config's (a virtual bench built here only to read it).
     let local = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
     let mounting = virtual_bench_mounting(&local, config);
     drop(local);
-    let lost = Cell::new(None);
-    let mut interlock = Interlock { asked: 0 };
+    let feed_stop = Cell::new(None);
+    let mut interlock = Interlock {
+        asked: 0,
+        overrun: realtime.then(|| transfer::OverrunMonitor::new(&config.transfer.realtime)),
+        control_period_ticks: u64::from(config.transfer.control_period_ticks),
+    };
     let report = {
         // The loop borrows the proxies; they are shut down through them afterwards.
         let hil = HilLoop::with_model(
@@ -724,11 +794,11 @@ pub fn run_transfer(
         let sink = |t: &transfer::HilTick| {
             if let Some(f) = feed.as_mut() {
                 f.send(&link, t, timing.get());
-                lost.set(f.lost.as_ref().map(|(p, _)| *p));
+                feed_stop.set(f.stop());
             }
         };
-        run_hil_on(config, hil, stop, false, sink, |_| {
-            interlock.check(&link, lost.get())
+        run_hil_on(config, hil, stop, false, sink, |tick| {
+            interlock.check(&link, feed_stop.get(), tick, timing.get())
         })?
         .0
     };
@@ -736,11 +806,17 @@ pub fn run_transfer(
     let lost_peer = recorder_lost
         .clone()
         .or_else(|| lost_proxy(&model, &bench, &report.hil.supervisor));
-    let summary = fault_summary(&report, lost_peer.as_ref());
+    let mut summary = fault_summary(&report, lost_peer.as_ref());
+    if let Some(m) = &interlock.overrun {
+        summary["real_time"] = real_time_json(m, &bench.timing().get());
+    }
     if record && recorder_lost.is_none() {
         end_recording(&link, &end, &report.hil.supervisor, &summary)?;
     }
-    bench.shutdown();
+    bench.shutdown(matches!(
+        report.hil.supervisor,
+        SupervisorState::Safe { .. }
+    ));
     model.shutdown();
     let code = match lost_peer {
         Some(_) => state::SAFE,
@@ -773,16 +849,34 @@ fn end_recording(
     Ok(())
 }
 
-/// The transfer process's interlock, asked once per base tick: a peer lost while feeding the
-/// recorder at once; every 5 ticks the supervisor's fault reports; every 50, Ctrl-C.
+/// The transfer process's interlock, asked once per base tick: the recording's stop (a lost
+/// recorder, a backlog that filled its buffer) at once; with the real-time clock the missed
+/// control deadlines on every control tick ([`transfer::OverrunMonitor`]); every 5 ticks the
+/// supervisor's fault reports; every 50, Ctrl-C.
 struct Interlock {
     asked: u64,
+    /// The real-time clock's overrun strategy.
+    overrun: Option<transfer::OverrunMonitor>,
+    control_period_ticks: u64,
 }
 
 impl Interlock {
-    fn check(&mut self, link: &RefCell<Link>, lost: Option<Peer>) -> Option<StopReason> {
-        if let Some(p) = lost {
-            return Some(StopReason::PeerLost { process: p });
+    fn check(
+        &mut self,
+        link: &RefCell<Link>,
+        recording: Option<StopReason>,
+        bench_tick: u64,
+        timing: TickTiming,
+    ) -> Option<StopReason> {
+        if let Some(r) = recording {
+            return Some(r);
+        }
+        if let Some(m) = self.overrun.as_mut() {
+            if bench_tick % self.control_period_ticks == 0 {
+                if let Some(r) = m.control_tick(timing.missed_control_ticks) {
+                    return Some(r);
+                }
+            }
         }
         self.asked += 1;
         if self.asked % 5 == 0 {
@@ -796,6 +890,32 @@ impl Interlock {
         }
         None
     }
+}
+
+/// The real-time clock's record in the summary: the overrun strategy, the control deadlines
+/// the coupled run missed (and the bench's count at its last frame, start-up and park
+/// included) and, when the coupled run missed any, the mark "not real time".
+fn real_time_json(m: &transfer::OverrunMonitor, last: &TickTiming) -> serde_json::Value {
+    let missed = m.missed_control_ticks();
+    let c = m.config();
+    let mut v = serde_json::json!({
+        "on_overrun": c.on_overrun.name(),
+        "max_missed_control_ticks": c.max_missed_control_ticks,
+        "window_control_ticks": c.window_control_ticks,
+        "missed_control_ticks": missed,
+        "bench_missed_control_ticks": last.missed_control_ticks,
+        "worst_window_missed_control_ticks": m.worst_window(),
+        "real_time": missed == 0,
+    });
+    if missed > 0 {
+        v["mark"] = serde_json::Value::String(not_real_time_mark(missed));
+    }
+    v
+}
+
+/// The mark of a real-time run whose control ticks missed deadlines.
+pub fn not_real_time_mark(missed: u64) -> String {
+    format!("not real time: {missed} deadlines missed")
 }
 
 /// The peer a proxy lost (model first), or the one the supervisor's stop names.
@@ -838,8 +958,11 @@ fn fault_summary(report: &RunReport, lost: Option<&(Peer, String)>) -> serde_jso
     summary
 }
 
-/// The transfer process's side of the recording: each tick's record to the recorder, and in
-/// lockstep at most [`RECORD_WINDOW_TICKS`] ahead of its acknowledgements.
+/// The transfer process's side of the recording: each tick's record to the recorder. In
+/// lockstep at most [`RECORD_WINDOW_TICKS`] ahead of its acknowledgements; with the real-time
+/// clock the loop never waits for it: the record channel's buffer in shared memory holds the
+/// backlog ([`super::record_buffer_ticks`]), and a backlog that would overflow it stops the run
+/// ([`StopReason::RecordingFellBehind`]) before a tick is lost.
 struct RecordFeed {
     ticks: super::Outbox<TickRecord>,
     acks: super::Inbox<Status>,
@@ -847,25 +970,36 @@ struct RecordFeed {
     sent: u64,
     /// The highest sequence number acknowledged.
     acked: u64,
-    /// Wait for the acknowledgements (lockstep); with the real-time clock the loop never
-    /// waits for logging: a recorder that falls behind loses ticks, which it counts.
+    /// Wait for the acknowledgements (lockstep).
     wait: bool,
+    /// With the real-time clock: the ticks the record channel holds.
+    capacity: u64,
+    /// The stop when the backlog filled the buffer; nothing is sent after it.
+    fell_behind: Option<StopReason>,
     /// The peer lost while feeding, and why; nothing is sent after it.
     lost: Option<(Peer, String)>,
 }
 
 impl RecordFeed {
     /// Connects to the recorder process (hello, layout check); `wait`: in lockstep, for
-    /// its acknowledgements.
+    /// its acknowledgements; otherwise the record channel holds the backlog of a run of
+    /// `strides`.
     fn connect(
         link: &RefCell<Link>,
         config: &RunConfig,
-        body_weight_n: f64,
+        strides: u32,
         wait: bool,
     ) -> Result<Self, ServeError> {
         let l = link.borrow();
-        let ticks = l.outbox::<TickRecord>(topic::RECORD_TICK)?;
+        let dt = config.model.integration.time_step_s;
+        let capacity = super::record_buffer_ticks(l.options(), dt, strides);
+        let ticks = match wait {
+            true => l.outbox::<TickRecord>(topic::RECORD_TICK)?,
+            false => l.buffered_outbox::<TickRecord>(topic::RECORD_TICK, capacity as usize)?,
+        };
         let acks = l.inbox::<Status>(topic::RECORD_ACK, 256)?;
+        let m = &config.model;
+        let body_weight_n = m.body.mass_kg * m.body.gravity_mps2;
         let supervisor = transfer::Supervisor::new(&config.transfer.safety, body_weight_n);
         let hello = l.hello(
             &ticks,
@@ -881,12 +1015,23 @@ impl RecordFeed {
             sent: 0,
             acked: 0,
             wait,
+            capacity,
+            fell_behind: None,
             lost: None,
         })
     }
 
+    /// Why the loop must stop for the recording, if it must.
+    fn stop(&self) -> Option<StopReason> {
+        self.fell_behind.or_else(|| {
+            self.lost
+                .as_ref()
+                .map(|(p, _)| StopReason::PeerLost { process: *p })
+        })
+    }
+
     fn send(&mut self, link: &RefCell<Link>, t: &transfer::HilTick, timing: TickTiming) {
-        if self.lost.is_some() {
+        if self.lost.is_some() || self.fell_behind.is_some() {
             return;
         }
         self.sent += 1;
@@ -905,7 +1050,19 @@ impl RecordFeed {
         while let Some(a) = self.acks.try_receive().ok().flatten() {
             self.acked = self.acked.max(a.tick);
         }
-        if self.wait && self.sent > self.acked + RECORD_WINDOW_TICKS {
+        if !self.wait {
+            // The acknowledgements lag what the recorder took, so this backlog is an upper
+            // bound: one more record must still fit before the loop's next tick stops it.
+            let backlog = self.sent - self.acked;
+            if backlog + 1 >= self.capacity {
+                self.fell_behind = Some(StopReason::RecordingFellBehind {
+                    backlog_ticks: backlog,
+                    capacity_ticks: self.capacity,
+                });
+            }
+            return;
+        }
+        if self.sent > self.acked + RECORD_WINDOW_TICKS {
             let need = self.sent - RECORD_WINDOW_TICKS;
             match link
                 .borrow_mut()

@@ -23,7 +23,7 @@ use vpp_model::{EventKind, GaitEvent, InterfaceCommand, InterfaceWrench, Leg, Le
 use vpp_model::{Sample, StepError};
 
 /// Version of the payload layouts below; raise it whenever any of them changes.
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 
 /// What a request asks for.
 pub mod kind {
@@ -78,8 +78,9 @@ pub struct BenchRequest {
     pub commands: LegCommands,
     /// Base ticks to step with these commands; 0: step on the wall clock.
     pub ticks: u32,
-    /// Padding, zero.
-    pub reserved: u32,
+    /// On [`kind::SHUTDOWN`]: 1 if the transfer process parked the platform; 0: it did not
+    /// (a failed park), and the bench parks it on its own before it ends. Zero otherwise.
+    pub parked: u32,
     /// The bench tick the commands are for (a control tick).
     pub tick: u64,
 }
@@ -131,6 +132,9 @@ pub struct TickTiming {
     pub commands_applied: u32,
     /// Padding, zero.
     pub reserved: u32,
+    /// Control ticks that missed their deadline so far in the run (the bench's running count:
+    /// commands later than the control period, or never applied).
+    pub missed_control_ticks: u64,
 }
 
 /// Transfer -> model: the interface wrench of the tick.
@@ -485,6 +489,18 @@ fn encode_reason(r: Option<StopReason>) -> (u32, [f64; 3], u64) {
         Some(StopReason::ModelDiverged) => (8, [0.0; 3], 0),
         Some(StopReason::PeerLost { process }) => (9, [0.0; 3], u64::from(peer_code(process))),
         Some(StopReason::Interrupted) => (10, [0.0; 3], 0),
+        Some(StopReason::RecordingFellBehind {
+            backlog_ticks,
+            capacity_ticks,
+        }) => (11, [backlog_ticks as f64, 0.0, 0.0], capacity_ticks),
+        Some(StopReason::Overrun {
+            missed_control_ticks,
+            window_control_ticks,
+        }) => (
+            12,
+            [f64::from(missed_control_ticks), 0.0, 0.0],
+            window_control_ticks.into(),
+        ),
     }
 }
 
@@ -513,6 +529,14 @@ fn decode_reason(code: u32, v: [f64; 3], index: u64) -> Option<StopReason> {
             process: peer_of(index as u32),
         },
         10 => StopReason::Interrupted,
+        11 => StopReason::RecordingFellBehind {
+            backlog_ticks: v[0] as u64,
+            capacity_ticks: index,
+        },
+        12 => StopReason::Overrun {
+            missed_control_ticks: v[0] as u32,
+            window_control_ticks: index as u32,
+        },
         _ => return None,
     })
 }
@@ -665,6 +689,14 @@ mod tests {
                 process: Peer::Recorder,
             }),
             Some(StopReason::Interrupted),
+            Some(StopReason::RecordingFellBehind {
+                backlog_ticks: 70_000,
+                capacity_ticks: 65_536,
+            }),
+            Some(StopReason::Overrun {
+                missed_control_ticks: 5,
+                window_control_ticks: 1000,
+            }),
         ];
         for reason in reasons {
             for s in [

@@ -5,10 +5,11 @@
 //! thread encodes the messages (JSON for the numeric channels, protobuf for Foxglove's
 //! `foxglove.FrameTransform` / `foxglove.SceneUpdate`) once, and writes them with the `mcap`
 //! crate and/or hands them to the live view's WebSocket server: one queue, one encoding, two
-//! outputs with the same channels ([`channels`]). The loop never waits on the writer in
-//! [`Overflow::Drop`] mode (`hil-cli run`): a tick that finds the queue full is dropped and
-//! counted. `hil-cli sim` (no real-time bench) uses [`Overflow::Wait`]: it spins until there is
-//! room, and counts the waits.
+//! outputs with the same channels ([`channels`]). A tick that finds the queue full waits for
+//! room (the wait is counted): a recording never loses a tick. No real-time loop feeds a
+//! recorder directly: under the real-time clock the transfer process hands its ticks to the
+//! recorder process through the record channel's buffer in shared memory, which holds the
+//! backlog (`ipc::record_buffer_ticks`), and the recorder process waits here instead.
 //!
 //! Times: `log_time = publish_time = tick * dT` in ns (0.2 ms: `tick * 200_000`), the model
 //! tick. Chunks are closed at least every [`CHUNK_PERIOD_S`] of simulated time, so a killed
@@ -118,16 +119,6 @@ pub enum RecordError {
     /// The writer thread panicked.
     #[error("recording {0}: the writer thread panicked")]
     Panicked(String),
-}
-
-/// What to do when the queue is full.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Overflow {
-    /// Drop the tick and count it (the real-time loop never waits).
-    Drop,
-    /// Wait for room and count the wait (offline simulation).
-    Wait,
 }
 
 /// What a recording describes.
@@ -308,10 +299,11 @@ struct Item {
 pub struct RecordStats {
     /// Ticks handed to the recorder.
     pub ticks: u64,
-    /// Ticks dropped because the queue was full ([`Overflow::Drop`]): neither the file nor
-    /// the live view has them.
+    /// Ticks dropped because the queue was full: none since every tick waits for room (the
+    /// key stays in the file's summary, which readers of format version 1 expect).
     pub dropped_ticks: u64,
-    /// Ticks that waited for room ([`Overflow::Wait`]).
+    /// Ticks that waited for room in the queue (a timing figure: the writer was slower than
+    /// the loop for a while; zero for a stride, whose ticks fit in the queue).
     pub waited_ticks: u64,
     /// Messages written to the file.
     pub messages: u64,
@@ -560,7 +552,6 @@ pub struct Outputs {
 pub struct Recorder {
     producer: Producer<Item>,
     handle: Option<JoinHandle<(Sink, Result<(), RecordError>)>>,
-    overflow: Overflow,
     stats: RecordStats,
     /// The file and its temporary name.
     file: Option<(PathBuf, PathBuf)>,
@@ -652,7 +643,6 @@ impl Recorder {
         path: &Path,
         info: &RunInfo,
         bench: Option<BenchScene>,
-        overflow: Overflow,
     ) -> Result<Recorder, RecordError> {
         Self::start_outputs(
             Outputs {
@@ -661,7 +651,6 @@ impl Recorder {
             },
             info,
             bench,
-            overflow,
         )
     }
 
@@ -670,7 +659,6 @@ impl Recorder {
         outputs: Outputs,
         info: &RunInfo,
         bench: Option<BenchScene>,
-        overflow: Overflow,
     ) -> Result<Recorder, RecordError> {
         let specs = channels(bench.is_some(), info.timed);
         let (file, paths) = match &outputs.file {
@@ -719,7 +707,6 @@ impl Recorder {
         Ok(Recorder {
             producer,
             handle: Some(handle),
-            overflow,
             stats: RecordStats::default(),
             file: paths,
             live: outputs.live,
@@ -743,30 +730,26 @@ impl Recorder {
         self.last_tick = item.sample.tick;
         match self.producer.push(item) {
             Ok(()) => {}
-            Err(rtrb::PushError::Full(item)) => match self.overflow {
-                Overflow::Drop => self.stats.dropped_ticks += 1,
-                Overflow::Wait => {
-                    self.stats.waited_ticks += 1;
-                    let mut item = item;
-                    loop {
-                        std::thread::yield_now();
-                        match self.producer.push(item) {
-                            Ok(()) => break,
-                            Err(rtrb::PushError::Full(i)) => {
-                                if self.producer.is_abandoned() {
-                                    self.stats.dropped_ticks += 1;
-                                    break;
-                                }
-                                item = i;
+            Err(rtrb::PushError::Full(mut item)) => {
+                self.stats.waited_ticks += 1;
+                loop {
+                    std::thread::yield_now();
+                    match self.producer.push(item) {
+                        Ok(()) => break,
+                        Err(rtrb::PushError::Full(i)) => {
+                            if self.producer.is_abandoned() {
+                                self.stats.dropped_ticks += 1;
+                                break;
                             }
+                            item = i;
                         }
                     }
                 }
-            },
+            }
         }
     }
 
-    /// Hands one HiL tick to the writer (copies it; never blocks in [`Overflow::Drop`]).
+    /// Hands one HiL tick to the writer (copies it; waits while the queue is full).
     #[inline]
     pub fn hil_tick(&mut self, t: &HilTick) {
         self.hil_tick_timed(t, None);
@@ -1042,7 +1025,6 @@ pub fn start_for_run(
     live: Option<std::net::SocketAddr>,
     wait: bool,
     timed: bool,
-    overflow: Overflow,
 ) -> Result<Option<Recorder>, RecordError> {
     if file.is_none() && live.is_none() {
         return Ok(None);
@@ -1057,7 +1039,7 @@ pub fn start_for_run(
         )?),
         None => None,
     };
-    let r = Recorder::start_outputs(Outputs { file, live: server }, &info, Some(scene), overflow)?;
+    let r = Recorder::start_outputs(Outputs { file, live: server }, &info, Some(scene))?;
     if let Some(l) = r.live() {
         eprintln!(
             "live view: {} (Foxglove: Open connection -> Foxglove WebSocket)",
