@@ -451,3 +451,60 @@ fn cli_writes_complete_outputs() {
         "{stdout}"
     );
 }
+
+/// The overrun strategy and the record buffer: a bad `--on-overrun` or `--record-buffer-s`,
+/// and `[transfer.realtime]` out of range, get exit 2 naming the flag or key, before any
+/// process starts.
+#[test]
+fn cli_refuses_a_bad_overrun_strategy_or_window_with_status_2() {
+    for (args, named) in [
+        (&["run", "--on-overrun", "ignore"][..], "--on-overrun"),
+        (&["run", "--record-buffer-s", "0"], "--record-buffer-s"),
+        (&["run", "--record-buffer-s", "NaN"], "--record-buffer-s"),
+    ] {
+        let out = hil_cli().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?}: {err}");
+    }
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let base = std::fs::read_to_string(configs.join("run-default.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (section, named) in [
+        (
+            "window_control_ticks = 0",
+            "transfer.realtime.window_control_ticks",
+        ),
+        (
+            "window_control_ticks = 10\nmax_missed_control_ticks = 11",
+            "transfer.realtime.max_missed_control_ticks",
+        ),
+        ("on_overrun = \"ignore\"", "on_overrun"),
+    ] {
+        let mut text = base.clone();
+        for f in [
+            "default.toml",
+            "stewart-default.toml",
+            "bench-default.toml",
+            "feet/c-walk.toml",
+        ] {
+            let abs = configs.join(f).display().to_string();
+            text = text.replace(&format!("\"{f}\""), &format!("{abs:?}"));
+        }
+        text.push_str(&format!("\n[transfer.realtime]\n{section}\n"));
+        let cfg = dir.path().join("rt.toml");
+        std::fs::write(&cfg, text).unwrap();
+        let out_file = dir.path().join("rt.mcap");
+        let out = hil_cli()
+            .args(["run", "--clock", "realtime", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out_file)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{section}: {err}");
+        assert!(err.contains(named), "{section}: {err}");
+        assert!(!out_file.exists(), "{section}: nothing recorded");
+    }
+}

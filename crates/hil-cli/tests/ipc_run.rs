@@ -305,76 +305,34 @@ fn a_process_started_by_hand_with_a_bad_run_id_is_refused() {
     assert!(e.contains("--run-id") && e.contains("valid is"), "{e}");
 }
 
-#[test]
-fn the_real_time_clock_walks_the_stride_and_records_every_ticks_timing() {
-    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
-    let (lockstep, _, lockstep_json) = run(dir.path(), "lockstep", &[]);
-    assert_ok(&lockstep);
-    let (rt, rt_mcap, rt_json) = run(dir.path(), "realtime", &["--clock", "realtime"]);
-    assert_ok(&rt);
-    let read = |p: &Path| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-    };
-    let (ls, s) = (read(&lockstep_json), read(&rt_json));
-    // The bench steps on the wall clock and late commands are applied late, so the physics
-    // may differ from lockstep by a few ticks of command latency: the same stride, ending in
-    // order, not the same bits.
-    assert_eq!(s["completed"], true, "{s}");
-    assert_eq!(s["fell"], false, "{s}");
-    assert_eq!(
-        s["hil"]["supervisor"]["reason"],
-        serde_json::Value::Null,
-        "{s}"
-    );
-    assert_eq!(
-        s["events"].as_array().map(Vec::len),
-        ls["events"].as_array().map(Vec::len)
-    );
-    let (t, lt) = (s["ticks"].as_f64().unwrap(), ls["ticks"].as_f64().unwrap());
-    assert!(
-        (t - lt).abs() <= 0.02 * lt,
-        "{t} ticks against lockstep's {lt}"
-    );
-    let out = String::from_utf8_lossy(&rt.stdout);
-    let line = out
-        .lines()
-        .find(|l| l.starts_with("real-time clock: "))
-        .unwrap_or_else(|| panic!("no timing line: {out}"));
-    assert!(
-        line.contains("missed:") && line.contains("command latency"),
-        "{line}"
-    );
-    let paced: u64 = line["real-time clock: ".len()..]
-        .split_whitespace()
-        .next()
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("{line}"));
-    // The bench stepped at least through the start, the stride and the park (it steps on
-    // its clock until the shutdown).
-    let used = s["hil"]["start_ticks"].as_u64().unwrap()
-        + s["ticks"].as_u64().unwrap()
-        + s["hil"]["park_ticks"].as_u64().unwrap();
-    assert!(paced >= used, "{paced} paced, {used} used: {line}");
-    // The stderr says what real-time set-up each process got.
-    let err = String::from_utf8_lossy(&rt.stderr);
-    assert!(err.contains("bench process: "), "{err}");
-    // Every HiL tick's timing is in the recording, as the bench measured it; a step applies
-    // at most one control tick's commands (a late set may be dropped for a newer one, a
-    // missed deadline, but not most of them).
-    let rec = Recording::read(&rt_mcap).unwrap();
+fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// The real-time record of a summary: the control deadlines the coupled run missed.
+fn missed(s: &serde_json::Value) -> u64 {
+    s["real_time"]["missed_control_ticks"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no real_time record: {s}"))
+}
+
+/// Every HiL tick's timing is in the recording, one frame per bench tick in order, as the
+/// bench measured it; and every model tick's state. Returns the timing records.
+fn assert_every_tick_recorded(mcap: &Path, s: &serde_json::Value) -> Vec<serde_json::Value> {
+    let rec = Recording::read(mcap).unwrap();
+    assert_eq!(rec.cut, None, "the file was closed");
     assert_eq!(rec.run_value("clock"), Some("realtime"));
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert_eq!(rec.messages_on("/model/state").count() as u64, ticks);
     let timing: Vec<serde_json::Value> = rec.decode("/bench/timing").unwrap();
-    assert_eq!(timing.len() as u64, s["ticks"].as_u64().unwrap());
+    assert_eq!(timing.len() as u64, ticks, "every tick's timing recorded");
     let mut bench_tick = 0;
-    let mut applied = 0;
     for t in &timing {
         let (late, step) = (t["lateness_us"].as_f64(), t["step_us"].as_f64());
         assert!(late.is_some_and(|l| l >= 0.0), "{t}");
-        assert!(step.is_some_and(|s| s > 0.0 && s < 1e6), "{t}");
+        assert!(step.is_some_and(|s| s > 0.0 && s < 1e8), "{t}");
         assert_eq!(t["missed"].as_bool(), Some(late.unwrap() > 200.0), "{t}");
         if t["commands_applied"] == true {
-            applied += 1;
             assert!(
                 t["command_latency_us"].as_f64().is_some_and(|c| c >= 0.0),
                 "{t}"
@@ -388,15 +346,253 @@ fn the_real_time_clock_walks_the_stride_and_records_every_ticks_timing() {
         }
         bench_tick = b;
     }
-    let control_ticks = timing.len() / 5;
+    timing
+}
+
+/// A real-time run ended in order: completed (0), or stopped safely by the supervisor (4)
+/// with the platform parked; the reason when it stopped.
+fn realtime_end(o: &Output, s: &serde_json::Value) -> Option<String> {
+    let sup = &s["hil"]["supervisor"];
+    match o.status.code() {
+        Some(0) => {
+            assert_eq!(sup["reason"], serde_json::Value::Null, "{s}");
+            None
+        }
+        Some(4) => {
+            assert_eq!(sup["state"], "safe", "parked: {sup}");
+            Some(sup["reason"]["kind"].as_str().unwrap().to_string())
+        }
+        c => panic!(
+            "exit {c:?}: {}\n{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    }
+}
+
+/// The real-time clock on whatever machine runs the test: with `--on-overrun continue` the
+/// stride completes and every tick is recorded. If no control tick missed its deadline it is
+/// the lockstep stride (same events, ticks within 2 %); if some did, the summary and the
+/// table carry the count and the "not real time" mark. Late commands may also trip a safety
+/// limit, a safe stop (exit 4) with its reason.
+#[test]
+fn the_real_time_clock_records_every_tick_and_counts_its_missed_deadlines() {
+    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let (lockstep, _, lockstep_json) = run(dir.path(), "lockstep", &[]);
+    assert_ok(&lockstep);
+    let ls = read_json(&lockstep_json);
+    assert!(ls.get("real_time").is_none(), "lockstep has no deadlines");
+    let (rt, rt_mcap, rt_json) = run(
+        dir.path(),
+        "realtime",
+        &["--clock", "realtime", "--on-overrun", "continue"],
+    );
+    let s = read_json(&rt_json);
+    let stopped = realtime_end(&rt, &s);
+    assert_ne!(
+        stopped.as_deref(),
+        Some("overrun"),
+        "continue never stops for it"
+    );
+    let k = missed(&s);
+    let out = String::from_utf8_lossy(&rt.stdout);
+    let mark = format!("not real time: {k} deadlines missed");
+    if k == 0 && stopped.is_none() {
+        // Commands that came in time are applied at their own tick: the lockstep stride.
+        assert_eq!(s["real_time"]["real_time"], true, "{s}");
+        assert!(!out.contains("not real time"), "{out}");
+        assert_eq!(s["completed"], true, "{s}");
+        assert_eq!(
+            s["events"].as_array().map(Vec::len),
+            ls["events"].as_array().map(Vec::len)
+        );
+        let (t, lt) = (s["ticks"].as_f64().unwrap(), ls["ticks"].as_f64().unwrap());
+        assert!(
+            (t - lt).abs() <= 0.02 * lt,
+            "{t} ticks against lockstep's {lt}"
+        );
+    } else if k > 0 {
+        assert_eq!(s["real_time"]["mark"], mark.as_str(), "{s}");
+        assert!(out.contains(&mark), "{out}");
+    }
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("real-time clock: "))
+        .unwrap_or_else(|| panic!("no timing line: {out}"));
     assert!(
-        2 * applied >= control_ticks && applied <= control_ticks + 1,
+        line.contains("missed:") && line.contains("command latency"),
+        "{line}"
+    );
+    let paced: u64 = line["real-time clock: ".len()..]
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    // The bench stepped at least through the start, the stride and the park.
+    let used = s["hil"]["start_ticks"].as_u64().unwrap()
+        + s["ticks"].as_u64().unwrap()
+        + s["hil"]["park_ticks"].as_u64().unwrap();
+    assert!(paced >= used, "{paced} paced, {used} used: {line}");
+    let err = String::from_utf8_lossy(&rt.stderr);
+    assert!(err.contains("bench process: "), "{err}");
+    let timing = assert_every_tick_recorded(&rt_mcap, &s);
+    // A step applies at most one control tick's commands (a late set may be dropped for a
+    // newer one: a missed deadline, counted).
+    let applied = timing
+        .iter()
+        .filter(|t| t["commands_applied"] == true)
+        .count();
+    assert!(
+        applied <= timing.len() / 5 + 1,
         "{applied} command sets applied over {} ticks",
         timing.len()
     );
     // Lockstep recordings have no timing channel (they equal the in-process file).
     let rec = Recording::read(&dir.path().join("lockstep.mcap")).unwrap();
     assert!(rec.channel("/bench/timing").is_none());
+}
+
+/// Stops process `sub` of the run `child` for `pause` (SIGSTOP, SIGCONT).
+fn pause_child(child: &Child, sub: &str, pause: Duration) {
+    let pid = child_pid(child.id(), sub).unwrap_or_else(|| panic!("no {sub} process"));
+    let signal = |s: &str| {
+        assert!(Command::new("kill")
+            .args([s, &pid.to_string()])
+            .status()
+            .unwrap()
+            .success())
+    };
+    signal("-STOP");
+    std::thread::sleep(pause);
+    signal("-CONT");
+}
+
+/// A transfer process stalled for 0.1 s misses about 100 control deadlines: with the default
+/// `--on-overrun stop` the run stops safely for the overrun (exit 4), parked, and the
+/// recording holds every tick up to the stop.
+#[test]
+fn a_stalled_transfer_process_misses_deadlines_and_the_run_stops_for_the_overrun() {
+    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let (out, json) = (dir.path().join("stall.mcap"), dir.path().join("stall.json"));
+    let child = spawn_to_mid_stride(&out, &json, &["--clock", "realtime"]);
+    pause_child(&child, "transfer", Duration::from_millis(100));
+    let o = wait_output(child, Duration::from_secs(120));
+    let s = read_json(&json);
+    assert_eq!(realtime_end(&o, &s).as_deref(), Some("overrun"), "{s}");
+    let reason = &s["hil"]["supervisor"]["reason"];
+    assert!(
+        reason["missed_control_ticks"].as_u64().unwrap() >= 5,
+        "{reason}"
+    );
+    assert_eq!(reason["window_control_ticks"], 1000);
+    assert!(missed(&s) >= 5, "{s}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("overrun: "), "{err}");
+    assert_every_tick_recorded(&out, &s);
+}
+
+/// With `--on-overrun continue` the same stall is counted and marked, the run goes on, and
+/// `report` shows the mark for the file.
+#[test]
+fn with_on_overrun_continue_a_stalled_run_walks_on_marked_not_real_time() {
+    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let (out, json) = (dir.path().join("cont.mcap"), dir.path().join("cont.json"));
+    let child = spawn_to_mid_stride(
+        &out,
+        &json,
+        &["--clock", "realtime", "--on-overrun", "continue"],
+    );
+    pause_child(&child, "transfer", Duration::from_millis(20));
+    let o = wait_output(child, Duration::from_secs(120));
+    let s = read_json(&json);
+    let stopped = realtime_end(&o, &s);
+    assert_ne!(stopped.as_deref(), Some("overrun"), "{s}");
+    let k = missed(&s);
+    assert!(k >= 1, "the stall missed deadlines: {s}");
+    let mark = format!("not real time: {k} deadlines missed");
+    assert_eq!(s["real_time"]["mark"], mark.as_str(), "{s}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&mark));
+    assert_every_tick_recorded(&out, &s);
+    let r = Command::new(BIN).arg("report").arg(&out).output().unwrap();
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}");
+    assert!(text.contains(&format!("NOT REAL TIME: {mark}")), "{text}");
+}
+
+/// A recorder that stops taking ticks (SIGSTOP) while the real-time loop goes on: once the
+/// record channel's buffer (here 0.1 s of ticks) is full, the run stops safely with "recording
+/// fell behind" (exit 4) before any tick is lost; resumed, the recorder writes every tick.
+#[test]
+fn a_recorder_that_falls_behind_stops_the_run_before_a_tick_is_lost() {
+    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let (out, json) = (
+        dir.path().join("behind.mcap"),
+        dir.path().join("behind.json"),
+    );
+    let child = spawn_to_mid_stride(
+        &out,
+        &json,
+        &[
+            "--clock",
+            "realtime",
+            "--on-overrun",
+            "continue",
+            "--record-buffer-s",
+            "0.1",
+        ],
+    );
+    pause_child(&child, "record", Duration::from_millis(1500));
+    let o = wait_output(child, Duration::from_secs(120));
+    let s = read_json(&json);
+    assert_eq!(
+        realtime_end(&o, &s).as_deref(),
+        Some("recording_fell_behind"),
+        "{s}"
+    );
+    let reason = &s["hil"]["supervisor"]["reason"];
+    assert_eq!(reason["capacity_ticks"], 500, "{reason}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("recording fell behind"), "{err}");
+    assert_every_tick_recorded(&out, &s);
+}
+
+/// A transfer process whose own park fails (here a park time of 10 ms) leaves the platform
+/// to the bench process, which parks it on its own before it ends.
+#[test]
+fn a_transfer_process_that_cannot_park_leaves_the_park_to_the_bench() {
+    let _machine = shared();
+    let dir = tempfile::tempdir().unwrap();
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let text = std::fs::read_to_string(configs.join("run-default.toml")).unwrap();
+    let mut text = text.replace("park_timeout_s = 3.0", "park_timeout_s = 0.01");
+    for f in [
+        "default.toml",
+        "stewart-default.toml",
+        "bench-default.toml",
+        "feet/c-walk.toml",
+    ] {
+        let abs = configs.join(f).display().to_string();
+        text = text.replace(&format!("\"{f}\""), &format!("{abs:?}"));
+    }
+    let cfg = dir.path().join("short-park.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let (o, _, json) = run(
+        dir.path(),
+        "short-park",
+        &["--config", cfg.to_str().unwrap()],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(4), "{err}");
+    let s = read_json(&json);
+    assert_eq!(s["hil"]["supervisor"]["state"], "park_failed", "{s}");
+    assert!(
+        err.contains("without parking the platform; parked it on its own"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -371,6 +371,8 @@ pub struct Link {
     beats: u64,
     /// When the last heartbeat went out.
     last_beat: Instant,
+    /// The tick of the last [`Link::heartbeat`] (the tick a waiting process's beats carry).
+    last_tick: u64,
 }
 
 /// While the platform parks, a bench whose node is alive is waited for at least this long
@@ -422,6 +424,7 @@ impl Link {
             seen: Vec::new(),
             beats: 0,
             last_beat: Instant::now(),
+            last_tick: 0,
         })
     }
 
@@ -628,9 +631,20 @@ impl Link {
     /// [`HEARTBEAT_PERIOD`]; cheap to call every tick.
     pub fn heartbeat(&mut self, tick: u64) -> Result<(), IpcError> {
         self.beats += 1;
+        self.last_tick = tick;
         if self.beats % 64 != 0 {
             return Ok(());
         }
+        self.beat_if_due()
+    }
+
+    /// Publishes a heartbeat if the last one is older than [`HEARTBEAT_PERIOD`]. A process
+    /// that waits for one peer beats too: the peers that wait for it must not take it for
+    /// lost while it waits (a bench waiting for the transfer process's next request while the
+    /// transfer process waits for a stopped model would otherwise time out in the same
+    /// moment, and the park would have no bench).
+    fn beat_if_due(&mut self) -> Result<(), IpcError> {
+        let tick = self.last_tick;
         let now = Instant::now();
         if now.duration_since(self.last_beat) < HEARTBEAT_PERIOD {
             return Ok(());
@@ -777,6 +791,7 @@ impl Link {
             let now = Instant::now();
             if now.duration_since(last_check) >= Duration::from_millis(5) {
                 last_check = now;
+                self.beat_if_due()?;
                 let mut peers = vec![from];
                 peers.extend_from_slice(watch);
                 // A heartbeat of the peer we wait for: it is busy, not gone.

@@ -41,8 +41,10 @@ pub mod topic {
 }
 
 /// Frames the transfer process may fall behind a free-running bench before it loses one
-/// (51 ms of base ticks).
-pub const FREE_RUN_FRAMES: usize = 256;
+/// (0.5 s of base ticks): far more than the overrun strategy lets a coupled run fall behind
+/// (`transfer.realtime`), so a stalled transfer process is stopped for its missed deadlines,
+/// counted frame by frame as it catches up, before a frame is lost.
+pub const FREE_RUN_FRAMES: usize = 2500;
 
 /// The bench process, seen from the transfer process.
 pub struct RemoteBench {
@@ -87,10 +89,11 @@ impl RemoteBench {
         };
         let (request, reply) = {
             let l = link.borrow();
-            (
-                l.outbox::<BenchRequest>(topic::BENCH_REQUEST)?,
-                l.inbox::<BenchReply>(topic::BENCH_REPLY, frames)?,
-            )
+            let reply = match free_running {
+                true => l.buffered_inbox::<BenchReply>(topic::BENCH_REPLY, frames)?,
+                false => l.inbox::<BenchReply>(topic::BENCH_REPLY, frames)?,
+            };
+            (l.outbox::<BenchRequest>(topic::BENCH_REQUEST)?, reply)
         };
         let mut b = Self {
             link,

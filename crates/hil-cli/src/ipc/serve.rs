@@ -22,7 +22,7 @@ use virtual_bench::VirtualBench;
 use vpp_model::sim::StopRule;
 use vpp_model::{Model, ModelKind, Sample};
 
-use super::proxy::{topic, RemoteBench, RemoteModel};
+use super::proxy::{topic, RemoteBench, RemoteModel, FREE_RUN_FRAMES};
 use super::realtime::{Clock, Pacer};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::wire::{Status, TickRecord, TickTiming, WireSupervisor};
@@ -123,7 +123,11 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
         )
     });
     let requests = link.inbox::<BenchRequest>(topic::BENCH_REQUEST, 16)?;
-    let replies = link.outbox::<BenchReply>(topic::BENCH_REPLY)?;
+    let replies = match pacer.is_some() {
+        // The frames of a free-running bench wait in shared memory for the transfer process.
+        true => link.buffered_outbox::<BenchReply>(topic::BENCH_REPLY, FREE_RUN_FRAMES)?,
+        false => link.outbox::<BenchReply>(topic::BENCH_REPLY)?,
+    };
     let hanging_n = bench.read_frame().wrench.force_n;
     link.status(state::READY, 0, None)?;
     BenchServer {
@@ -379,7 +383,10 @@ fn realtime_start(options: &IpcOptions, me: Peer) -> bool {
     true
 }
 
-/// The bench's own park after the transfer process was lost: a controller of its own, started
+/// Model time the bench's own park is allowed at least, s.
+pub const PARK_ALONE_TIMEOUT_S: f64 = 10.0;
+
+/// The bench's own park after the transfer process was lost or could not park: a controller of its own, started
 /// at the measured pose, drives the platform to its neutral pose (within the limiter's limits)
 /// until it rests there with the foot unloaded (the sensor back at its reading before the run).
 fn park_alone(
@@ -396,13 +403,22 @@ fn park_alone(
         .map(|f| f.pose)
         .unwrap_or(neutral);
     let controller = PlatformController::new(&config.platform, &pose)?;
+    // The last resort: at least PARK_ALONE_TIMEOUT_S, however short the run's own park time.
+    let safety = transfer::SafetyConfig {
+        park_timeout_s: config
+            .transfer
+            .safety
+            .park_timeout_s
+            .max(PARK_ALONE_TIMEOUT_S),
+        ..config.transfer.safety
+    };
     let mut platform = PlatformLoop::new(
         bench,
         controller,
         u64::from(config.transfer.control_period_ticks),
     );
     let threshold_n = config.transfer.contact.off_threshold_n;
-    let parked = transfer::park(&mut platform, &neutral, &config.transfer.safety, |f| {
+    let parked = transfer::park(&mut platform, &neutral, &safety, |f| {
         let d: f64 = (0..3)
             .map(|i| (f.wrench.force_n[i] - hanging_n[i]).powi(2))
             .sum();
