@@ -121,14 +121,14 @@ fi
 rc=0
 if [ "$skip_quiet" -eq 0 ]; then
     echo "== 1. quiet: cargo test --release --workspace"
-    timed quiet cargo test --release --workspace || rc=1
+    timed quiet cargo test --release --workspace --no-fail-fast || rc=1
 fi
 echo "== 2. busy: the same under stress-ng --cpu 2"
 start_stress
-timed busy cargo test --release --workspace || rc=1
+timed busy cargo test --release --workspace --no-fail-fast || rc=1
 stop_stress
 echo "== 3. slow: the same limited to half a core"
 cgroup=$(half_core_cgroup)
-timed half-core sh -c "echo \$\$ > '$cgroup/cgroup.procs' && exec cargo test --release --workspace" || rc=1
+timed half-core sh -c "echo \$\$ > '$cgroup/cgroup.procs' && exec cargo test --release --workspace --no-fail-fast" || rc=1
 cleanup
 exit "$rc"

@@ -9,8 +9,10 @@
 //! deadline when that is more than one base tick) and its step time; per control tick, the
 //! command latency: from the start of the control tick's slot to the start of the step that
 //! applied its commands. A control tick misses its deadline when that is more than the 1 ms
-//! control period, or when its commands were never applied (a newer set came first). Commands
-//! that came in time are applied at their own tick, so a run without a late command computes
+//! control period, or when its commands were never applied (a newer set came first); it is
+//! counted in the slot its deadline passes, whether its commands come later or never, so the
+//! count the bench sends with each frame is up to date while the transfer process is stalled.
+//! Commands that came in time are applied at their own tick, so a run without a late command computes
 //! what lockstep computes; each late one shifts the physics by the ticks it was late.
 #![allow(unsafe_code)]
 
@@ -60,6 +62,10 @@ pub struct Pacer {
     missed_ticks: u64,
     missed_control_ticks: u64,
     slot_start: Option<Instant>,
+    /// The next control tick whose commands have not been applied (after the first set).
+    awaited: Option<u64>,
+    /// Control ticks up to this one were counted as missed already (`None`: none).
+    counted_through: Option<u64>,
 }
 
 /// What the pacing measured.
@@ -99,6 +105,31 @@ impl Pacer {
             missed_ticks: 0,
             missed_control_ticks: 0,
             slot_start: None,
+            awaited: None,
+            counted_through: None,
+        }
+    }
+
+    /// Counts control tick `c` as missed, once.
+    fn miss(&mut self, c: u64) {
+        if self.counted_through.is_none_or(|t| c > t) {
+            self.missed_control_ticks += 1;
+            self.counted_through = Some(c);
+        }
+    }
+
+    /// At the slot of `tick`: every awaited control tick whose deadline (one control period
+    /// after its own slot) has passed without its commands is missed now.
+    fn count_overdue(&mut self, tick: u64) {
+        let Some(mut c) = self.awaited else {
+            return;
+        };
+        if let Some(t) = self.counted_through {
+            c = c.max(t + self.ticks_per_control);
+        }
+        while tick > c + self.ticks_per_control {
+            self.miss(c);
+            c += self.ticks_per_control;
         }
     }
 
@@ -119,6 +150,7 @@ impl Pacer {
         }
         self.lateness_s.push(late_s);
         self.slot_start = Some(Instant::now());
+        self.count_overdue(tick);
         late_s
     }
 
@@ -137,14 +169,15 @@ impl Pacer {
             .as_secs_f64();
         self.command_latency_s.push(latency_s);
         if latency_s > self.control_period_s() {
-            self.missed_control_ticks += 1;
+            self.miss(for_tick);
         }
+        self.awaited = Some(for_tick + self.ticks_per_control);
         latency_s
     }
 
-    /// The commands of a control tick were never applied (a newer set came first).
-    pub fn commands_dropped(&mut self) {
-        self.missed_control_ticks += 1;
+    /// The commands of control tick `for_tick` were never applied (a newer set came first).
+    pub fn commands_dropped(&mut self, for_tick: u64) {
+        self.miss(for_tick);
     }
 
     /// Control ticks that missed their deadline so far.
@@ -282,5 +315,49 @@ pub fn pin_to(core: usize) -> std::io::Result<()> {
         Ok(())
     } else {
         Err(std::io::Error::last_os_error())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Paces `pacer` through the slots `from..to` (0.2 ms each, a few ms in all).
+    fn pace(pacer: &mut Pacer, from: u64, to: u64) {
+        for k in from..to {
+            pacer.wait_slot(k);
+            pacer.step_done();
+        }
+    }
+
+    #[test]
+    fn a_control_tick_is_missed_when_its_deadline_passes_and_counted_once() {
+        let mut p = Pacer::new(transfer::BASE_TICK_S, 5, WaitStrategy::Spin);
+        pace(&mut p, 0, 1);
+        p.wait_slot(1);
+        p.commands_applied(0);
+        p.step_done();
+        assert_eq!(p.missed_control_ticks(), 0);
+        // No commands for the control ticks 5, 10, 15, 20: each is missed in the slot its
+        // deadline (one control period after its own slot) passes.
+        pace(&mut p, 2, 11);
+        assert_eq!(p.missed_control_ticks(), 0, "tick 5 is due up to tick 10");
+        pace(&mut p, 11, 12);
+        assert_eq!(p.missed_control_ticks(), 1);
+        pace(&mut p, 12, 31);
+        assert_eq!(p.missed_control_ticks(), 4);
+        // Slot 31 is past tick 25's deadline (tick 30); the late commands of tick 5, and a
+        // set dropped for a newer one, count no twice.
+        p.wait_slot(31);
+        assert_eq!(p.missed_control_ticks(), 5);
+        p.commands_applied(5);
+        p.step_done();
+        p.commands_dropped(10);
+        assert_eq!(p.missed_control_ticks(), 5);
+        // Tick 30 is due up to tick 35.
+        pace(&mut p, 32, 36);
+        assert_eq!(p.missed_control_ticks(), 5);
+        pace(&mut p, 36, 37);
+        assert_eq!(p.missed_control_ticks(), 6);
     }
 }

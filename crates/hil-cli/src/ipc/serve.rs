@@ -233,8 +233,8 @@ impl BenchServer<'_> {
                 last_heard = std::time::Instant::now();
                 match r.header.kind {
                     kind::STEP => {
-                        if next.replace(r).is_some() {
-                            pacer.commands_dropped();
+                        if let Some(dropped) = next.replace(r) {
+                            pacer.commands_dropped(dropped.tick);
                         }
                     }
                     kind::HELLO => {}
@@ -826,14 +826,16 @@ pub fn run_transfer(
     if let Some(m) = &interlock.overrun {
         summary["real_time"] = real_time_json(m, &bench.timing().get());
     }
-    if record && recorder_lost.is_none() {
-        end_recording(&link, &end, &report.hil.supervisor, &summary)?;
-    }
+    // The bench first: a free-running bench would count the control ticks of the recorder's
+    // closing as missed.
     bench.shutdown(matches!(
         report.hil.supervisor,
         SupervisorState::Safe { .. }
     ));
     model.shutdown();
+    if record && recorder_lost.is_none() {
+        end_recording(&link, &end, &report.hil.supervisor, &summary)?;
+    }
     let code = match lost_peer {
         Some(_) => state::SAFE,
         None => state::DONE,
