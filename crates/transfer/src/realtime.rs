@@ -217,6 +217,7 @@ mod tests {
     #[test]
     fn a_burst_at_the_start_counts_before_the_window_is_full() {
         let mut m = OverrunMonitor::new(&config(2, 1000, OnOverrun::Stop));
+        assert_eq!(m.control_tick(0), None);
         assert_eq!(m.control_tick(1), None);
         assert!(m.control_tick(2).is_some());
     }
@@ -233,6 +234,7 @@ mod tests {
     #[test]
     fn continue_counts_and_never_stops() {
         let mut m = OverrunMonitor::new(&config(1, 10, OnOverrun::Continue));
+        assert_eq!(m.control_tick(0), None);
         for k in 1..=50u64 {
             assert_eq!(m.control_tick(k), None);
         }
