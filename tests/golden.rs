@@ -15,11 +15,11 @@
 //!     cargo run --release -p hil-cli -- sim --model amputee --strides 1 --csv tests/golden/amputee-stride.csv
 //!     cargo run --release -p hil-cli -- run --strides 1 --csv tests/golden/hil-c-walk-stride.csv
 
-use hil_cli::config::HilConfig;
-use hil_cli::run::run_hil;
-use hil_cli::run_config::RunConfig;
-use hil_cli::sim::simulate;
-use hil_cli::trace::{first_difference, hil_columns, parse, parse_with, Trace};
+use hil_run::config::HilConfig;
+use hil_run::run::run_hil;
+use hil_run::run_config::RunConfig;
+use hil_run::sim::simulate;
+use hil_run::trace::{first_difference, hil_columns, parse, parse_with, Trace};
 use hil_tests::golden_path;
 use vpp_model::sim::StopRule;
 use vpp_model::ModelKind;
@@ -108,9 +108,9 @@ fn one_step_shift_is_detected() {
 fn fresh_hil() -> Trace {
     let config = RunConfig::load(None).unwrap();
     let mut csv = Vec::new();
-    hil_cli::trace::write_hil_header(&mut csv).unwrap();
+    hil_run::trace::write_hil_header(&mut csv).unwrap();
     let report = run_hil(&config, StopRule::Strides(1), |t| {
-        hil_cli::trace::write_hil_row(&mut csv, t).unwrap();
+        hil_run::trace::write_hil_row(&mut csv, t).unwrap();
     })
     .unwrap();
     assert!(

@@ -1,18 +1,7 @@
-//! Library side of the `hil-cli` binary: configuration loading, the commands, trace files.
-// Unsafe code only where iceoryx2 needs it: `ipc::wire` declares its payloads zero-copy safe.
-#![deny(unsafe_code)]
+//! Library side of the `hil-cli` binary: what only the binary needs beside its command line
+//! (`src/cli/`): the stride's benchmarks (`perf`). The run itself is `hil-run`, the recording
+//! `hil-record`, the processes `hil-ipc`, the reports `hil-report`.
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod bench;
-pub mod compare;
-pub mod config;
-pub mod gait;
-pub mod ipc;
-pub mod output;
-pub mod plots;
-pub mod record;
-pub mod report;
-pub mod run;
-pub mod run_config;
-pub mod sim;
-pub mod trace;
+pub mod perf;

@@ -1,7 +1,7 @@
 //! Bad input: every config value out of range, non-finite or unknown gives an error naming the
 //! key, exit status 2 from the CLI, and no output file (not even half-written).
 
-use hil_cli::config::{HilConfig, DEFAULT_CONFIG_TOML};
+use hil_run::config::{HilConfig, DEFAULT_CONFIG_TOML};
 use proptest::prelude::*;
 use std::path::Path;
 use std::process::Command;
@@ -443,7 +443,7 @@ fn cli_writes_complete_outputs() {
     ] {
         assert!(!summary["metrics"][key].is_null(), "metric {key} missing");
     }
-    let trace = hil_cli::trace::parse(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+    let trace = hil_run::trace::parse(&std::fs::read_to_string(&csv).unwrap()).unwrap();
     assert_eq!(trace.rows.len() as u64, summary["ticks"].as_u64().unwrap());
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(

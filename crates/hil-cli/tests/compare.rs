@@ -38,7 +38,7 @@ fn compare_runs_every_foot_and_writes_the_table() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("metric,foot,n,mean,std,differs_from"));
-    assert_eq!(lines.count(), 3 * hil_cli::compare::METRICS.len());
+    assert_eq!(lines.count(), 3 * hil_report::compare::METRICS.len());
 }
 
 /// `--foot` is refused: compare takes a list.
@@ -79,7 +79,7 @@ fn compare_records_each_foot_for_report_to_draw_together() {
         .map(|f| rec.join(format!("{f}.mcap")))
         .collect();
     for f in &files {
-        let r = hil_cli::record::read::Recording::read(f).unwrap();
+        let r = hil_record::read::Recording::read(f).unwrap();
         assert_eq!(r.cut, None, "{}", f.display());
         assert!(stdout.contains(&f.display().to_string()), "{stdout}");
     }

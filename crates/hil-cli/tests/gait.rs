@@ -3,7 +3,7 @@
 
 mod common;
 
-use hil_cli::config::HilConfig;
+use hil_run::config::HilConfig;
 use std::process::Command;
 use vpp_model::StabiliserConfig;
 

@@ -6,10 +6,10 @@ mod common;
 
 use std::path::Path;
 
-use hil_cli::config::HilConfig;
-use hil_cli::run::run_hil;
-use hil_cli::run_config::RunConfig;
-use hil_cli::sim::simulate_with;
+use hil_run::config::HilConfig;
+use hil_run::run::run_hil;
+use hil_run::run_config::RunConfig;
+use hil_run::sim::simulate_with;
 use transfer::{RestToRest, StopReason, SupervisorState};
 use vpp_model::sim::StopRule;
 use vpp_model::{EventKind, Leg, ModelKind};

@@ -1,8 +1,8 @@
 //! The HiL loop end to end on the virtual bench: the default stride, determinism, and each
 //! safety stop (force, tracking, limiter hold, NaN from the bench) ending with its reason.
 
-use hil_cli::run::run_hil;
-use hil_cli::run_config::RunConfig;
+use hil_run::run::run_hil;
+use hil_run::run_config::RunConfig;
 use transfer::{
     Bench, BenchError, HilLoop, HilOutcome, LegCommands, SensorFrame, StopReason, SupervisorState,
 };
@@ -36,7 +36,7 @@ impl<B: Bench> Bench for NanSensorAfter<B> {
 }
 
 fn hil_loop<B: Bench>(config: &RunConfig, wrap: impl FnOnce(VirtualBench) -> B) -> HilLoop<B> {
-    hil_cli::run::hil_loop(config, wrap).unwrap()
+    hil_run::run::hil_loop(config, wrap).unwrap()
 }
 
 fn run_one_stride<B: Bench>(hil: &mut HilLoop<B>) -> HilOutcome {
@@ -104,7 +104,7 @@ fn two_runs_are_bitwise_identical() {
         let mut rows = Vec::new();
         run_hil(&config, StopRule::Ticks(1500), |t| {
             let mut line = Vec::new();
-            hil_cli::trace::write_hil_row(&mut line, t).unwrap();
+            hil_run::trace::write_hil_row(&mut line, t).unwrap();
             rows.push(line);
         })
         .unwrap();
@@ -216,7 +216,7 @@ fn run_default_transfer_section_is_the_documented_default() {
 #[test]
 fn a_bad_run_config_names_the_key_value_and_range() {
     let text =
-        hil_cli::run_config::DEFAULT_RUN_TOML.replace("debounce_ticks = 2", "debounce_ticks = 0");
+        hil_run::run_config::DEFAULT_RUN_TOML.replace("debounce_ticks = 2", "debounce_ticks = 0");
     let e = RunConfig::from_toml_str(&text, "test.toml", None)
         .unwrap_err()
         .to_string();
@@ -226,7 +226,7 @@ fn a_bad_run_config_names_the_key_value_and_range() {
             && e.contains("[1, 100]"),
         "{e}"
     );
-    let text = hil_cli::run_config::DEFAULT_RUN_TOML.replace("feet/c-walk.toml", "feet/none.toml");
+    let text = hil_run::run_config::DEFAULT_RUN_TOML.replace("feet/c-walk.toml", "feet/none.toml");
     let e = RunConfig::from_toml_str(&text, "test.toml", None)
         .unwrap_err()
         .to_string();
@@ -295,7 +295,7 @@ fn each_shipped_foot_completes_or_stops_safely() {
     let mut peaks = Vec::new();
     for foot in ["c-walk", "soft", "rigid"] {
         let mut config = default_config();
-        config.foot = hil_cli::run_config::foot_from_arg(foot).unwrap();
+        config.foot = hil_run::run_config::foot_from_arg(foot).unwrap();
         let r = run_hil(&config, StopRule::Strides(1), |_| {}).unwrap();
         // Every foot lands (a foot the platform never brought down would let the model fall).
         assert!(r.sim.outcome.steps >= 1, "{foot}: no touch-down");

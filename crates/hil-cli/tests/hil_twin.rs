@@ -5,10 +5,10 @@
 //! This checks the coupling (frames, roll-over mapping, force adaptation, force correction,
 //! contact detection), not only the bench.
 
-use hil_cli::config::HilConfig;
-use hil_cli::run::run_hil;
-use hil_cli::run_config::RunConfig;
-use hil_cli::sim::simulate;
+use hil_run::config::HilConfig;
+use hil_run::run::run_hil;
+use hil_run::run_config::RunConfig;
+use hil_run::sim::simulate;
 use transfer::ForceCorrection;
 use vpp_model::sim::StopRule;
 use vpp_model::ModelKind;

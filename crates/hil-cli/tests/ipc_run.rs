@@ -2,7 +2,7 @@
 //! for byte, runs on one machine do not hear each other, and a killed process brings the
 //! others to their safe state with the recording kept up to the fault.
 
-use hil_cli::record::read::Recording;
+use hil_record::read::Recording;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};

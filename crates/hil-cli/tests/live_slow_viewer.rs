@@ -3,9 +3,9 @@
 //! the recorder reports that a viewer fell behind. (Its own test binary: the server reports a
 //! full queue at most once per 30 s per process.)
 
-use hil_cli::config::HilConfig;
-use hil_cli::record::live::LiveServer;
-use hil_cli::record::{for_sim, Outputs, Recorder};
+use hil_record::live::LiveServer;
+use hil_record::{for_sim, Outputs, Recorder};
+use hil_run::config::HilConfig;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::net::TcpStream;
@@ -71,7 +71,7 @@ fn a_viewer_that_does_not_read_loses_messages_and_it_is_reported() {
         .wait_for_subscriber(Some(Duration::from_secs(30))));
 
     // The run, while the viewer reads nothing.
-    let report = hil_cli::sim::simulate_with(&config, ModelKind::Vpp, stop, None, |s, e| {
+    let report = hil_run::sim::simulate_with(&config, ModelKind::Vpp, stop, None, |s, e| {
         rec.model_tick(s, e)
     })
     .unwrap();

@@ -5,9 +5,9 @@
 //! channels' messages arrive as binary `messageData` frames and decode (Foxglove's protobuf
 //! types with prost, our JSON), byte for byte the messages of the file the same run wrote.
 
-use hil_cli::record::messages::{ModelStateMsg, SupervisorMsg};
-use hil_cli::record::read::Recording;
-use hil_cli::record::{channels, topic};
+use hil_record::messages::{ModelStateMsg, SupervisorMsg};
+use hil_record::read::Recording;
+use hil_record::{channels, topic};
 use prost::Message as _;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, BTreeSet, HashSet};

@@ -1,10 +1,10 @@
 //! Recordings read back with the `mcap` reader: channels, schemas, message counts, times,
 //! the stored config, determinism, replay, bad files and a killed writer.
 
-use hil_cli::record::read::Recording;
-use hil_cli::record::{for_run, for_sim, topic, Recorder, SCENE_EVERY_TICKS};
-use hil_cli::run::{run_hil, RunReport};
-use hil_cli::run_config::RunConfig;
+use hil_record::read::Recording;
+use hil_record::{for_run, for_sim, topic, Recorder, SCENE_EVERY_TICKS};
+use hil_run::run::{run_hil, RunReport};
+use hil_run::run_config::RunConfig;
 use prost::Message as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -194,11 +194,11 @@ fn two_runs_of_one_config_give_identical_files() {
 #[test]
 fn report_gives_the_runs_metrics_and_replay_reproduces_it_bit_for_bit() {
     let r = recorded();
-    let loaded = hil_cli::report::load(&r.path).unwrap();
+    let loaded = hil_report::report::load(&r.path).unwrap();
     assert_eq!(loaded.samples.len() as u64, r.report.sim.outcome.ticks);
     assert_eq!(loaded.metrics, r.report.sim.metrics);
     assert_eq!(loaded.gait_cycles, r.report.sim.outcome.gait_cycles);
-    let replay = hil_cli::report::replay(&loaded).unwrap();
+    let replay = hil_report::report::replay(&loaded).unwrap();
     assert!(replay.reproduced(), "{replay:?}");
     assert_eq!(replay.ticks as u64, r.report.sim.outcome.ticks);
 
@@ -215,8 +215,8 @@ fn report_gives_the_runs_metrics_and_replay_reproduces_it_bit_for_bit() {
     let f = v["force_parallel_n"].as_f64().unwrap();
     v["force_parallel_n"] = serde_json::json!(f64::from_bits(f.to_bits() + 1));
     m.data = serde_json::to_vec(&v).unwrap();
-    let tampered = hil_cli::report::from_recording(rec).unwrap();
-    let replay = hil_cli::report::replay(&tampered).unwrap();
+    let tampered = hil_report::report::from_recording(rec).unwrap();
+    let replay = hil_report::report::replay(&tampered).unwrap();
     assert!(!replay.reproduced());
     assert!(replay.first_mismatch.is_some());
 }
@@ -373,7 +373,7 @@ fn a_killed_writer_leaves_a_readable_prefix() {
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let tmp = hil_cli::record::tmp_path_for(&out, child.id());
+    let tmp = hil_record::tmp_path_for(&out, child.id());
     let start = std::time::Instant::now();
     loop {
         let len = std::fs::metadata(&tmp).map(|m| m.len()).unwrap_or(0);
@@ -393,7 +393,7 @@ fn a_killed_writer_leaves_a_readable_prefix() {
     let rec = Recording::read(&tmp).unwrap();
     assert!(rec.cut.is_some());
     assert_eq!(rec.run_value("model_kind"), Some("vpp"));
-    let loaded = hil_cli::report::from_recording(rec).unwrap();
+    let loaded = hil_report::report::from_recording(rec).unwrap();
     assert!(
         loaded.samples.len() > 1000,
         "{} ticks",
@@ -403,7 +403,7 @@ fn a_killed_writer_leaves_a_readable_prefix() {
         assert_eq!(s.tick, i as u64);
     }
     // The prefix replays exactly too.
-    let replay = hil_cli::report::replay(&loaded).unwrap();
+    let replay = hil_report::report::replay(&loaded).unwrap();
     assert_eq!(replay.mismatched_ticks, 0, "{replay:?}");
     let text = expect_exit_2(&tmp, "killed");
     assert!(text.contains("was cut"), "{text}");
@@ -435,23 +435,23 @@ fn sim_records_by_default_deterministically_and_no_record_writes_nothing() {
     assert!(b1 == b2, "two sims of one config differ");
     let rec = Recording::from_bytes(Path::new(&p1), &b1).unwrap();
     assert_eq!(rec.run_value("command"), Some("sim"));
-    let loaded = hil_cli::report::from_recording(rec).unwrap();
-    let twin = hil_cli::sim::simulate(
-        &hil_cli::config::HilConfig::load(None).unwrap(),
+    let loaded = hil_report::report::from_recording(rec).unwrap();
+    let twin = hil_run::sim::simulate(
+        &hil_run::config::HilConfig::load(None).unwrap(),
         ModelKind::Amputee,
         StopRule::Strides(1),
         None,
     )
     .unwrap();
     assert_eq!(loaded.metrics, twin.metrics);
-    assert!(hil_cli::report::replay(&loaded).unwrap().reproduced());
+    assert!(hil_report::report::replay(&loaded).unwrap().reproduced());
     let info = for_sim(
-        &hil_cli::config::HilConfig::load(None).unwrap(),
+        &hil_run::config::HilConfig::load(None).unwrap(),
         ModelKind::Amputee,
         StopRule::Strides(1),
     )
     .unwrap();
-    assert_eq!(Path::new(&p1), hil_cli::record::default_path(&info));
+    assert_eq!(Path::new(&p1), hil_record::default_path(&info));
 
     let other = tempfile::tempdir().unwrap();
     let out = Command::new(BIN)

@@ -3,8 +3,8 @@
 
 use super::error::{BadInput, CliError};
 use clap::{Args, ValueEnum};
-use hil_cli::config::HilConfig;
-use hil_cli::run_config::{foot_from_arg, RunConfig};
+use hil_run::config::HilConfig;
+use hil_run::run_config::{foot_from_arg, RunConfig};
 use std::path::PathBuf;
 
 /// The rapier scene's fidelity.

@@ -5,7 +5,7 @@ use super::args::RunSetup;
 use super::error::CliError;
 use super::outputs::{print_stdout, write_summary};
 use clap::Args;
-use hil_cli::bench::{bench as bench_stride, bench_recording};
+use hil_cli::perf::{bench as bench_stride, bench_recording};
 use std::path::PathBuf;
 
 /// What to benchmark besides the stride.
@@ -45,7 +45,7 @@ pub fn bench(args: BenchArgs) -> Result<(), CliError> {
     let strides = args.setup.strides;
     let table = if let Some(BenchKind::Ipc) = args.kind {
         let exe = std::env::current_exe().map_err(super::error::IoFailure::Exe)?;
-        let report = hil_cli::ipc::bench::bench_ipc(
+        let report = hil_ipc::perf::bench_ipc(
             &exe,
             &config,
             strides,

@@ -5,9 +5,9 @@ use super::args::RunSetup;
 use super::error::{BadInput, CliError, IoFailure};
 use super::outputs::{print_stdout, write_summary};
 use clap::Args;
-use hil_cli::compare::compare;
-use hil_cli::output::AtomicFile;
-use hil_cli::run_config::foot_from_arg;
+use hil_report::compare::compare;
+use hil_run::output::AtomicFile;
+use hil_run::run_config::foot_from_arg;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -37,7 +37,7 @@ pub struct CompareArgs {
 /// Runs every foot, prints the table, writes the outputs.
 pub fn compare_command(args: CompareArgs) -> Result<(), CliError> {
     if args.setup.foot_given() {
-        return Err(BadInput::Foot(hil_cli::config::ConfigError::Parse {
+        return Err(BadInput::Foot(hil_run::config::ConfigError::Parse {
             origin: "--foot".into(),
             message: "compare takes --feet (a list), not --foot".into(),
         })

@@ -2,15 +2,15 @@
 //! [`CliError::exit_code`] is the one mapping from an error to the exit status; the `From`
 //! impls sort each library error into its kind.
 
-use hil_cli::bench::RecordingBenchError;
-use hil_cli::config::ConfigError;
-use hil_cli::ipc::launch::LaunchError;
-use hil_cli::ipc::serve::ServeError;
-use hil_cli::ipc::IpcError;
-use hil_cli::record::RecordError;
-use hil_cli::report::ReportError;
-use hil_cli::run::RunError;
-use hil_cli::sim::SimError;
+use hil_cli::perf::RecordingBenchError;
+use hil_ipc::launch::LaunchError;
+use hil_ipc::serve::ServeError;
+use hil_ipc::IpcError;
+use hil_record::RecordError;
+use hil_report::report::ReportError;
+use hil_run::config::ConfigError;
+use hil_run::run::RunError;
+use hil_run::sim::SimError;
 use std::path::PathBuf;
 use transfer::SupervisorState;
 use vpp_model::{ParamError, StepError};
@@ -31,7 +31,7 @@ pub enum CliError {
     /// the summary was written and printed.
     #[error(
         "the safety supervisor stopped the run: {}",
-        hil_cli::run::end_text(.0, false)
+        hil_run::run::end_text(.0, false)
     )]
     SafetyStop(SupervisorState),
     /// A process of a multi-process run died or stopped answering (exit 6); the others went

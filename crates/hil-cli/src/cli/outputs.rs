@@ -3,8 +3,8 @@
 
 use super::args::Outputs;
 use super::error::{CliError, IoFailure};
-use hil_cli::output::{json_file, AtomicFile};
-use hil_cli::record::{default_path, BenchScene, Recorder, RunInfo};
+use hil_record::{default_path, BenchScene, Recorder, RunInfo};
+use hil_run::output::{json_file, AtomicFile};
 use std::io::Write;
 use std::path::Path;
 

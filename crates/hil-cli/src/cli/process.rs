@@ -6,9 +6,9 @@
 use super::error::CliError;
 use super::outputs::{print_stdout, write_summary};
 use clap::{Args, ValueEnum};
-use hil_cli::ipc::serve::{self, Ended, RecordArgs};
-use hil_cli::ipc::{IpcOptions, WaitStrategy};
-use hil_cli::run_config::RunConfig;
+use hil_ipc::serve::{self, Ended, RecordArgs};
+use hil_ipc::{IpcOptions, WaitStrategy};
+use hil_run::run_config::RunConfig;
 use std::path::PathBuf;
 use vpp_model::sim::StopRule;
 
@@ -96,8 +96,8 @@ impl CouplingArgs {
             peer_timeout_ticks: self.peer_timeout_ticks,
             control_period_s,
             clock: match self.clock {
-                ClockArg::Lockstep => hil_cli::ipc::realtime::Clock::Lockstep,
-                ClockArg::Realtime => hil_cli::ipc::realtime::Clock::Realtime,
+                ClockArg::Lockstep => hil_ipc::realtime::Clock::Lockstep,
+                ClockArg::Realtime => hil_ipc::realtime::Clock::Realtime,
             },
             record_buffer_s: self.record_buffer_s,
         }
@@ -275,9 +275,9 @@ pub struct EchoArgs {
 /// The echo peer of `bench ipc`.
 pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
     match (args.udp, args.run_id) {
-        (Some(port), _) => hil_cli::ipc::bench::echo_udp(port, args.spin)
+        (Some(port), _) => hil_ipc::perf::echo_udp(port, args.spin)
             .map_err(|e| super::error::IoFailure::IpcBench(format!("UDP echo: {e}")).into()),
-        (None, Some(id)) => Ok(hil_cli::ipc::bench::echo_iceoryx(&args.coupling.options(
+        (None, Some(id)) => Ok(hil_ipc::perf::echo_iceoryx(&args.coupling.options(
             id,
             transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64,
         ))?),

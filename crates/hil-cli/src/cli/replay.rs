@@ -4,7 +4,7 @@
 use super::error::{BadInput, CliError};
 use super::outputs::print_stdout;
 use clap::Args;
-use hil_cli::report::{load, replay as replay_recording};
+use hil_report::report::{load, replay as replay_recording};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 

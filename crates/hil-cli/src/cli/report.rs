@@ -3,8 +3,8 @@
 use super::error::{BadInput, CliError};
 use super::outputs::{print_stdout, write_summary};
 use clap::Args;
-use hil_cli::plots::write_plots;
-use hil_cli::report::{load, report_text, write_csvs, Loaded};
+use hil_report::plots::write_plots;
+use hil_report::report::{load, report_text, write_csvs, Loaded};
 use std::path::PathBuf;
 
 /// The arguments of `report`.

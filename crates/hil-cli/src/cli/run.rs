@@ -5,13 +5,13 @@ use super::error::{CliError, IoFailure};
 use super::outputs::{finish_recorder, print_stdout};
 use super::process::CouplingArgs;
 use clap::{Args, ValueEnum};
-use hil_cli::ipc::launch::{fresh_run_id, launch, LaunchArgs};
-use hil_cli::record::live;
-use hil_cli::record::{default_path, for_run, start_for_run, Recorder};
-use hil_cli::run::{comparison_table, human_summary, run_hil, RunReport};
-use hil_cli::run_config::RunConfig;
-use hil_cli::sim::simulate;
-use hil_cli::trace::{write_hil_header, write_hil_row};
+use hil_ipc::launch::{fresh_run_id, launch, LaunchArgs};
+use hil_record::live;
+use hil_record::{default_path, for_run, start_for_run, Recorder};
+use hil_run::run::{comparison_table, human_summary, run_hil, RunReport};
+use hil_run::run_config::RunConfig;
+use hil_run::sim::simulate;
+use hil_run::trace::{write_hil_header, write_hil_row};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -174,7 +174,7 @@ const FLOOR_CHECK_S: f64 = 0.5;
 /// than the control period cannot hold the run's deadlines either: say so, and what the
 /// overrun strategy will do.
 fn check_machine_floor(config: &RunConfig) {
-    let floor = hil_cli::ipc::bench::machine_floor(FLOOR_CHECK_S);
+    let floor = hil_ipc::perf::machine_floor(FLOOR_CHECK_S);
     let period_us = config.control_period_s() * 1e6;
     let late = floor.late_over_control_period;
     if late == 0 && floor.lateness.p99_us <= period_us {
@@ -238,8 +238,8 @@ fn run_processes(
     )?;
     print_stdout(&launched.transfer_stdout)?;
     print_stdout(&launched.recorder_stdout)?;
-    if let Some(t) = hil_cli::ipc::launch::timing_of(&launched.bench_stdout) {
-        print_stdout(&hil_cli::ipc::launch::timing_text(&t))?;
+    if let Some(t) = hil_ipc::launch::timing_of(&launched.bench_stdout) {
+        print_stdout(&hil_ipc::launch::timing_text(&t))?;
     }
     if let Some(code) = launched.failed {
         return Err(CliError::Exited(code));

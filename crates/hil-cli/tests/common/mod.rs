@@ -1,7 +1,7 @@
 //! Helpers shared by the integration tests.
 
-use hil_cli::config::HilConfig;
-use hil_cli::sim::{simulate_with, SimReport};
+use hil_run::config::HilConfig;
+use hil_run::sim::{simulate_with, SimReport};
 use vpp_model::periodic::{start_of, SectionDetector};
 use vpp_model::sim::StopRule;
 use vpp_model::ModelKind;

@@ -320,7 +320,7 @@ fn recover_recording(
     let (lost, why) = fault.filter(|(p, _)| *p == Peer::Recorder)?;
     let out = args.out.as_ref()?;
     let rec = procs.iter().find(|p| p.peer == Peer::Recorder)?;
-    let tmp = crate::record::tmp_path_for(out, rec.child.id());
+    let tmp = hil_record::tmp_path_for(out, rec.child.id());
     super::recover::recover(&tmp, out, Some((lost.name(), why.as_str()))).ok()
 }
 

@@ -3,7 +3,7 @@
 //!
 //! Every payload starts with a [`Header`] whose `layout_version` is [`LAYOUT_VERSION`]; the
 //! first message of every connection (the hello exchange) is checked against it, so two builds
-//! whose payloads differ refuse to talk ([`crate::ipc::IpcError::LayoutMismatch`]), and
+//! whose payloads differ refuse to talk ([`crate::IpcError::LayoutMismatch`]), and
 //! iceoryx2 itself refuses to open a service whose payload type name, size or alignment
 //! differs.
 //!
@@ -68,7 +68,7 @@ impl Header {
 /// only input from the transfer process is the commands, and they were sent before it). With
 /// `ticks` 0 (the real-time clock) the bench steps on the wall clock until the shutdown and
 /// applies each request's commands at the first slot after it arrives
-/// ([`crate::ipc::realtime`]).
+/// ([`crate::realtime`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct BenchRequest {
@@ -117,25 +117,9 @@ pub struct BenchReply {
     pub timing: TickTiming,
 }
 
-/// One bench tick's timing under the real-time clock (see [`super::realtime`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-#[repr(C)]
-pub struct TickTiming {
-    /// How late the step began after the start of its slot, s (zero: on time).
-    pub lateness_s: f64,
-    /// The bench's time for the step (commands in to frame out), s.
-    pub step_s: f64,
-    /// With `commands_applied`: from the start of the slot of the control tick the commands
-    /// were for to this step, which applied them, s.
-    pub command_latency_s: f64,
-    /// 1 if this step applied a control tick's commands.
-    pub commands_applied: u32,
-    /// Padding, zero.
-    pub reserved: u32,
-    /// Control ticks that missed their deadline so far in the run (the bench's running count:
-    /// commands later than the control period, or never applied).
-    pub missed_control_ticks: u64,
-}
+/// One bench tick's timing under the real-time clock (see [`crate::realtime`]): the record
+/// the recording and the processes share, defined with the recording.
+pub use hil_record::timing::TickTiming;
 
 /// Transfer -> model: the interface wrench of the tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -712,7 +712,7 @@ pub fn timing(
     tick: u64,
     time_s: f64,
     f: &SensorFrame,
-    t: &crate::ipc::wire::TickTiming,
+    t: &crate::timing::TickTiming,
     base_tick_s: f64,
 ) -> TimingMsg {
     TimingMsg {

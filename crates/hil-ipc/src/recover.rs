@@ -6,8 +6,8 @@ use std::path::Path;
 
 use mcap::records::{MessageHeader, Metadata};
 
-use crate::record::read::Recording;
-use crate::record::{RecordError, RUN_METADATA, SUMMARY_METADATA};
+use hil_record::read::Recording;
+use hil_record::{RecordError, RUN_METADATA, SUMMARY_METADATA};
 
 /// Copies every message that can be read from the cut recording `tmp` into `out` (complete,
 /// with its footer), with the run's description and a summary holding only the fault

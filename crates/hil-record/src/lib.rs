@@ -19,11 +19,14 @@
 //! The file explains itself: metadata `hil-cli.run` holds the command, the model kind, the
 //! stop rule and the run's full resolved config (TOML); metadata `hil-cli.summary`, written at
 //! the end, the run's summary JSON and the recorder's counts.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod live;
 pub mod messages;
 pub mod read;
 pub mod scene;
+pub mod timing;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
@@ -283,7 +286,7 @@ struct BenchPart {
     control: Option<stewart::PlatformTick>,
     supervisor: SupervisorCheck,
     /// The bench's timing (real-time clock).
-    timing: Option<crate::ipc::wire::TickTiming>,
+    timing: Option<crate::timing::TickTiming>,
 }
 
 /// One tick in the queue.
@@ -758,7 +761,7 @@ impl Recorder {
     /// [`Recorder::hil_tick`] with the bench's timing of the tick (a recording started with
     /// [`RunInfo::timed`]).
     #[inline]
-    pub fn hil_tick_timed(&mut self, t: &HilTick, timing: Option<crate::ipc::wire::TickTiming>) {
+    pub fn hil_tick_timed(&mut self, t: &HilTick, timing: Option<crate::timing::TickTiming>) {
         self.push(Item {
             sample: *t.sample,
             events: *t.events,
@@ -926,13 +929,13 @@ pub fn default_path(info: &RunInfo) -> PathBuf {
 
 /// The description and the 3D geometry of a `hil-cli run` recording.
 pub fn for_run(
-    config: &crate::run_config::RunConfig,
+    config: &hil_run::run_config::RunConfig,
     strides: u32,
 ) -> Result<(RunInfo, BenchScene), RecordError> {
     let config_toml = toml::to_string(config).map_err(|e| RecordError::Config(e.to_string()))?;
     let bench = virtual_bench::VirtualBench::new(&config.platform, &config.bench, &config.foot)
         .map_err(|e| RecordError::Config(e.to_string()))?;
-    let mounting = crate::run::virtual_bench_mounting(&bench, config);
+    let mounting = hil_run::run::virtual_bench_mounting(&bench, config);
     let geometry = stewart::Geometry::new(&config.platform.geometry, &config.platform.legs)
         .map_err(|e| RecordError::Config(e.to_string()))?;
     let m = &config.model;
@@ -964,7 +967,7 @@ pub fn for_run(
 
 /// The description of a `hil-cli sim` recording.
 pub fn for_sim(
-    config: &crate::config::HilConfig,
+    config: &hil_run::config::HilConfig,
     kind: vpp_model::ModelKind,
     stop: vpp_model::sim::StopRule,
 ) -> Result<RunInfo, RecordError> {
@@ -1019,7 +1022,7 @@ pub fn parse_stop(text: &str) -> Option<vpp_model::sim::StopRule> {
 /// `None` for neither. `timed`: the run is paced by the real-time clock, and each tick's
 /// timing is recorded. One way for `run --in-process` and the recorder process.
 pub fn start_for_run(
-    config: &crate::run_config::RunConfig,
+    config: &hil_run::run_config::RunConfig,
     strides: u32,
     file: Option<PathBuf>,
     live: Option<std::net::SocketAddr>,

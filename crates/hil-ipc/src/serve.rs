@@ -27,9 +27,9 @@ use super::realtime::{Clock, Pacer};
 use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
 use super::wire::{Status, TickRecord, TickTiming, WireSupervisor};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
-use crate::record::RecordError;
-use crate::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
-use crate::run_config::RunConfig;
+use hil_record::RecordError;
+use hil_run::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
+use hil_run::run_config::RunConfig;
 
 /// Why a process of a run failed.
 #[derive(Debug, thiserror::Error)]
@@ -516,7 +516,7 @@ pub fn serve_recorder(
         end: link.slice_inbox(topic::RUN_END)?,
     };
     let mut w = RecordWriter {
-        recorder: crate::record::start_for_run(
+        recorder: hil_record::start_for_run(
             config,
             args.strides,
             args.out.clone(),
@@ -576,7 +576,7 @@ struct RecorderPorts {
 /// The CSV trace at `path` (its header written), if one is asked for.
 fn open_csv(
     path: Option<&PathBuf>,
-) -> Result<Option<(crate::output::AtomicFile, PathBuf)>, ServeError> {
+) -> Result<Option<(hil_run::output::AtomicFile, PathBuf)>, ServeError> {
     let Some(path) = path else {
         return Ok(None);
     };
@@ -584,15 +584,15 @@ fn open_csv(
         path: path.clone(),
         source,
     };
-    let mut f = crate::output::AtomicFile::create(path).map_err(csv_error)?;
-    crate::trace::write_hil_header(f.writer()).map_err(csv_error)?;
+    let mut f = hil_run::output::AtomicFile::create(path).map_err(csv_error)?;
+    hil_run::trace::write_hil_header(f.writer()).map_err(csv_error)?;
     Ok(Some((f, path.clone())))
 }
 
 /// What the recorder process writes to, and its counts.
 struct RecordWriter {
-    recorder: Option<crate::record::Recorder>,
-    csv: Option<(crate::output::AtomicFile, PathBuf)>,
+    recorder: Option<hil_record::Recorder>,
+    csv: Option<(hil_run::output::AtomicFile, PathBuf)>,
     /// The first CSV write error (the file is then not committed).
     csv_error: Option<std::io::Error>,
     /// The run is paced by the real-time clock: each tick's timing is recorded.
@@ -663,7 +663,7 @@ impl RecordWriter {
                 r.hil_tick_timed(h, timing);
             }
             if let (Some((f, _)), None) = (self.csv.as_mut(), self.csv_error.as_ref()) {
-                if let Err(e) = crate::trace::write_hil_row(f.writer(), h) {
+                if let Err(e) = hil_run::trace::write_hil_row(f.writer(), h) {
                     self.csv_error = Some(e);
                 }
             }

@@ -21,8 +21,8 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use transfer::Peer;
 
-use super::bench::Latency;
 use super::WaitStrategy;
+use crate::latency::Latency;
 
 /// Which clock drives the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]

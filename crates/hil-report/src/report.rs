@@ -10,9 +10,9 @@ use vpp_model::metrics::{gait_metrics, GaitMetrics};
 use vpp_model::sim::{GaitCycle, RunTracker, StopRule};
 use vpp_model::{GaitEvent, Model, ModelConfig, ModelKind, Sample};
 
-use crate::record::messages::{self as msg, Scales};
-use crate::record::read::{ReadError, Recording};
-use crate::record::topic;
+use hil_record::messages::{self as msg, Scales};
+use hil_record::read::{ReadError, Recording};
+use hil_record::topic;
 
 /// Why a recording cannot be reported or replayed.
 #[derive(Debug, thiserror::Error)]
@@ -66,7 +66,7 @@ pub struct Loaded {
     /// The gait cycles found in the samples.
     pub gait_cycles: Vec<GaitCycle>,
     /// Metrics of the first complete gait cycle, or why there are none.
-    pub metrics: Result<GaitMetrics, crate::sim::MetricsMissing>,
+    pub metrics: Result<GaitMetrics, hil_run::sim::MetricsMissing>,
     /// Metrics of every complete gait cycle.
     pub per_stride: Vec<GaitMetrics>,
     /// m g, N.
@@ -93,12 +93,12 @@ pub fn recorded_model(rec: &Recording) -> Result<(ModelKind, ModelConfig), Repor
     let origin = format!("{} (recorded config)", p.display());
     let model = match rec.run_value("config_kind") {
         Some("run_config") => {
-            crate::run_config::RunConfig::from_toml_str(text, &origin, None)
+            hil_run::run_config::RunConfig::from_toml_str(text, &origin, None)
                 .map_err(|e| invalid(p, e.to_string()))?
                 .model
         }
         Some("model_config") => {
-            crate::config::HilConfig::from_toml_str(text, &origin)
+            hil_run::config::HilConfig::from_toml_str(text, &origin)
                 .map_err(|e| invalid(p, e.to_string()))?
                 .model
         }
@@ -144,7 +144,7 @@ pub fn from_recording(recording: Recording) -> Result<Loaded, ReportError> {
         .iter()
         .filter_map(|c| gait_metrics(&samples, c.start_tick, c.end_tick, bw).ok())
         .collect();
-    let metrics = crate::sim::first_cycle_metrics(&outcome, |start, end| {
+    let metrics = hil_run::sim::first_cycle_metrics(&outcome, |start, end| {
         gait_metrics(&samples, start, end, bw)
     });
     let recorder = recording
@@ -333,7 +333,7 @@ pub fn metrics_table(runs: &[Loaded]) -> String {
     let mut s = String::new();
     let rows: Vec<Option<Vec<(&'static str, String)>>> = runs
         .iter()
-        .map(|r| r.metrics.as_ref().ok().map(crate::run::metric_rows))
+        .map(|r| r.metrics.as_ref().ok().map(hil_run::run::metric_rows))
         .collect();
     let keys: Vec<&str> = rows
         .iter()

@@ -26,9 +26,14 @@
 //! (iceoryx2's dead-node cleanup). A process that waits for a peer checks, while it waits,
 //! whether the peer's node is dead and whether the supervisor reported a fault, and gives up
 //! after the peer timeout: the fault paths of [`serve`] then bring it to its safe state.
+// Unsafe code only where iceoryx2 needs it: `wire` declares its payloads zero-copy safe, and
+// `realtime` makes the real-time set-up's libc calls.
+#![deny(unsafe_code)]
+#![warn(missing_docs)]
 
-pub mod bench;
+pub mod latency;
 pub mod launch;
+pub mod perf;
 pub mod proxy;
 pub mod realtime;
 pub mod recover;

@@ -5,8 +5,8 @@ use serde::Serialize;
 use transfer::PartTimes;
 use vpp_model::sim::StopRule;
 
-use crate::run::{run_hil_profiled, RunError};
-use crate::run_config::RunConfig;
+use hil_run::run::{run_hil_profiled, RunError};
+use hil_run::run_config::RunConfig;
 
 /// What one benchmark run measured.
 #[derive(Debug, Clone, Serialize)]
@@ -109,7 +109,7 @@ pub enum RecordingBenchError {
     Run(#[from] RunError),
     /// The recording could not be made.
     #[error(transparent)]
-    Record(#[from] crate::record::RecordError),
+    Record(#[from] hil_record::RecordError),
 }
 
 /// Times `strides` strides of `config` without and with recording (into `dir`), and with the
@@ -120,8 +120,8 @@ pub fn bench_recording(
     repeats: u32,
     dir: &std::path::Path,
 ) -> Result<RecordingBench, RecordingBenchError> {
-    use crate::record::live::{LiveServer, BACKLOG_MESSAGES};
-    use crate::record::{for_run, Outputs, Recorder};
+    use hil_record::live::{LiveServer, BACKLOG_MESSAGES};
+    use hil_record::{for_run, Outputs, Recorder};
     let stop = StopRule::Strides(strides);
     let mut without = f64::INFINITY;
     let mut with = f64::INFINITY;
@@ -135,12 +135,12 @@ pub fn bench_recording(
     let mut capacity: f64 = 0.0;
     for _ in 0..repeats.max(1) {
         let t0 = std::time::Instant::now();
-        let r = crate::run::run_hil(config, stop, |_| {})?;
+        let r = hil_run::run::run_hil(config, stop, |_| {})?;
         without = without.min(t0.elapsed().as_secs_f64());
         if records.is_empty() {
-            crate::run::run_hil(config, stop, |t| {
+            hil_run::run::run_hil(config, stop, |t| {
                 let seq = records.len() as u64 + 1;
-                records.push(crate::ipc::wire::TickRecord::of(t, seq, Default::default()));
+                records.push(hil_ipc::wire::TickRecord::of(t, seq, Default::default()));
             })?;
         }
         capacity = capacity.max(recorder_capacity(config, strides, &records, &path)?);
@@ -149,7 +149,7 @@ pub fn bench_recording(
         let t0 = std::time::Instant::now();
         let (info, scene) = for_run(config, strides)?;
         let mut rec = Recorder::start(&path, &info, Some(scene))?;
-        let r = crate::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
+        let r = hil_run::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
         let stats = rec.finish(Some(&r.hil.supervisor), &r.summary_json())?;
         with = with.min(t0.elapsed().as_secs_f64());
         dropped = dropped.max(stats.dropped_ticks);
@@ -158,13 +158,13 @@ pub fn bench_recording(
         let (info, scene) = for_run(config, strides)?;
         let any_port = std::net::SocketAddr::from(([127, 0, 0, 1], 0));
         let server = LiveServer::start(any_port, BACKLOG_MESSAGES, &info.description())
-            .map_err(crate::record::RecordError::from)?;
+            .map_err(hil_record::RecordError::from)?;
         let outputs = Outputs {
             file: None,
             live: Some(server),
         };
         let mut rec = Recorder::start_outputs(outputs, &info, Some(scene))?;
-        let r = crate::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
+        let r = hil_run::run::run_hil(config, stop, |t| rec.hil_tick(t))?;
         let stats = rec.finish(Some(&r.hil.supervisor), &r.summary_json())?;
         live = live.min(t0.elapsed().as_secs_f64());
         dropped = dropped.max(stats.dropped_ticks);
@@ -190,12 +190,12 @@ pub fn bench_recording(
 fn recorder_capacity(
     config: &RunConfig,
     strides: u32,
-    records: &[crate::ipc::wire::TickRecord],
+    records: &[hil_ipc::wire::TickRecord],
     path: &std::path::Path,
 ) -> Result<f64, RecordingBenchError> {
     let t0 = std::time::Instant::now();
     let mut rec =
-        crate::record::start_for_run(config, strides, Some(path.to_path_buf()), None, false, true)?
+        hil_record::start_for_run(config, strides, Some(path.to_path_buf()), None, false, true)?
             .expect("a file to record to");
     for r in records {
         r.with_tick(|t| rec.hil_tick_timed(t, Some(r.timing)));

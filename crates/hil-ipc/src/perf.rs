@@ -13,49 +13,13 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use transfer::Peer;
 
-use super::realtime::Pacer;
 use super::wire::{kind, BenchReply, BenchRequest, Header};
 use super::{IpcError, IpcOptions, Link, WaitStrategy};
+pub use crate::latency::Latency;
+use crate::realtime::Pacer;
 
 const PING: &str = "echo/ping";
 const PONG: &str = "echo/pong";
-
-/// Percentiles of a latency sample, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Latency {
-    /// Samples.
-    pub samples: usize,
-    /// Median, µs.
-    pub p50_us: f64,
-    /// 99th percentile, µs.
-    pub p99_us: f64,
-    /// 99.9th percentile, µs.
-    pub p999_us: f64,
-    /// Largest, µs.
-    pub max_us: f64,
-}
-
-impl Latency {
-    /// The percentiles of `values_s` (seconds).
-    pub fn of(values_s: &mut [f64]) -> Self {
-        values_s.sort_by(f64::total_cmp);
-        let n = values_s.len();
-        let at = |q: f64| {
-            if n == 0 {
-                f64::NAN
-            } else {
-                1e6 * values_s[((q * n as f64).ceil() as usize).clamp(1, n) - 1]
-            }
-        };
-        Latency {
-            samples: n,
-            p50_us: at(0.5),
-            p99_us: at(0.99),
-            p999_us: at(0.999),
-            max_us: at(1.0),
-        }
-    }
-}
 
 /// Why the benchmark failed.
 #[derive(Debug, thiserror::Error)]
@@ -73,7 +37,7 @@ pub enum IpcBenchError {
     },
     /// The stride could not run.
     #[error(transparent)]
-    Run(#[from] crate::run::RunError),
+    Run(#[from] hil_run::run::RunError),
     /// The multi-process stride failed.
     #[error("the multi-process stride failed: {0}")]
     Launch(String),
@@ -433,7 +397,7 @@ pub struct RealtimeTotals {
 /// scratch file (the full set of processes), the lateness of every tick pooled.
 pub fn bench_realtime(
     exe: &Path,
-    config: &crate::run_config::RunConfig,
+    config: &hil_run::run_config::RunConfig,
     seconds: f64,
 ) -> Result<RealtimeTotals, IpcBenchError> {
     let config_toml = toml::to_string(config).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
@@ -492,7 +456,7 @@ pub fn bench_realtime(
 /// `repeats` times each way.
 pub fn bench_ipc(
     exe: &Path,
-    config: &crate::run_config::RunConfig,
+    config: &hil_run::run_config::RunConfig,
     strides: u32,
     round_trips: usize,
     repeats: usize,
@@ -540,7 +504,7 @@ pub fn bench_ipc(
 /// but spin), best of `repeats`.
 fn stride_times(
     exe: &Path,
-    config: &crate::run_config::RunConfig,
+    config: &hil_run::run_config::RunConfig,
     strides: u32,
     repeats: usize,
 ) -> Result<Vec<StrideTimes>, IpcBenchError> {
@@ -549,7 +513,7 @@ fn stride_times(
     let mut single = f64::INFINITY;
     for _ in 0..repeats {
         let t = Instant::now();
-        crate::run::run_hil(config, vpp_model::sim::StopRule::Strides(strides), |_| {})?;
+        hil_run::run::run_hil(config, vpp_model::sim::StopRule::Strides(strides), |_| {})?;
         single = single.min(t.elapsed().as_secs_f64());
     }
     // Spin is left out of the stride: four spinning processes on two cores starve each other

@@ -2,8 +2,8 @@
 //! core), and the stride-to-stride statistics of each gait metric: does a change of foot show
 //! in the gait beyond the stride-to-stride variation?
 
-use crate::run::{end_text, run_hil, RunError, RunReport};
-use crate::run_config::RunConfig;
+use hil_run::run::{end_text, run_hil, RunError, RunReport};
+use hil_run::run_config::RunConfig;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -210,7 +210,7 @@ fn run_foot(config: &RunConfig, strides: u32, record_dir: Option<&std::path::Pat
     };
     let path = record_dir.map(|d| d.join(format!("{}.mcap", file_stem(&foot))));
     let mut recorder =
-        match crate::record::start_for_run(config, strides, path.clone(), None, false, false) {
+        match hil_record::start_for_run(config, strides, path.clone(), None, false, false) {
             Ok(r) => r,
             Err(e) => return failed("not recorded", e.to_string()),
         };
