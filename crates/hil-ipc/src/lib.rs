@@ -375,15 +375,24 @@ pub struct Link {
     /// Calls of [`Link::heartbeat`].
     beats: u64,
     /// When the last heartbeat went out.
-    last_beat: Instant,
+    last_beat: std::cell::Cell<Instant>,
     /// The tick of the last [`Link::heartbeat`] (the tick a waiting process's beats carry).
     last_tick: u64,
+    /// Peers heard from (any status: ready, heartbeat, done, ...). Until a peer has said it
+    /// is there, a wait for it allows [`START_PATIENCE`]: a process still starting on a
+    /// loaded machine is not a lost one.
+    heard: Vec<Peer>,
 }
 
 /// While the platform parks, a bench whose node is alive is waited for at least this long
 /// before it counts as lost (the peer timeout if that is longer): a slow bench on a loaded
 /// machine must not turn a park into a failed one.
 pub const PARK_PATIENCE: Duration = Duration::from_secs(60);
+
+/// Until a peer has said it is there (its first status), a wait for it allows at least this
+/// long: starting a process and its iceoryx2 node can take seconds on a loaded machine, and the
+/// peer timeout is for a peer that stopped answering, not one that has not started yet.
+pub const START_PATIENCE: Duration = Duration::from_secs(30);
 
 /// How often a busy process says it is alive (a peer waiting for it resets its timeout).
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(20);
@@ -428,8 +437,9 @@ impl Link {
             faults: Vec::new(),
             seen: Vec::new(),
             beats: 0,
-            last_beat: Instant::now(),
+            last_beat: std::cell::Cell::new(Instant::now()),
             last_tick: 0,
+            heard: Vec::new(),
         })
     }
 
@@ -648,13 +658,13 @@ impl Link {
     /// lost while it waits (a bench waiting for the transfer process's next request while the
     /// transfer process waits for a stopped model would otherwise time out in the same
     /// moment, and the park would have no bench).
-    fn beat_if_due(&mut self) -> Result<(), IpcError> {
+    fn beat_if_due(&self) -> Result<(), IpcError> {
         let tick = self.last_tick;
         let now = Instant::now();
-        if now.duration_since(self.last_beat) < HEARTBEAT_PERIOD {
+        if now.duration_since(self.last_beat.get()) < HEARTBEAT_PERIOD {
             return Ok(());
         }
-        self.last_beat = now;
+        self.last_beat.set(now);
         self.status(wire::state::RUNNING, tick, None)
     }
 
@@ -676,6 +686,10 @@ impl Link {
     /// the first peer the supervisor reported lost.
     pub fn poll_status(&mut self, mut seen: impl FnMut(&Status)) -> Result<Option<Peer>, IpcError> {
         while let Some(s) = self.status_in.try_receive()? {
+            let from = wire::peer_of(s.process);
+            if !self.heard.contains(&from) {
+                self.heard.push(from);
+            }
             if s.state == wire::state::FAULT && s.fault_process != u32::MAX {
                 let p = wire::peer_of(s.fault_process);
                 if !self.faults.contains(&p) {
@@ -820,7 +834,12 @@ impl Link {
                 if self.interrupted() {
                     return Err(IpcError::Interrupted);
                 }
-                if now.duration_since(last_heard) >= timeout {
+                // A peer that has not said it is there yet may still be starting.
+                let limit = match self.heard.contains(&from) {
+                    true => timeout,
+                    false => timeout.max(START_PATIENCE),
+                };
+                if now.duration_since(last_heard) >= limit {
                     let why = match timeout == self.options.peer_timeout() {
                         true => format!("no answer for {}", self.options.peer_timeout_text()),
                         false => format!("no answer for {:.1} s", timeout.as_secs_f64()),
@@ -835,7 +854,7 @@ impl Link {
     /// The hello of a connection: sends `msg` on `out` every 20 ms until `inbox` has the
     /// reply `accept` takes (the peer may still be creating its ports), or the peer timeout.
     pub fn hello<Q, R>(
-        &self,
+        &mut self,
         out: &Outbox<Q>,
         msg: Q,
         inbox: &Inbox<R>,
@@ -846,7 +865,10 @@ impl Link {
         Q: std::fmt::Debug + ZeroCopySend + Copy + 'static,
         R: std::fmt::Debug + ZeroCopySend + Copy + 'static,
     {
-        let deadline = Instant::now() + self.options.peer_timeout();
+        // The peer may still be starting: at least START_PATIENCE, and its death or the
+        // supervisor's report of it ends the wait at once.
+        let patience = self.options.peer_timeout().max(START_PATIENCE);
+        let deadline = Instant::now() + patience;
         loop {
             out.send(msg)?;
             for _ in 0..20 {
@@ -857,12 +879,20 @@ impl Link {
                     }
                 }
             }
+            self.beat_if_due()?;
+            self.poll_status(|_| {})?;
+            if self.faults.contains(&peer) {
+                return Err(IpcError::PeerLost {
+                    peer,
+                    why: "the supervisor reported it lost before it answered the hello".into(),
+                });
+            }
             if Instant::now() > deadline {
                 return Err(IpcError::PeerLost {
                     peer,
                     why: format!(
-                        "no answer to the hello within {}",
-                        self.options.peer_timeout_text()
+                        "no answer to the hello within {:.1} s",
+                        patience.as_secs_f64()
                     ),
                 });
             }

@@ -125,12 +125,13 @@ impl RemoteBench {
         let seq = msg.header.seq;
         self.request.send(msg)?;
         if repeat {
-            return self
-                .link
-                .borrow()
-                .hello(&self.request, msg, &self.reply, Peer::Bench, |r| {
-                    r.header.seq == seq
-                });
+            return self.link.borrow_mut().hello(
+                &self.request,
+                msg,
+                &self.reply,
+                Peer::Bench,
+                |r| r.header.seq == seq,
+            );
         }
         self.next_frame()
     }
@@ -341,7 +342,7 @@ impl RemoteModel {
         };
         let r = m
             .link
-            .borrow()
+            .borrow_mut()
             .hello(&m.request, hello, &m.reply, Peer::Model, |r| {
                 r.header.seq == seq
             })?;

@@ -1008,7 +1008,7 @@ impl RecordFeed {
         strides: u32,
         wait: bool,
     ) -> Result<Self, ServeError> {
-        let l = link.borrow();
+        let mut l = link.borrow_mut();
         let dt = config.model.integration.time_step_s;
         let capacity = super::record_buffer_ticks(l.options(), dt, strides);
         let ticks = match wait {

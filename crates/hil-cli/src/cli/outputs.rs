@@ -5,8 +5,13 @@ use super::args::Outputs;
 use super::error::{CliError, IoFailure};
 use hil_record::{default_path, BenchScene, Recorder, RunInfo};
 use hil_run::output::{json_file, AtomicFile};
+use hil_run::run::{comparison_table, human_summary, RunReport};
+use hil_run::run_config::RunConfig;
+use hil_run::sim::simulate;
 use std::io::Write;
 use std::path::Path;
+use vpp_model::sim::StopRule;
+use vpp_model::ModelKind;
 
 impl Outputs {
     /// The CSV trace's file (renamed into place by [`Outputs::commit`]), if asked for.
@@ -94,4 +99,31 @@ pub fn finish_recorder(
     let url = r.live().map(|l| l.url());
     let stats = r.finish(supervisor, summary)?;
     Ok(stats.closing_text(path.as_deref(), url.as_deref()))
+}
+
+/// What a HiL run prints: the summary and the table against the numerical twin.
+pub fn report_text(config: &RunConfig, report: &RunReport, strides: u32) -> String {
+    let twin = simulate(
+        &config.model_config(),
+        ModelKind::Amputee,
+        StopRule::Strides(strides),
+        None,
+    );
+    let mut text = human_summary(report);
+    match &twin {
+        Ok(t) => text.push_str(&comparison_table(report, t)),
+        Err(e) => text.push_str(&format!("(no twin to compare: {e})\n")),
+    }
+    text
+}
+
+/// A HiL run's result as the exit status tells it: diverged, safety stop, or fine.
+pub fn outcome(report: &RunReport) -> Result<(), CliError> {
+    if let Some(e) = &report.sim.outcome.diverged {
+        return Err(CliError::ModelDiverged(e.clone()));
+    }
+    if report.safety_stop() {
+        return Err(CliError::SafetyStop(report.hil.supervisor));
+    }
+    Ok(())
 }

@@ -242,7 +242,7 @@ pub fn transfer(args: TransferArgs) -> Result<(), CliError> {
     if let Some(path) = &args.summary_json {
         write_summary(path, &end.summary)?;
     }
-    let mut text = super::run::report_text(&config, &end.report, args.strides);
+    let mut text = super::outputs::report_text(&config, &end.report, args.strides);
     if let Some(mark) = end.summary["real_time"]["mark"].as_str() {
         text.push_str(&format!(
             "{mark}: the platform moved on late commands; this is not a real-time HiL \
@@ -253,7 +253,7 @@ pub fn transfer(args: TransferArgs) -> Result<(), CliError> {
     if let Some((process, why)) = end.lost {
         return Err(CliError::PeerLost { process, why });
     }
-    super::run::outcome(&end.report)
+    super::outputs::outcome(&end.report)
 }
 
 /// `hil-cli bench-echo` (the echo peer of `bench ipc`).

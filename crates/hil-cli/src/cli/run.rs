@@ -2,21 +2,19 @@
 
 use super::args::{Outputs, RunSetup};
 use super::error::{CliError, IoFailure};
-use super::outputs::{finish_recorder, print_stdout};
+use super::outputs::{finish_recorder, outcome, print_stdout, report_text};
 use super::process::CouplingArgs;
 use clap::{Args, ValueEnum};
 use hil_ipc::launch::{fresh_run_id, launch, LaunchArgs};
 use hil_record::live;
 use hil_record::{default_path, for_run, start_for_run, Recorder};
-use hil_run::run::{comparison_table, human_summary, run_hil, RunReport};
+use hil_run::run::run_hil;
 use hil_run::run_config::RunConfig;
-use hil_run::sim::simulate;
 use hil_run::trace::{write_hil_header, write_hil_row};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Instant;
 use vpp_model::sim::StopRule;
-use vpp_model::ModelKind;
 
 /// The arguments of `run`.
 #[derive(Args)]
@@ -137,33 +135,6 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     }
     print_stdout(&text)?;
     outcome(&report)
-}
-
-/// What a HiL run prints: the summary and the table against the numerical twin.
-pub fn report_text(config: &RunConfig, report: &RunReport, strides: u32) -> String {
-    let twin = simulate(
-        &config.model_config(),
-        ModelKind::Amputee,
-        StopRule::Strides(strides),
-        None,
-    );
-    let mut text = human_summary(report);
-    match &twin {
-        Ok(t) => text.push_str(&comparison_table(report, t)),
-        Err(e) => text.push_str(&format!("(no twin to compare: {e})\n")),
-    }
-    text
-}
-
-/// A HiL run's result as the exit status tells it: diverged, safety stop, or fine.
-pub fn outcome(report: &RunReport) -> Result<(), CliError> {
-    if let Some(e) = &report.sim.outcome.diverged {
-        return Err(CliError::ModelDiverged(e.clone()));
-    }
-    if report.safety_stop() {
-        return Err(CliError::SafetyStop(report.hil.supervisor));
-    }
-    Ok(())
 }
 
 /// Seconds of the machine check before a real-time run.
