@@ -215,7 +215,7 @@ impl RunConfig {
         };
         foot.validate().map_err(|e| invalid(origin, "foot", e))?;
         file.transfer
-            .validate()
+            .validate_with(&platform.legs, model.leg.min_swing_time_s)
             .map_err(|source| ConfigError::Invalid {
                 origin: origin.to_string(),
                 source,

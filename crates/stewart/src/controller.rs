@@ -7,7 +7,7 @@
 //! Discrete law at sample time `dT` (forward Euler integral, one update per tick):
 //!
 //! ```text
-//! v_ref = clamp(k_ff_v v_sp + K_p (x_sp - x), -v_max, v_max)
+//! v_ref = clamp(k_ff_v v_sp + K_p (x_sp - x), -v_max, v_max)   v_max >= |v_sp|
 //! e_v   = v_ref - v
 //! u     = k_ff_a m a_sp + K_v e_v + I
 //! F     = clamp(u, -F_max, F_max)                       (the command)
@@ -241,9 +241,12 @@ impl LegController {
         if !inputs.iter().all(|v| v.is_finite()) {
             return None;
         }
+        // The speed clamp: the leg's speed bound, never below the setpoint's own speed (a leg
+        // braking down to a lowered bound, `set_max_speed_mps`).
+        let v_max = self.max_speed_mps.max(setpoint.velocity_mps.abs());
         let v_ref = (self.velocity_ff_gain * setpoint.velocity_mps
             + self.position_gain_per_s * (setpoint.position_m - measured.position_m))
-            .clamp(-self.max_speed_mps, self.max_speed_mps);
+            .clamp(-v_max, v_max);
         let e_v = v_ref - measured.velocity_mps;
         Some(LegDemand {
             velocity_error_mps: e_v,
@@ -283,6 +286,18 @@ impl LegController {
             force_n,
             saturated: u != force_n,
         }
+    }
+
+    /// Sets the speed clamp of the position loop's output, m/s (the phase's speed bound, see
+    /// [`crate::MotionBounds`]); the caller keeps it within the leg's limit. A setpoint faster
+    /// than it raises the clamp to the setpoint's speed.
+    pub fn set_max_speed_mps(&mut self, max_speed_mps: f64) {
+        self.max_speed_mps = max_speed_mps;
+    }
+
+    /// The speed clamp of the position loop's output, m/s.
+    pub fn max_speed_mps(&self) -> f64 {
+        self.max_speed_mps
     }
 
     /// Clears the integrator (e.g. on (re)enable).

@@ -79,7 +79,7 @@ pub use kinematics::{
     SingularJacobian, Twist, Wrench,
 };
 pub use limiter::{
-    ActiveLimit, HoldReason, LegBounds, LimiterError, LimiterOutput, LimiterStatus, QpFailure,
-    QpSetupError, WorkspaceLimiter,
+    ActiveLimit, HoldReason, LegBounds, LimiterError, LimiterOutput, LimiterStatus, MotionBounds,
+    QpFailure, QpSetupError, WorkspaceLimiter,
 };
 pub use platform::{PlatformController, PlatformError, PlatformTick};

@@ -48,6 +48,24 @@ use crate::kinematics::{
 use nalgebra::{Matrix6, Vector6};
 use vpp_model::params::{self, Range};
 
+/// The leg speed and acceleration bounds the limiter enforces (and the leg loops' speed
+/// clamp), at most the platform's capability (`legs.max_speed_mps`, `legs.max_accel_mps2`):
+/// a caller may lower them for a phase of the motion, e.g. gentle bounds while the foot is
+/// loaded and the platform's full capability in swing
+/// ([`WorkspaceLimiter::set_motion_bounds`]). Absent a call, the capability.
+///
+/// A speed bound lowered below a leg's present speed does not stop the leg within one tick:
+/// it brakes at the acceleration bound until it is within the speed bound (the hard speed
+/// bound of a leg is never below its last speed less one tick's deceleration), so lowering
+/// the bounds never makes them inconsistent.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct MotionBounds {
+    /// Largest leg speed, m/s (> 0).
+    pub max_speed_mps: f64,
+    /// Largest leg acceleration, m/s^2 (> 0).
+    pub max_accel_mps2: f64,
+}
+
 /// What the limiter did this tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LimiterStatus {
@@ -143,6 +161,23 @@ pub enum LimiterError {
     InitialPoseSingular {
         /// Condition number of its Jacobian.
         condition_number: f64,
+    },
+    /// Motion bounds not finite, not positive or beyond the platform's capability
+    /// ([`WorkspaceLimiter::set_motion_bounds`]).
+    #[error(
+        "motion bounds {max_speed_mps} m/s, {max_accel_mps2} m/s^2 are out of range; valid: \
+         (0, {capability_speed_mps}] m/s and (0, {capability_accel_mps2}] m/s^2 (the \
+         platform's `legs.max_speed_mps`, `legs.max_accel_mps2`)"
+    )]
+    MotionBeyondCapability {
+        /// The speed bound asked for, m/s.
+        max_speed_mps: f64,
+        /// The acceleration bound asked for, m/s^2.
+        max_accel_mps2: f64,
+        /// The platform's leg speed limit, m/s.
+        capability_speed_mps: f64,
+        /// The platform's leg acceleration limit, m/s^2.
+        capability_accel_mps2: f64,
     },
     /// Clarabel refused the problem at setup.
     #[error("QP setup failed: {0}")]
@@ -282,6 +317,7 @@ impl WorkspaceLimiter {
             geometry: geometry.clone(),
             rules: BoundRules {
                 limits: geometry.limits,
+                capability_accel_mps2: geometry.limits.max_accel_mps2,
                 sample_time_s,
                 margin_m: settings.margin_m,
             },
@@ -363,6 +399,35 @@ impl WorkspaceLimiter {
         self.rules
             .tighten_toward(&mut bounds, &l_des, last_m, &self.target);
         bounds
+    }
+
+    /// Sets the speed and acceleration bounds of the next ticks ([`MotionBounds`]). Refuses
+    /// (and keeps the present ones) bounds that are not finite, not positive or beyond the
+    /// platform's capability. Allocation-free.
+    pub fn set_motion_bounds(&mut self, bounds: MotionBounds) -> Result<(), LimiterError> {
+        let cap = &self.geometry.limits;
+        let ok = |v: f64, max: f64| v > 0.0 && v <= max;
+        if !(ok(bounds.max_speed_mps, cap.max_speed_mps)
+            && ok(bounds.max_accel_mps2, cap.max_accel_mps2))
+        {
+            return Err(LimiterError::MotionBeyondCapability {
+                max_speed_mps: bounds.max_speed_mps,
+                max_accel_mps2: bounds.max_accel_mps2,
+                capability_speed_mps: cap.max_speed_mps,
+                capability_accel_mps2: cap.max_accel_mps2,
+            });
+        }
+        self.rules.limits.max_speed_mps = bounds.max_speed_mps;
+        self.rules.limits.max_accel_mps2 = bounds.max_accel_mps2;
+        Ok(())
+    }
+
+    /// The speed and acceleration bounds in force ([`MotionBounds`]).
+    pub fn motion_bounds(&self) -> MotionBounds {
+        MotionBounds {
+            max_speed_mps: self.rules.limits.max_speed_mps,
+            max_accel_mps2: self.rules.limits.max_accel_mps2,
+        }
     }
 
     /// Sets clarabel's `max_iter` (e.g. 1 to force a failing solve in a test).

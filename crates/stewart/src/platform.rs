@@ -22,7 +22,7 @@ use crate::config::StewartConfig;
 use crate::controller::{ControllerError, LegCommand, LegController, LegMeasurement, LegSetpoint};
 use crate::geometry::{Geometry, GeometryError, LEGS};
 use crate::kinematics::Pose;
-use crate::limiter::{LimiterError, LimiterOutput, WorkspaceLimiter};
+use crate::limiter::{LimiterError, LimiterOutput, MotionBounds, WorkspaceLimiter};
 use nalgebra::Vector6;
 
 /// Error building a [`PlatformController`].
@@ -52,6 +52,9 @@ pub struct PlatformTick {
     /// The velocity loop's mass matrix was not available this tick and the legs
     /// ran decentralised with the scalar effective mass.
     pub decentralised_fallback: bool,
+    /// The speed and acceleration bounds in force this tick
+    /// ([`PlatformController::set_motion_bounds`]).
+    pub motion: MotionBounds,
 }
 
 /// Limiter plus six leg controllers (paper Sec. 3.2), coupled through the
@@ -147,7 +150,24 @@ impl PlatformController {
             leg_commands,
             leg_setpoints,
             decentralised_fallback: m_q.is_none() || !all_valid,
+            motion: self.limiter.motion_bounds(),
         }
+    }
+
+    /// Sets the speed and acceleration bounds of the next ticks: the limiter's, and the leg
+    /// loops' speed clamp ([`MotionBounds`]; at most the platform's capability, else refused
+    /// and the present ones kept). Allocation-free.
+    pub fn set_motion_bounds(&mut self, bounds: MotionBounds) -> Result<(), LimiterError> {
+        self.limiter.set_motion_bounds(bounds)?;
+        for leg in &mut self.legs {
+            leg.set_max_speed_mps(bounds.max_speed_mps);
+        }
+        Ok(())
+    }
+
+    /// The speed and acceleration bounds in force.
+    pub fn motion_bounds(&self) -> MotionBounds {
+        self.limiter.motion_bounds()
     }
 
     /// The validated geometry.

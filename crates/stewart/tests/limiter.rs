@@ -739,3 +739,78 @@ fn infeasible_initial_poses_are_refused_with_their_reason() {
         "{e:?}"
     );
 }
+
+/// Motion bounds (limits by phase): a lowered speed and acceleration bound is what the
+/// limiter enforces from the next tick on; a leg faster than a lowered speed bound brakes
+/// at the acceleration bound down to it, without a hold; bounds beyond the platform's
+/// capability are refused with both named and the present ones kept.
+#[test]
+fn lowered_motion_bounds_are_enforced_and_met_by_braking() {
+    let mut c = StewartConfig::default();
+    c.legs.max_speed_mps = 2.0;
+    c.legs.max_accel_mps2 = 40.0;
+    // A long stroke: the braking below happens far from the end stops.
+    c.legs.stroke_min_length_m = 0.5;
+    c.legs.stroke_max_length_m = 1.1;
+    let g = Geometry::new(&c.geometry, &c.legs).unwrap();
+    let home = g.neutral_pose();
+    let mut lim = WorkspaceLimiter::new(&g, &c.limiter, DT, &home).unwrap();
+    let full = lim.motion_bounds();
+    assert_eq!((full.max_speed_mps, full.max_accel_mps2), (2.0, 40.0));
+    // Refused: beyond the capability, zero, NaN; the bounds stay.
+    for (v, a) in [(2.5, 10.0), (1.0, 41.0), (0.0, 10.0), (f64::NAN, 10.0)] {
+        let e = lim
+            .set_motion_bounds(stewart::MotionBounds {
+                max_speed_mps: v,
+                max_accel_mps2: a,
+            })
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("legs.max_speed_mps") && e.contains("(0, 2]"),
+            "{e}"
+        );
+        assert_eq!(lim.motion_bounds(), full);
+    }
+    // Drive every leg up at the full bounds toward a far target: the speed reaches ~2 m/s.
+    let far = Pose::from_translation_m(Vector3::new(0.0, 0.0, g.neutral_height_m + 0.12));
+    let mut last = lim.limit(&far);
+    for _ in 0..45 {
+        last = lim.limit(&far);
+    }
+    let v0 = last
+        .leg_speeds_mps
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(v0 > 1.5, "{v0}");
+    // Lower the bounds to 0.5 m/s, 10 m/s^2: no hold, the legs decelerate at <= 10 m/s^2
+    // (plus rounding) until they are within 0.5 m/s, then stay within it.
+    let slow = stewart::MotionBounds {
+        max_speed_mps: 0.5,
+        max_accel_mps2: 10.0,
+    };
+    lim.set_motion_bounds(slow).unwrap();
+    let target = Pose::from_translation_m(Vector3::new(0.0, 0.0, g.neutral_height_m - 0.1));
+    let mut prev = last.leg_speeds_mps;
+    let mut within = false;
+    for k in 0..400 {
+        let out = lim.limit(&target);
+        assert!(!out.is_held(), "held at tick {k}: {:?}", out.status);
+        for i in 0..LEGS {
+            let a = (out.leg_speeds_mps[i] - prev[i]) / DT;
+            assert!(a.abs() <= 10.0 + 1e-6, "tick {k} leg {i}: {a} m/s^2");
+            if within {
+                assert!(
+                    out.leg_speeds_mps[i].abs() <= 0.5 + 1e-9,
+                    "tick {k} leg {i}"
+                );
+            }
+        }
+        within |= out.leg_speeds_mps.iter().all(|v| v.abs() <= 0.5 + 1e-9);
+        prev = out.leg_speeds_mps;
+    }
+    assert!(within);
+    // Raised again: the full bounds.
+    lim.set_motion_bounds(full).unwrap();
+    assert_eq!(lim.motion_bounds(), full);
+}

@@ -9,6 +9,7 @@ use vpp_model::ParamError;
 use crate::adapt::FilterConfig;
 use crate::contact::ContactConfig;
 use crate::delay::DelayConfig;
+use crate::phase::PhaseLimitsConfig;
 use crate::supervisor::SafetyConfig;
 
 /// The foot's path between take-off and touch-down.
@@ -160,6 +161,10 @@ pub struct TransferConfig {
     pub start: StartConfig,
     /// Safety limits.
     pub safety: SafetyConfig,
+    /// The platform's leg speed and acceleration bounds by phase (stance, swing), switched at
+    /// the measured contact (absent: the platform's own limits in both).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase_limits: Option<PhaseLimitsConfig>,
 }
 
 fn default_max_anchor_offset_m() -> f64 {
@@ -207,6 +212,7 @@ impl Default for TransferConfig {
                 park_timeout_s: 3.0,
                 park_tolerance_m: 0.001,
             },
+            phase_limits: None,
         }
     }
 }
@@ -355,6 +361,24 @@ impl TransferConfig {
             f.park_tolerance_m,
             R::positive(0.05, "m"),
         )?;
+        if let Some(p) = &self.phase_limits {
+            p.validate()?;
+        }
+        Ok(())
+    }
+
+    /// [`TransferConfig::validate`] plus the checks against the platform's legs (`legs`) and
+    /// the model's shortest swing (`min_swing_time_s`): the phase limits within the platform's
+    /// capability, their blend no longer than a swing.
+    pub fn validate_with(
+        &self,
+        legs: &stewart::LegLimitsConfig,
+        min_swing_time_s: f64,
+    ) -> Result<(), ParamError> {
+        self.validate()?;
+        if let Some(p) = &self.phase_limits {
+            p.validate_with(legs, min_swing_time_s)?;
+        }
         Ok(())
     }
 }

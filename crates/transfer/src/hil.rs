@@ -26,6 +26,7 @@ use crate::contact::ContactDetector;
 use crate::delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
 use crate::model_port::{ModelFault, NumericalModel};
+use crate::phase::PhaseSchedule;
 use crate::platform_loop::{PartTimes, PlatformLoop};
 use crate::supervisor::{StopReason, Supervisor, SupervisorState};
 
@@ -294,6 +295,8 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     estimated_delay_s: Option<f64>,
     start_ticks: u64,
     tare_bias: [f64; 6],
+    /// The leg bounds by phase (`transfer.phase_limits`), from the run's start on.
+    phase: Option<PhaseSchedule>,
 }
 
 /// The stop reason of a bench error: a lost bench process is a lost peer, anything else a
@@ -351,7 +354,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         foot: FootGeometry,
     ) -> Result<Self, HilError> {
         model_config.validate()?;
-        transfer.validate()?;
+        transfer.validate_with(&stewart.legs, model_config.leg.min_swing_time_s)?;
         let geometry = stewart::Geometry::new(&stewart.geometry, &stewart.legs)
             .map_err(PlatformError::from)?;
         let park_pose = geometry.neutral_pose();
@@ -379,6 +382,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             actual_foot: mounting.foot_pose(&park_pose),
             start_ticks: 0,
             tare_bias: [0.0; 6],
+            phase: None,
             platform,
             model,
             model_foot_height_m: model_config.amputated_leg.foot_height_m,
@@ -514,10 +518,18 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         let l0 = geometry.leg_lengths_m(&self.mounting.plate_pose(from));
         let l1 = geometry.leg_lengths_m(&self.mounting.plate_pose(&clear));
         let distance_m = (0..LEGS).fold(0.0_f64, |m, i| m.max((l1[i] - l0[i]).abs()));
+        // At the swing's bounds (with phase limits), else the platform's.
+        let (speed_mps, accel_mps2) = match self.config.phase_limits {
+            Some(p) => (p.swing_max_speed_mps, p.swing_max_accel_mps2),
+            None => (
+                geometry.limits.max_speed_mps,
+                geometry.limits.max_accel_mps2,
+            ),
+        };
         let plan = RestToRest {
             distance_m,
-            speed_mps: geometry.limits.max_speed_mps,
-            accel_mps2: geometry.limits.max_accel_mps2,
+            speed_mps,
+            accel_mps2,
         }
         .slowed(margin);
         (plan.duration_s() > self.config.swing.retract_time_s).then_some(plan)
@@ -579,6 +591,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
     /// it rest and tares the sensor over the end of the rest. Refuses a start with the foot
     /// loaded.
     pub fn start(&mut self) -> Result<(), HilError> {
+        self.set_stance_bounds();
         let dt = self.platform.bench().base_tick_s();
         let st = self.config.start;
         let from = self.mounting.foot_pose(&self.park_pose);
@@ -659,6 +672,10 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
     ) -> HilOutcome {
         let mut tracker = RunTracker::new(stop, self.model.time_step_s());
         let mut stats = RunStats::default();
+        self.phase = self
+            .config
+            .phase_limits
+            .map(|p| PhaseSchedule::new(&p, self.adapt.in_contact()));
         let mut sample = Sample::default();
         let mut limited_foot = self.last_desired;
         while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
@@ -812,6 +829,12 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
                 .map_err(|e| bench_stop(&e))?;
             return Ok((desired, None));
         }
+        if let Some(phase) = self.phase.as_mut() {
+            let bounds = phase.update(self.adapt.in_contact(), self.platform.control_period_s());
+            // Within the platform's capability: checked with the config (validate_with).
+            let set = self.platform.controller_mut().set_motion_bounds(bounds);
+            debug_assert!(set.is_ok(), "{set:?}");
+        }
         let desired = self.delay.compensate(target);
         self.last_desired = desired;
         let pose = self.mounting.plate_pose(&desired);
@@ -854,8 +877,24 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         Ok((adapted, actual, correction))
     }
 
+    /// With `transfer.phase_limits`: the stance bounds (the start's approach and the park move
+    /// the platform with them; the foot may be loaded).
+    fn set_stance_bounds(&mut self) {
+        if let Some(p) = self.config.phase_limits {
+            let set = self.platform.controller_mut().set_motion_bounds(p.stance());
+            debug_assert!(set.is_ok(), "{set:?}");
+        }
+    }
+
+    /// The phase schedule of the run (`transfer.phase_limits`; `None` without, and before the
+    /// run's start).
+    pub fn phase(&self) -> Option<&PhaseSchedule> {
+        self.phase.as_ref()
+    }
+
     /// Parks the platform ([`park`]), the foot's load judged by the tared force adaptation.
     fn park(&mut self) {
+        self.set_stance_bounds();
         let safety = *self.supervisor.config();
         let adapt = &mut self.adapt;
         match park(&mut self.platform, &self.park_pose, &safety, |frame| {

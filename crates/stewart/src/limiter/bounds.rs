@@ -6,7 +6,10 @@
 //! **Hard bounds.** For the next sample: the **stroke** with the braking
 //! distance at `max_accel` (`delta + delta^2 / (2 a dT^2) <= s`, so the leg can
 //! always stop before its end stop), the **speed** `|l_new - l_last| <= v_max dT`
-//! and the **acceleration** `|l_new - 2 l_last + l_prev| <= a_max dT^2`.
+//! and the **acceleration** `|l_new - 2 l_last + l_prev| <= a_max dT^2`. The speed and
+//! acceleration bounds may be lowered below the platform's limits for a phase of the motion
+//! (`MotionBounds`); a leg faster than a lowered speed bound brakes at `a_max` down to it
+//! (its speed bound is never below `|l_last - l_prev| - a_max dT^2`).
 //!
 //! **Braking toward the target.** Without it a step would overshoot (18-19 mm
 //! for a 10 mm step) and swing about it. Each leg's increment toward its desired
@@ -203,7 +206,13 @@ struct TargetMotion {
 /// margin.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct BoundRules {
+    /// The limits in force: the platform's, with the speed and acceleration possibly lowered
+    /// for a phase (`MotionBounds`).
     pub limits: LegLimits,
+    /// The platform's acceleration limit, m/s^2: the stroke's braking distance is planned
+    /// with it, and a leg that must brake harder than a lowered bound to stay off its end stop
+    /// may (up to it).
+    pub capability_accel_mps2: f64,
     pub sample_time_s: f64,
     pub margin_m: f64,
 }
@@ -221,6 +230,9 @@ impl BoundRules {
     pub(crate) fn hard(&self, last_m: &[f64; LEGS], prev_m: &[f64; LEGS]) -> Bounds {
         let lim = &self.limits;
         let adt2 = self.accel_step_m();
+        let dt = self.sample_time_s;
+        // The stroke's braking distance at the platform's capability (= adt2 unless lowered).
+        let cap_adt2 = (self.capability_accel_mps2 * dt * dt).max(adt2);
         let vdt = lim.max_speed_mps * self.sample_time_s;
         let mut out = [LegBounds::default(); LEGS];
         for (i, o) in out.iter_mut().enumerate() {
@@ -229,16 +241,21 @@ impl BoundRules {
             // Stroke with braking distance: delta + delta^2 / (2 a dT^2) <= s.
             let s_up = lim.stroke_max_length_m - l;
             let stroke_hi = if s_up > 0.0 {
-                adt2 * ((1.0 + 2.0 * s_up / adt2).sqrt() - 1.0)
+                cap_adt2 * ((1.0 + 2.0 * s_up / cap_adt2).sqrt() - 1.0)
             } else {
                 s_up
             };
             let s_lo = l - lim.stroke_min_length_m;
             let stroke_lo = if s_lo > 0.0 {
-                -adt2 * ((1.0 + 2.0 * s_lo / adt2).sqrt() - 1.0)
+                -cap_adt2 * ((1.0 + 2.0 * s_lo / cap_adt2).sqrt() - 1.0)
             } else {
                 -s_lo
             };
+            // A speed bound lowered below the leg's speed (MotionBounds) is met by braking at
+            // (nearly) the acceleration bound, not within one tick: the bounds stay consistent,
+            // with room for the QP's margin. With bounds that never change, |step| <= vdt and
+            // this is vdt.
+            let vdt = vdt.max(step.abs() - adt2 + 2.0 * self.reserve_m());
             let mut hi = (stroke_hi, ActiveLimit::StrokeMax);
             for c in [
                 (vdt, ActiveLimit::SpeedMax),
@@ -255,6 +272,15 @@ impl BoundRules {
             ] {
                 if c.0 > lo.0 {
                     lo = c;
+                }
+            }
+            // Near an end stop under a lowered acceleration bound: brake harder, up to the
+            // platform's capability, rather than hold (never with unchanged bounds).
+            if lo.0 > hi.0 && cap_adt2 > adt2 {
+                if hi.1 == ActiveLimit::StrokeMax && lo.1 == ActiveLimit::AccelMin {
+                    lo.0 = (step - cap_adt2).min(hi.0);
+                } else if lo.1 == ActiveLimit::StrokeMin && hi.1 == ActiveLimit::AccelMax {
+                    hi.0 = (step + cap_adt2).max(lo.0);
                 }
             }
             *o = LegBounds {
@@ -296,12 +322,18 @@ impl BoundRules {
         }
     }
 
+    /// The braking reserve, m: 1 % of `a_max dT^2`, at least 40 margins, at most half of it.
+    fn reserve_m(&self) -> f64 {
+        let adt2 = self.accel_step_m();
+        (1e-2 * adt2).max(40.0 * self.margin_m).min(0.5 * adt2)
+    }
+
     fn plan(&self) -> Plan {
         let adt2 = self.accel_step_m();
         // Braking is planned with a 1 % smaller deceleration, so that a leg
         // braking on plan always keeps `reserve` (>= 40 margins) above its hard
         // acceleration bound: room for the QP's margin and the exact check.
-        let reserve = (1e-2 * adt2).max(40.0 * self.margin_m).min(0.5 * adt2);
+        let reserve = self.reserve_m();
         // A cap never comes closer than `room` to the opposite hard bound: a leg
         // that can no longer stop in time brakes at 99.5 % of the limit (the
         // bounds stay clearly apart, so the QP and its active set are well posed).
