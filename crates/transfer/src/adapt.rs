@@ -223,6 +223,7 @@ mod tests {
     #[test]
     fn tare_removes_bias_and_weight_then_contact_follows_the_load() {
         let detector = ContactDetector::new(&ContactConfig {
+            min_stance_time_s: 0.0,
             on_threshold_n: 20.0,
             off_threshold_n: 10.0,
             debounce_ticks: 2,

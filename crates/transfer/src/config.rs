@@ -145,6 +145,13 @@ pub struct TransferConfig {
     /// from the model's pose than this is anchored at the model's pose plus this (per axis).
     #[serde(default = "default_max_anchor_offset_m")]
     pub max_anchor_offset_m: f64,
+    /// With `touchdown_anchor = "actual"`: the anchor's offset goes linearly to zero over this
+    /// time after the touch-down, s, so the stance ends on the model's ground (absent: 0, the
+    /// offset holds for the whole stance). The command starts continuous with the landed foot
+    /// (no force-correction step at the landing) and the model's leg geometry is restored
+    /// before roll-over.
+    #[serde(default, skip_serializing_if = "is_zero_s")]
+    pub anchor_blend_time_s: f64,
     /// How the interface height is mapped onto the bench foot.
     pub rollover: Rollover,
     /// Delay compensation of the pose command.
@@ -171,6 +178,10 @@ fn default_max_anchor_offset_m() -> f64 {
     0.01
 }
 
+fn is_zero_s(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl Default for TransferConfig {
     /// The values of `configs/run-default.toml`'s `[transfer]` (a test checks they agree).
     fn default() -> Self {
@@ -179,6 +190,7 @@ impl Default for TransferConfig {
             ground_origin_x_m: 0.0,
             touchdown_anchor: TouchdownAnchor::Model,
             max_anchor_offset_m: default_max_anchor_offset_m(),
+            anchor_blend_time_s: 0.0,
             rollover: Rollover::MapCompression,
             delay: DelayConfig::Polynomial {
                 order: 2,
@@ -192,6 +204,7 @@ impl Default for TransferConfig {
                 on_threshold_n: 15.0,
                 off_threshold_n: 8.0,
                 debounce_ticks: 2,
+                min_stance_time_s: 0.0,
             },
             swing: SwingConfig {
                 retract_time_s: 0.06,
@@ -235,6 +248,11 @@ impl TransferConfig {
             "transfer.max_anchor_offset_m",
             self.max_anchor_offset_m,
             R::closed(0.0, 0.1, "m"),
+        )?;
+        check(
+            "transfer.anchor_blend_time_s",
+            self.anchor_blend_time_s,
+            R::closed(0.0, 1.0, "s"),
         )?;
         match self.delay {
             DelayConfig::None => {}
@@ -289,6 +307,11 @@ impl TransferConfig {
             "transfer.contact.debounce_ticks",
             f64::from(c.debounce_ticks),
             R::closed(1.0, 100.0, "base ticks"),
+        )?;
+        check(
+            "transfer.contact.min_stance_time_s",
+            c.min_stance_time_s,
+            R::closed(0.0, 0.2, "s"),
         )?;
         let s = &self.swing;
         check(

@@ -14,6 +14,18 @@ pub struct ContactConfig {
     pub off_threshold_n: f64,
     /// Consecutive base ticks beyond a threshold before the decision changes (>= 1).
     pub debounce_ticks: u32,
+    /// After a prosthetic touch-down the model's stance lasts at least this long, s, whatever
+    /// the load does (absent: 0, none). A platform that lands the foot at the model's speed
+    /// carries its own momentum into the foot and rebounds: measured against the command, the
+    /// corrected load falls to nothing for a few milliseconds, which would otherwise end the
+    /// model's stance in the tick it began (and its minimum swing would then hold the leg in
+    /// the air).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub min_stance_time_s: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Hysteresis and debounce on the axial load.
@@ -65,6 +77,7 @@ mod tests {
     #[test]
     fn hysteresis_and_debounce() {
         let mut d = ContactDetector::new(&ContactConfig {
+            min_stance_time_s: 0.0,
             on_threshold_n: 20.0,
             off_threshold_n: 10.0,
             debounce_ticks: 3,

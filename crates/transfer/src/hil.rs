@@ -297,6 +297,8 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     tare_bias: [f64; 6],
     /// The leg bounds by phase (`transfer.phase_limits`), from the run's start on.
     phase: Option<PhaseSchedule>,
+    /// The bench tick of the model's last prosthetic touch-down (`contact.min_stance_time_s`).
+    touch_down_tick: Option<u64>,
 }
 
 /// The stop reason of a bench error: a lost bench process is a lost peer, anything else a
@@ -383,6 +385,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             start_ticks: 0,
             tare_bias: [0.0; 6],
             phase: None,
+            touch_down_tick: None,
             platform,
             model,
             model_foot_height_m: model_config.amputated_leg.foot_height_m,
@@ -436,6 +439,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
                 plan: self.swing_plan(&self.last_target, &target),
             });
             self.last_stance = cmd.stance;
+            self.touch_down_tick = cmd.stance.then_some(tick);
             // The stance's ground where the foot landed (TouchdownAnchor::Actual).
             self.anchor_offset_m = [0.0; 2];
             if cmd.stance && self.config.touchdown_anchor == TouchdownAnchor::Actual {
@@ -447,8 +451,17 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             }
         }
         if cmd.stance {
-            target.x_m += self.anchor_offset_m[0];
-            target.z_m += self.anchor_offset_m[1];
+            // The anchor's offset, blended out over `anchor_blend_time_s` (0: held).
+            let blend_s = self.config.anchor_blend_time_s;
+            let w = match self.touch_down_tick {
+                Some(td) if blend_s > 0.0 => {
+                    let t_s = (tick - td) as f64 * self.platform.bench().base_tick_s();
+                    (1.0 - t_s / blend_s).max(0.0)
+                }
+                _ => 1.0,
+            };
+            target.x_m += w * self.anchor_offset_m[0];
+            target.z_m += w * self.anchor_offset_m[1];
         }
         if !cmd.stance {
             let s = &self.config.swing;
@@ -675,7 +688,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         self.phase = self
             .config
             .phase_limits
-            .map(|p| PhaseSchedule::new(&p, self.adapt.in_contact()));
+            .map(|p| PhaseSchedule::new(&p, self.last_stance));
         let mut sample = Sample::default();
         let mut limited_foot = self.last_desired;
         while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
@@ -830,7 +843,11 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             return Ok((desired, None));
         }
         if let Some(phase) = self.phase.as_mut() {
-            let bounds = phase.update(self.adapt.in_contact(), self.platform.control_period_s());
+            // The model's prosthetic stance: it begins and ends with the measured contact (its
+            // hysteresis, debounce and the touch-down rules); in the model's swing the command
+            // does not depend on the measured force, so the swing's bounds hold even while the
+            // toe still drags.
+            let bounds = phase.update(self.last_stance, self.platform.control_period_s());
             // Within the platform's capability: checked with the config (validate_with).
             let set = self.platform.controller_mut().set_motion_bounds(bounds);
             debug_assert!(set.is_ok(), "{set:?}");
@@ -873,6 +890,11 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         if !self.model.interface_command().stance {
             let off = (actual.pitch_rad - target.pitch_rad).abs();
             adapted.interface.contact &= off <= self.config.swing.touchdown_pitch_tolerance_rad;
+        } else if let Some(td) = self.touch_down_tick {
+            // The model's minimum stance (`contact.min_stance_time_s`): no take-off yet.
+            let dt = self.platform.bench().base_tick_s();
+            let min_ticks = (self.config.contact.min_stance_time_s / dt).round() as u64;
+            adapted.interface.contact |= self.platform.tick() < td + min_ticks;
         }
         Ok((adapted, actual, correction))
     }
