@@ -17,15 +17,16 @@
 use stewart::{ActiveLimit, LimiterStatus, PlatformController, PlatformError, PlatformTick, Pose};
 use stewart::{FkSettings, StewartConfig, LEGS};
 use vpp_model::sim::{RunOutcome, RunTracker, StopRule};
-use vpp_model::{GaitEvent, Leg, LegPhase, Model, ModelConfig, ModelKind, ParamError, Sample};
+use vpp_model::{GaitEvent, Leg, Model, ModelConfig, ModelKind, ParamError, Sample};
 
 use crate::adapt::{Adapted, ForceAdaptation};
 use crate::bench::{Bench, BenchError, SensorFrame};
-use crate::config::{ForceCorrection, Rollover, SwingPlan, TouchdownAnchor, TransferConfig};
+use crate::config::{ForceCorrection, TransferConfig};
 use crate::contact::ContactDetector;
 use crate::delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
 use crate::model_port::{ModelFault, NumericalModel};
+use crate::path::{FootPath, PathInput};
 use crate::phase::PhaseSchedule;
 use crate::platform_loop::{PartTimes, PlatformLoop};
 use crate::supervisor::{StopReason, Supervisor, SupervisorState};
@@ -199,16 +200,6 @@ pub struct HilOutcome {
     pub estimated_delay_s: Option<f64>,
 }
 
-/// The swing shaping's memory: where and when the foot left the ground, and the planned
-/// blend (`transfer.swing.plan = "platform_limits"`; `None`: minimum jerk over
-/// `retract_time_s`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct TakeOff {
-    pose: SagittalPose,
-    tick: u64,
-    plan: Option<RestToRest>,
-}
-
 /// A time-optimal rest-to-rest move of one leg over `distance_m`: accelerate at `accel_mps2`,
 /// coast at `speed_mps` (if the distance allows reaching it), brake at `accel_mps2`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -274,22 +265,16 @@ impl RestToRest {
 pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     platform: PlatformLoop<B>,
     model: M,
-    model_foot_height_m: f64,
-    /// The model's minimum swing in model ticks (`model.leg.min_swing_time_s`).
-    min_swing_ticks: u64,
     mounting: Mounting,
+    /// The foot's path: the model's command as a foot pose on the bench.
+    path: FootPath,
     foot: FootGeometry,
     config: TransferConfig,
     adapt: ForceAdaptation,
     delay: DelayCompensator,
     supervisor: Supervisor,
     park_pose: Pose,
-    last_target: SagittalPose,
     last_desired: SagittalPose,
-    last_stance: bool,
-    take_off: Option<TakeOff>,
-    /// The stance's anchor offset `[x, z]` (m) with `touchdown_anchor = "actual"`.
-    anchor_offset_m: [f64; 2],
     fk_guess: Pose,
     actual_foot: SagittalPose,
     estimated_delay_s: Option<f64>,
@@ -297,8 +282,6 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     tare_bias: [f64; 6],
     /// The leg bounds by phase (`transfer.phase_limits`), from the run's start on.
     phase: Option<PhaseSchedule>,
-    /// The bench tick of the model's last prosthetic touch-down (`contact.min_stance_time_s`).
-    touch_down_tick: Option<u64>,
 }
 
 /// The stop reason of a bench error: a lost bench process is a lost peer, anything else a
@@ -374,24 +357,16 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             delay: DelayCompensator::new(&transfer.delay, platform.control_period_s()),
             supervisor: Supervisor::new(&transfer.safety, body_weight_n),
             park_pose,
-            last_target: SagittalPose::default(),
             last_desired: mounting.foot_pose(&park_pose),
-            last_stance: false,
-            take_off: None,
-            anchor_offset_m: [0.0; 2],
+            path: FootPath::new(model_config, transfer, foot, mounting, dt),
             fk_guess: park_pose,
             estimated_delay_s: None,
             actual_foot: mounting.foot_pose(&park_pose),
             start_ticks: 0,
             tare_bias: [0.0; 6],
             phase: None,
-            touch_down_tick: None,
             platform,
             model,
-            model_foot_height_m: model_config.amputated_leg.foot_height_m,
-            min_swing_ticks: (model_config.leg.min_swing_time_s
-                / model_config.integration.time_step_s)
-                .round() as u64,
             mounting,
             foot,
             config: transfer.clone(),
@@ -423,129 +398,21 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         &self.mounting
     }
 
-    /// The foot pose the model commands now, after the swing shaping (bench frame).
+    /// The foot pose the model commands now, after the swing shaping (bench frame; the foot's
+    /// path, [`FootPath`]); a change of the model's phase resets the delay compensation.
     fn foot_target(&mut self) -> SagittalPose {
         let cmd = self.model.interface_command();
-        let mut target = SagittalPose::from_command(&cmd, self.config.ground_origin_x_m);
-        if self.config.rollover == Rollover::MapCompression {
-            target.z_m = self.foot.bench_height_m(&cmd, self.model_foot_height_m);
-        }
-        let tick = self.platform.tick();
-        if cmd.stance != self.last_stance {
+        let (target, changed) = self.path.target(&PathInput {
+            command: &cmd,
+            left: self.model.phase(Leg::Left),
+            tick: self.platform.tick(),
+            actual: self.actual_foot,
+            geometry: self.platform.controller().geometry(),
+        });
+        if changed {
             self.delay.reset();
-            self.take_off = (!cmd.stance).then(|| TakeOff {
-                pose: self.last_target,
-                tick,
-                plan: self.swing_plan(&self.last_target, &target),
-            });
-            self.last_stance = cmd.stance;
-            self.touch_down_tick = cmd.stance.then_some(tick);
-            // The stance's ground where the foot landed (TouchdownAnchor::Actual).
-            self.anchor_offset_m = [0.0; 2];
-            if cmd.stance && self.config.touchdown_anchor == TouchdownAnchor::Actual {
-                let m = self.config.max_anchor_offset_m;
-                self.anchor_offset_m = [
-                    (self.actual_foot.x_m - target.x_m).clamp(-m, m),
-                    (self.actual_foot.z_m - target.z_m).clamp(-m, m),
-                ];
-            }
         }
-        if cmd.stance {
-            // The anchor's offset, blended out over `anchor_blend_time_s` (0: held).
-            let blend_s = self.config.anchor_blend_time_s;
-            let w = match self.touch_down_tick {
-                Some(td) if blend_s > 0.0 => {
-                    let t_s = (tick - td) as f64 * self.platform.bench().base_tick_s();
-                    (1.0 - t_s / blend_s).max(0.0)
-                }
-                _ => 1.0,
-            };
-            target.x_m += w * self.anchor_offset_m[0];
-            target.z_m += w * self.anchor_offset_m[1];
-        }
-        if !cmd.stance {
-            let s = &self.config.swing;
-            // Kept clear while the model may not touch down, and while the platform has not
-            // yet turned the foot to its touch-down pitch (a contact would not land it).
-            let pitch_ready = (self.actual_foot.pitch_rad - target.pitch_rad).abs()
-                <= s.touchdown_pitch_tolerance_rad;
-            // With the planned swing also until the model's minimum swing has passed (the model
-            // takes no touch-down before; a foot lowered earlier would press into the ground).
-            let in_min_swing = !s.plan.is_fixed()
-                && self
-                    .take_off
-                    .is_some_and(|t| tick - t.tick < self.min_swing_ticks);
-            if !self.touchdown_allowed(&cmd) || !pitch_ready || in_min_swing {
-                let clear = self
-                    .foot
-                    .contact_height_m(target.pitch_rad)
-                    .max(self.foot.contact_height_m(self.actual_foot.pitch_rad))
-                    + s.clearance_m;
-                target.z_m = target.z_m.max(clear);
-            }
-            if let Some(t) = self.take_off {
-                let elapsed_s = (tick - t.tick) as f64 * self.platform.bench().base_tick_s();
-                let (tau, b) = match t.plan {
-                    None => {
-                        let tau = elapsed_s / s.retract_time_s;
-                        (tau, min_jerk(tau))
-                    }
-                    Some(p) => (elapsed_s / p.duration_s(), p.fraction(elapsed_s)),
-                };
-                if tau < 1.0 {
-                    let (from, to) = (t.pose.to_array(), target.to_array());
-                    let mut p = [0.0; 3];
-                    for i in 0..3 {
-                        p[i] = from[i] + b * (to[i] - from[i]);
-                    }
-                    // Clear of the ground at the blended pitch and at the pitch the platform
-                    // has (it may lag the blend), plus the lift.
-                    let clear = self
-                        .foot
-                        .contact_height_m(p[2])
-                        .max(self.foot.contact_height_m(self.actual_foot.pitch_rad))
-                        + s.clearance_m;
-                    p[1] = p[1].max(clear) + s.lift_m * (core::f64::consts::PI * tau).sin();
-                    target = SagittalPose::from_array(p);
-                }
-            }
-        }
-        self.last_target = target;
         target
-    }
-
-    /// The planned swing blend (`transfer.swing.plan = "platform_limits"`): the time-optimal
-    /// rest-to-rest move, slowed by the margin, of the leg that travels farthest from the
-    /// take-off pose `from` to the swing pose `to` held clear of the ground (its pitch, the
-    /// contact height at that pitch plus the clearance). `None` for the fixed blend, and for a
-    /// plan shorter than `retract_time_s` (the fixed blend is then within the limits too).
-    fn swing_plan(&self, from: &SagittalPose, to: &SagittalPose) -> Option<RestToRest> {
-        let SwingPlan::PlatformLimits { margin } = self.config.swing.plan else {
-            return None;
-        };
-        let clear = SagittalPose {
-            z_m: self.foot.contact_height_m(to.pitch_rad) + self.config.swing.clearance_m,
-            ..*to
-        };
-        let geometry = self.platform.controller().geometry();
-        let l0 = geometry.leg_lengths_m(&self.mounting.plate_pose(from));
-        let l1 = geometry.leg_lengths_m(&self.mounting.plate_pose(&clear));
-        let distance_m = (0..LEGS).fold(0.0_f64, |m, i| m.max((l1[i] - l0[i]).abs()));
-        // At the swing's bounds (with phase limits), else the platform's.
-        let (speed_mps, accel_mps2) = match self.config.phase_limits {
-            Some(p) => (p.swing_max_speed_mps, p.swing_max_accel_mps2),
-            None => (
-                geometry.limits.max_speed_mps,
-                geometry.limits.max_accel_mps2,
-            ),
-        };
-        let plan = RestToRest {
-            distance_m,
-            speed_mps,
-            accel_mps2,
-        }
-        .slowed(margin);
-        (plan.duration_s() > self.config.swing.retract_time_s).then_some(plan)
     }
 
     /// The measured foot pose (always) and the force correction for the tracking error
@@ -588,18 +455,6 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         Ok((actual, corrected - f))
     }
 
-    /// The model's touch-down guard (README, "How the paper's gaps are resolved", item 4), seen from outside: the hip descends and the
-    /// left foot is behind the hip (or in the air). Until then the swing foot is kept clear of
-    /// the ground, so a contact cannot come before the model may take it.
-    fn touchdown_allowed(&self, cmd: &vpp_model::InterfaceCommand) -> bool {
-        let hip_x = cmd.position_m[0] - cmd.upper_length_m * cmd.axis_down[0];
-        cmd.velocity_mps[1] < 0.0
-            && match self.model.phase(Leg::Left) {
-                LegPhase::Swing => true,
-                LegPhase::Stance { foot_point_x_m } => foot_point_x_m < hip_x,
-            }
-    }
-
     /// Moves the platform from its neutral pose to the model's start pose (minimum jerk), lets
     /// it rest and tares the sensor over the end of the rest. Refuses a start with the foot
     /// loaded.
@@ -608,7 +463,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         let dt = self.platform.bench().base_tick_s();
         let st = self.config.start;
         let from = self.mounting.foot_pose(&self.park_pose);
-        self.last_stance = self.model.interface_command().stance;
+        self.path.set_stance(self.model.interface_command().stance);
         let to = self.foot_target();
         let approach = (st.approach_time_s / dt).round() as u64;
         let settle = (st.settle_time_s / dt).round() as u64;
@@ -688,7 +543,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         self.phase = self
             .config
             .phase_limits
-            .map(|p| PhaseSchedule::new(&p, self.last_stance));
+            .map(|p| PhaseSchedule::new(&p, self.path.in_stance()));
         let mut sample = Sample::default();
         let mut limited_foot = self.last_desired;
         while self.model.tick() < max_model_ticks && self.supervisor.is_running() {
@@ -847,7 +702,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             // hysteresis, debounce and the touch-down rules); in the model's swing the command
             // does not depend on the measured force, so the swing's bounds hold even while the
             // toe still drags.
-            let bounds = phase.update(self.last_stance, self.platform.control_period_s());
+            let bounds = phase.update(self.path.in_stance(), self.platform.control_period_s());
             // Within the platform's capability: checked with the config (validate_with).
             let set = self.platform.controller_mut().set_motion_bounds(bounds);
             debug_assert!(set.is_ok(), "{set:?}");
@@ -890,7 +745,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         if !self.model.interface_command().stance {
             let off = (actual.pitch_rad - target.pitch_rad).abs();
             adapted.interface.contact &= off <= self.config.swing.touchdown_pitch_tolerance_rad;
-        } else if let Some(td) = self.touch_down_tick {
+        } else if let Some(td) = self.path.touch_down_tick() {
             // The model's minimum stance (`contact.min_stance_time_s`): no take-off yet.
             let dt = self.platform.bench().base_tick_s();
             let min_ticks = (self.config.contact.min_stance_time_s / dt).round() as u64;

@@ -39,6 +39,7 @@ pub mod delay;
 pub mod frames;
 pub mod hil;
 pub mod model_port;
+pub mod path;
 pub mod phase;
 pub mod platform_loop;
 pub mod supervisor;
@@ -56,6 +57,7 @@ pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
 pub use hil::{park, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, RestToRest};
 pub use model_port::{ModelFault, NumericalModel};
+pub use path::{touchdown_allowed, FootPath, PathInput};
 pub use phase::{PhaseLimitsConfig, PhaseSchedule};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
 pub use supervisor::{
