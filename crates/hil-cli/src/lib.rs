@@ -9,6 +9,7 @@ pub mod config;
 pub mod gait;
 pub mod ipc;
 pub mod output;
+pub mod platform_check;
 pub mod plots;
 pub mod record;
 pub mod report;

@@ -43,6 +43,9 @@ enum Command {
     Sim(cli::sim::SimArgs),
     /// Periodic gaits: `gait find` searches a fixed point of the stride-to-stride map.
     Gait(cli::gait::GaitArgs),
+    /// What a platform must do for a gait: `platform check` sets the legs' strokes, speeds,
+    /// accelerations and forces per phase beside the platform's limits.
+    Platform(cli::platform::PlatformArgs),
     /// The HiL with several feet in parallel: each gait metric's mean and std over the strides
     /// after the first two, differences beyond three std marked.
     Compare(cli::compare::CompareArgs),
@@ -83,5 +86,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::BenchEcho(args) => cli::process::bench_echo(args),
         Command::Gait(args) => cli::gait::gait(args),
         Command::Compare(args) => cli::compare::compare_command(args),
+        Command::Platform(args) => cli::platform::platform(args),
     }
 }

@@ -102,15 +102,22 @@ impl FootPath {
         self.touch_down_tick
     }
 
+    /// The model's command as a foot pose (bench frame, roll-over mapping), before the stance
+    /// anchor and the swing shaping.
+    pub fn mapped(&self, cmd: &InterfaceCommand) -> SagittalPose {
+        let mut target = SagittalPose::from_command(cmd, self.config.ground_origin_x_m);
+        if self.config.rollover == Rollover::MapCompression {
+            target.z_m = self.foot.bench_height_m(cmd, self.model_foot_height_m);
+        }
+        target
+    }
+
     /// The foot pose of this tick (bench frame), and whether the model's phase changed with it.
     pub fn target(&mut self, input: &PathInput) -> (SagittalPose, bool) {
         let cmd = input.command;
         let tick = input.tick;
         let actual = input.actual;
-        let mut target = SagittalPose::from_command(cmd, self.config.ground_origin_x_m);
-        if self.config.rollover == Rollover::MapCompression {
-            target.z_m = self.foot.bench_height_m(cmd, self.model_foot_height_m);
-        }
+        let mut target = self.mapped(cmd);
         let changed = cmd.stance != self.last_stance;
         if changed {
             self.take_off = (!cmd.stance).then(|| TakeOff {

@@ -8,6 +8,7 @@ pub mod compare;
 pub mod error;
 pub mod gait;
 pub mod outputs;
+pub mod platform;
 pub mod process;
 pub mod replay;
 pub mod report;
