@@ -151,6 +151,7 @@ pub fn check(config: &RunConfig, strides: u32) -> Result<PlatformCheck, RunError
         })
         .0;
     let start_pose = mounting.plate_pose(&start);
+    transfer::start_reachable(&geometry, &start_pose).map_err(hil_err)?;
     let mut limiter = WorkspaceLimiter::new(&geometry, &config.platform.limiter, dt_c, &start_pose)
         .map_err(|e| hil_err(transfer::HilError::Platform(e.into())))?;
     let mut phase = config

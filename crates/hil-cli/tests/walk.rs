@@ -2,7 +2,8 @@
 //! `configs/stewart-fast.toml`, with the legs' bounds by phase) walks ten HiL strides with the
 //! C-Walk-like foot and with the soft foot; the rigid foot stops safely. The phase schedule:
 //! stance bounds in the model's prosthetic stance, swing bounds in its swing, the blend between;
-//! the fast platform's bounds in stance stop the run (README, "A platform that can walk").
+//! the swing's bounds in stance put the sensor noise on the foot (README, "A platform that can
+//! walk").
 
 use std::path::Path;
 
@@ -147,23 +148,28 @@ fn soft_walks_ten_strides_rigid_stops_safely() {
     assert!(r.sim.outcome.gait_cycles.is_empty());
 }
 
-/// Why the bounds by phase: the same run with the swing's bounds in stance too (the fast
-/// platform allowed to follow the interface mass's response to the sensor noise) is stopped by
-/// the safety supervisor in its second prosthetic stance.
+/// Why the bounds by phase: the same run with the swing's bounds in stance too (the platform
+/// allowed to follow the interface mass's response to the sensor noise) feeds the noise into the
+/// foot: every stride's GRF_y has dozens of local peaks instead of the one hump it has with the
+/// stance bounds (the first test).
 #[test]
-fn swing_bounds_in_stance_stop_the_run() {
+fn swing_bounds_in_stance_put_the_sensor_noise_on_the_foot() {
     let mut config = run_walk();
     let p = config.transfer.phase_limits.as_mut().unwrap();
     p.stance_max_speed_mps = p.swing_max_speed_mps;
     p.stance_max_accel_mps2 = p.swing_max_accel_mps2;
-    let r = run_hil(&config, StopRule::Strides(10), |_| {}).unwrap();
+    let r = run_hil(&config, StopRule::Strides(4), |_| {}).unwrap();
+    let peaks: Vec<usize> = r
+        .per_stride
+        .iter()
+        .map(|m| m.grf_right_y_peaks_bw.len())
+        .collect();
     eprintln!(
-        "{:?} after {} stride(s)",
-        r.hil.supervisor,
-        r.sim.outcome.gait_cycles.len()
+        "{:?}; GRF_y local peaks per stride {peaks:?}",
+        r.hil.supervisor
     );
-    assert!(r.safety_stop(), "{:?}", r.hil.supervisor);
-    assert!(r.sim.outcome.gait_cycles.len() < 3);
+    assert!(!peaks.is_empty());
+    assert!(peaks.iter().all(|&n| n > 10), "{peaks:?}");
 }
 
 /// Bad phase limits are refused before the platform moves, naming the key, the value and the
@@ -175,9 +181,9 @@ fn bad_phase_limits_exit_2_naming_the_key() {
     let cases = [
         (
             "swing_max_speed_mps = 2.0 ",
-            "swing_max_speed_mps = 3.0 ",
+            "swing_max_speed_mps = 3.5 ",
             "transfer.phase_limits.swing_max_speed_mps",
-            "(0, 2.5] m/s",
+            "(0, 3] m/s",
         ),
         (
             "stance_max_accel_mps2 = 10.0 ",

@@ -48,6 +48,22 @@ pub enum HilError {
         "forward kinematics of the measured leg lengths failed while moving to the start pose"
     )]
     StartKinematics,
+    /// The platform cannot reach the model's start pose: a leg outside its stroke.
+    #[error(
+        "the platform cannot reach the model's start pose: leg {leg} would be {length_m:.4} m \
+         long; valid: [{min_m}, {max_m}] m (`legs.stroke_min_length_m`, \
+         `legs.stroke_max_length_m`)"
+    )]
+    StartUnreachable {
+        /// The first leg outside its stroke.
+        leg: usize,
+        /// Its length at the start pose, m.
+        length_m: f64,
+        /// The stroke's shortest length, m.
+        min_m: f64,
+        /// The stroke's longest length, m.
+        max_m: f64,
+    },
     /// The start pose puts the foot on the ground (or the sensor reads a load at rest).
     #[error(
         "the foot is loaded at the start pose ({load_n:.1} N along the pylon): the model's start \
@@ -465,6 +481,10 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         let from = self.mounting.foot_pose(&self.park_pose);
         self.path.set_stance(self.model.interface_command().stance);
         let to = self.foot_target();
+        start_reachable(
+            self.platform.controller().geometry(),
+            &self.mounting.plate_pose(&to),
+        )?;
         let approach = (st.approach_time_s / dt).round() as u64;
         let settle = (st.settle_time_s / dt).round() as u64;
         let tare = (st.tare_time_s / dt).round() as u64;
@@ -780,6 +800,25 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             Some(tick) => self.supervisor.parked(tick),
             None => self.supervisor.park_failed(),
         }
+    }
+}
+
+/// The platform reaches `pose` (the model's start pose) with every leg inside its stroke; else
+/// [`HilError::StartUnreachable`] naming the leg, its length and the stroke.
+pub fn start_reachable(geometry: &stewart::Geometry, pose: &Pose) -> Result<(), HilError> {
+    let l = geometry.leg_lengths_m(pose);
+    let (min_m, max_m) = (
+        geometry.limits.stroke_min_length_m,
+        geometry.limits.stroke_max_length_m,
+    );
+    match (0..LEGS).find(|&i| !(l[i] >= min_m && l[i] <= max_m)) {
+        Some(leg) => Err(HilError::StartUnreachable {
+            leg,
+            length_m: l[leg],
+            min_m,
+            max_m,
+        }),
+        None => Ok(()),
     }
 }
 

@@ -55,7 +55,9 @@ pub use config::{
 pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
-pub use hil::{park, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, RestToRest};
+pub use hil::{
+    park, start_reachable, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, RestToRest,
+};
 pub use model_port::{ModelFault, NumericalModel};
 pub use path::{touchdown_allowed, FootPath, PathInput};
 pub use phase::{PhaseLimitsConfig, PhaseSchedule};

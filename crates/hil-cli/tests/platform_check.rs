@@ -1,0 +1,156 @@
+//! `hil-cli platform check`: the default platform does not fit the periodic gait (the swing's
+//! pitch turn needs longer than the swing), the fast platform with `configs/run-walk.toml` fits
+//! with at least 25 % margin on every limit in every phase; bad input exits 2 before the
+//! platform moves, from `platform check` and from `run`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use hil_cli::platform_check::{check, report_text};
+use hil_cli::run_config::RunConfig;
+
+fn configs() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"))
+}
+
+fn load(name: &str) -> RunConfig {
+    RunConfig::load(Some(&configs().join(name))).unwrap()
+}
+
+#[test]
+fn default_platform_does_not_fit_the_periodic_gait_its_swing_turn_binds() {
+    let c = check(&load("run-gait-periodic.toml"), 2).unwrap();
+    let text = report_text(&c);
+    eprintln!("{text}");
+    assert!(!c.fits);
+    let w = c.swings[0];
+    // The README's figures: 0.68 rad, ~0.18 m of leg travel, ~0.41 s against the twin's 0.27 s.
+    assert!((w.pitch_turn_rad - 0.68).abs() < 0.02, "{w:?}");
+    assert!(
+        w.needed_s > 0.4 && (w.available_s - 0.272).abs() < 0.002,
+        "{w:?}"
+    );
+    assert!(
+        text.contains("does NOT fit: the swing's pitch turn (0.68 rad) needs 0.4"),
+        "{text}"
+    );
+    assert!(text.contains("the swing gives 0.272 s"), "{text}");
+}
+
+#[test]
+fn fast_platform_fits_the_walk_with_a_quarter_margin_everywhere() {
+    let c = check(&load("run-walk.toml"), 2).unwrap();
+    let text = report_text(&c);
+    eprintln!("{text}");
+    assert!(c.fits, "{text}");
+    assert_eq!(c.rows.len(), 10);
+    for r in &c.rows {
+        assert!(
+            r.margin >= 0.25,
+            "{} {}: margin {}",
+            r.phase,
+            r.limit,
+            r.margin
+        );
+    }
+    assert!(c.swings.iter().all(|w| w.needed_s < 0.6 * w.available_s));
+    assert!(text.contains("the gait fits: smallest margin"), "{text}");
+}
+
+fn hil_cli(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// A copy of `run-walk.toml` and the files it names in a fresh folder, `edit` applied.
+fn walk_copy(tag: &str, edit: impl Fn(&str, String) -> String) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hil-pc-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("feet")).unwrap();
+    for name in [
+        "run-walk.toml",
+        "gait-walk.toml",
+        "stewart-fast.toml",
+        "bench-fast.toml",
+        "feet/c-walk.toml",
+    ] {
+        let text = std::fs::read_to_string(configs().join(name)).unwrap();
+        std::fs::write(dir.join(name), edit(name, text)).unwrap();
+    }
+    dir
+}
+
+#[test]
+fn summary_json_and_bad_input_exit_2_from_check_and_run() {
+    let dir = walk_copy("ok", |_, t| t);
+    let json = dir.join("check.json");
+    let cfg = dir.join("run-walk.toml");
+    let out = hil_cli(&[
+        "platform",
+        "check",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--summary-json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["fits"], true);
+    assert_eq!(v["rows"].as_array().unwrap().len(), 10);
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // A platform that cannot reach the start pose; a stance bound above the swing's; a blend
+    // longer than the model's shortest swing.
+    let cases: [(&str, &str, &str, &str, &str); 3] = [
+        (
+            "stewart-fast.toml",
+            "stroke_min_length_m = 0.62",
+            "stroke_min_length_m = 0.763",
+            "cannot reach the model's start pose",
+            "[0.763, 0.92] m (`legs.stroke_min_length_m`",
+        ),
+        (
+            "run-walk.toml",
+            "stance_max_speed_mps = 0.5 ",
+            "stance_max_speed_mps = 2.5 ",
+            "transfer.phase_limits.stance_max_speed_mps",
+            "(0, 2] m/s",
+        ),
+        (
+            "run-walk.toml",
+            "blend_time_s = 0.02 ",
+            "blend_time_s = 0.5 ",
+            "transfer.phase_limits.blend_time_s",
+            "[0, 0.25] s",
+        ),
+    ];
+    for (k, (file, from, to, what, range)) in cases.into_iter().enumerate() {
+        let dir = walk_copy(&format!("bad{k}"), |name, t| {
+            if name == file {
+                assert!(t.contains(from), "{from}");
+                t.replace(from, to)
+            } else {
+                t
+            }
+        });
+        let cfg = dir.join("run-walk.toml");
+        let cfg = cfg.to_str().unwrap();
+        for args in [
+            vec!["platform", "check", "--config", cfg],
+            vec!["run", "--in-process", "--no-record", "--config", cfg],
+        ] {
+            let out = hil_cli(&args);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+            assert!(stderr.contains(what) && stderr.contains(range), "{stderr}");
+            assert!(!String::from_utf8_lossy(&out.stdout).contains("HiL run"));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
