@@ -150,3 +150,125 @@ fn hil_one_tick_shift_is_detected() {
     nudged.rows[mid][col] += 1e-6;
     assert!(first_difference(&nudged, &expected, ABS_TOL, REL_TOL).is_some());
 }
+
+/// The ten-stride HiL walk (`configs/run-walk.toml`, C-Walk-like foot): every gait event (tick,
+/// leg, kind) and the section state (CoM height, both velocities, trunk pitch and pitch rate) at
+/// each stride's start and end, as text: `event,<tick>,<leg>,<kind>` and
+/// `section,<tick>,y,vx,vy,pitch,pitch_rate` (shortest round-trip floats).
+fn walk_trace() -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/run-walk.toml");
+    let config = RunConfig::load(Some(&path)).unwrap();
+    let mut states = std::collections::BTreeMap::new();
+    let report = run_hil(&config, StopRule::Strides(10), |t| {
+        let s = t.sample;
+        states.insert(
+            s.tick,
+            [
+                s.com_m[1],
+                s.com_velocity_mps[0],
+                s.com_velocity_mps[1],
+                s.pitch_rad,
+                s.pitch_rate_radps,
+            ],
+        );
+    })
+    .unwrap();
+    let o = &report.sim.outcome;
+    assert!(o.completed && o.gait_cycles.len() == 10, "the walk did not complete");
+    let mut text = String::from("record,tick,a,b,c,d,e\n");
+    for e in &o.events {
+        text.push_str(&format!("event,{},{:?},{:?}\n", e.tick, e.leg, e.kind));
+    }
+    let mut ticks: Vec<u64> = o
+        .gait_cycles
+        .iter()
+        .flat_map(|c| [c.start_tick, c.end_tick])
+        .collect();
+    ticks.dedup();
+    for t in ticks {
+        let z = states[&t];
+        text.push_str(&format!(
+            "section,{t},{},{},{},{},{}\n",
+            z[0], z[1], z[2], z[3], z[4]
+        ));
+    }
+    text
+}
+
+/// The first difference between two walk traces: an event's line must be equal, a section
+/// state's numbers within the golden tolerance.
+fn walk_difference(actual: &str, expected: &str) -> Option<String> {
+    let (a, e): (Vec<&str>, Vec<&str>) = (actual.lines().collect(), expected.lines().collect());
+    if a.len() != e.len() {
+        return Some(format!("{} lines, golden {}", a.len(), e.len()));
+    }
+    for (k, (x, y)) in a.iter().zip(&e).enumerate() {
+        let (fx, fy): (Vec<&str>, Vec<&str>) = (x.split(',').collect(), y.split(',').collect());
+        let same = fx.len() == fy.len()
+            && fx[..2] == fy[..2]
+            && fx[2..].iter().zip(&fy[2..]).all(|(p, q)| {
+                match (p.parse::<f64>(), q.parse::<f64>()) {
+                    (Ok(p), Ok(q)) => (p - q).abs() <= ABS_TOL + REL_TOL * q.abs(),
+                    _ => p == q,
+                }
+            });
+        if !same {
+            return Some(format!("line {}: {x} (golden {y})", k + 1));
+        }
+    }
+    None
+}
+
+const WALK_GOLDEN: &str = "hil-walk-10-strides.csv";
+
+/// Regenerate only when the physics changed on purpose (and say why in the commit):
+///     HIL_GOLDEN_WRITE=1 cargo test --release -p hil-tests --test golden hil_walk
+#[test]
+fn hil_walk_ten_strides_matches_golden() {
+    let actual = walk_trace();
+    if std::env::var("HIL_GOLDEN_WRITE").is_ok_and(|v| v == "1") {
+        std::fs::write(golden_path(WALK_GOLDEN), &actual).unwrap();
+    }
+    let expected = golden_text(WALK_GOLDEN);
+    assert!(expected.lines().count() > 50, "golden walk trace too short");
+    if let Some(diff) = walk_difference(&actual, &expected) {
+        panic!("the ten-stride HiL walk differs from the golden trace: {diff}");
+    }
+}
+
+/// The walk golden's comparison sees one event a tick late and a section state moved by 1e-6.
+#[test]
+fn hil_walk_one_tick_shift_is_detected() {
+    let expected = golden_text(WALK_GOLDEN);
+    assert!(walk_difference(&expected, &expected).is_none());
+    let line = expected
+        .lines()
+        .position(|l| l.starts_with("event,"))
+        .unwrap()
+        + 4;
+    let shifted: String = expected
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            if k == line {
+                f[1] = (f[1].parse::<u64>().unwrap() + 1).to_string();
+            }
+            f.join(",") + "\n"
+        })
+        .collect();
+    assert!(walk_difference(&shifted, &expected).is_some());
+    let nudged: String = expected
+        .lines()
+        .map(|l| {
+            if l.starts_with("section,") {
+                let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+                f[3] = (f[3].parse::<f64>().unwrap() + 1e-6).to_string();
+                f.join(",") + "\n"
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    assert!(walk_difference(&nudged, &expected).is_some());
+}
