@@ -174,7 +174,10 @@ fn walk_trace() -> String {
     })
     .unwrap();
     let o = &report.sim.outcome;
-    assert!(o.completed && o.gait_cycles.len() == 10, "the walk did not complete");
+    assert!(
+        o.completed && o.gait_cycles.len() == 10,
+        "the walk did not complete"
+    );
     let mut text = String::from("record,tick,a,b,c,d,e\n");
     for e in &o.events {
         text.push_str(&format!("event,{},{:?},{:?}\n", e.tick, e.leg, e.kind));

@@ -10,7 +10,7 @@ use transfer::{
 };
 use virtual_bench::VirtualBench;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
-use vpp_model::sim::StopRule;
+use vpp_model::sim::{MidstanceDetector, StopRule};
 use vpp_model::{ModelKind, Sample};
 
 use crate::run_config::RunConfig;
@@ -171,33 +171,44 @@ pub fn run_hil_on<B: transfer::Bench, M: transfer::NumericalModel>(
 ) -> Result<(RunReport, PartTimes), RunError> {
     hil.start()?;
     let max_ticks = (MAX_MODEL_TIME_S / config.model.integration.time_step_s).ceil() as u64;
-    let mut samples: Vec<Sample> = Vec::new();
+    let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
+    // Memory bounded on long runs: only the current gait cycle's samples (from its left
+    // midstance on) are kept, and the first cycle's for the first-cycle metrics; each cycle's
+    // metrics are computed when it ends (the same left-midstance detection as the run's).
+    let mut cycle: Vec<Sample> = Vec::new();
+    let mut first_cycle: Vec<Sample> = Vec::new();
+    let mut all_strides: Vec<Option<GaitMetrics>> = Vec::new();
+    let mut midstance = MidstanceDetector::default();
     hil.platform_mut().set_profiling(profile);
     let outcome = hil.run_with(
         stop,
         max_ticks,
         |t| {
-            samples.push(*t.sample);
+            let s = t.sample;
+            let hit = midstance.update(s);
+            if hit || !cycle.is_empty() {
+                cycle.push(*s);
+            }
+            if hit && cycle.len() > 1 {
+                all_strides.push(gait_metrics(&cycle, cycle[0].tick, s.tick, bw).ok());
+                if first_cycle.is_empty() {
+                    first_cycle = std::mem::take(&mut cycle);
+                } else {
+                    cycle.clear();
+                }
+                cycle.push(*s);
+            }
             sink(t);
         },
         interlock,
     );
     let times = outcome.part_times;
-    let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
-    let first_tick = samples.first().map_or(0, |s| s.tick);
-    let metrics_of = |start: u64, end: u64| {
-        let lo = (start - first_tick) as usize;
-        let hi = ((end - first_tick) as usize + 1).min(samples.len());
-        gait_metrics(&samples[lo..hi], start, end, bw)
-    };
-    let all_strides: Vec<Option<GaitMetrics>> = outcome
-        .model
-        .gait_cycles
-        .iter()
-        .map(|c| metrics_of(c.start_tick, c.end_tick).ok())
-        .collect();
+    // The run's own gait cycles are the ones counted (a stop rule met mid-tick ends the run).
+    all_strides.truncate(outcome.model.gait_cycles.len());
     let per_stride: Vec<GaitMetrics> = all_strides.iter().flatten().cloned().collect();
-    let metrics = crate::sim::first_cycle_metrics(&outcome.model, metrics_of);
+    let metrics = crate::sim::first_cycle_metrics(&outcome.model, |start, end| {
+        gait_metrics(&first_cycle, start, end, bw)
+    });
     Ok((
         RunReport {
             sim: SimReport {
