@@ -365,6 +365,56 @@ pub fn human_summary(r: &RunReport) -> String {
     );
     if r.sim.per_stride.len() > 1 {
         s.push_str(&crate::sim::per_stride_table(&r.sim.per_stride));
+        s.push_str(&variability_text(&r.per_stride));
     }
+    s
+}
+
+/// Mean and sample standard deviation of `v` (`None` for fewer than two values).
+pub fn mean_sd(v: &[f64]) -> Option<(f64, f64)> {
+    if v.len() < 2 {
+        return None;
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
+    Some((m, var.sqrt()))
+}
+
+/// The strides walked and the stride-to-stride variability over the strides after the first
+/// two (mean +- sd): gait cycle, right stance, CoM oscillation, each GRF_y peak, trunk pitch
+/// change per stride.
+pub fn variability_text(per_stride: &[GaitMetrics]) -> String {
+    let mut s = format!("strides walked: {}", per_stride.len());
+    let rest = per_stride.get(2..).unwrap_or(&[]);
+    let stat = |f: &dyn Fn(&GaitMetrics) -> Option<f64>| {
+        mean_sd(&rest.iter().filter_map(f).collect::<Vec<_>>())
+    };
+    let Some((gc, gc_sd)) = stat(&|m| Some(m.gait_cycle_s)) else {
+        s.push('\n');
+        return s;
+    };
+    let _ = write!(
+        s,
+        "; after the first two ({} strides, mean +- sd): gait cycle {gc:.4} +- {gc_sd:.4} s \
+         ({:.2} %)",
+        rest.len(),
+        100.0 * gc_sd / gc
+    );
+    if let Some((m, sd)) = stat(&|m| Some(m.stance_right_pct)) {
+        let _ = write!(s, ", stance R {m:.1} +- {sd:.1} %");
+    }
+    if let Some((m, sd)) = stat(&|m| Some(m.com_oscillation_m)) {
+        let _ = write!(s, ", CoM oscillation {m:.4} +- {sd:.4} m");
+    }
+    for k in 0..2 {
+        if let Some((m, sd)) = stat(&|m| m.grf_right_y_peaks_bw.get(k).copied()) {
+            let _ = write!(s, ", GRF_y peak {} {m:.1} +- {sd:.1} % BW", k + 1);
+        }
+    }
+    if let Some((m, sd)) = stat(&|m| Some(m.trunk_pitch_change_rad)) {
+        let _ = write!(s, ", trunk pitch change {m:+.4} +- {sd:.4} rad per stride");
+    }
+    s.push('\n');
     s
 }
