@@ -3,17 +3,18 @@
 //! The numerical twin (the model with its analytic foot) walks the run config's gait; its
 //! interface command, tick by tick, goes through the transfer's own foot path
 //! ([`transfer::FootPath`]: frames, roll-over mapping, stance anchor, swing clearance and blend
-//! or plan) and delay compensation, with the foot where it was sent (ideal tracking), onto the
-//! bench's mounting and through the platform's inverse kinematics. On every control tick, per
-//! phase (the model's prosthetic stance and swing), it takes the legs' strokes, speeds and
-//! accelerations (first and second differences over the control period) and the drive forces
-//! from the statics `f = J^-T w` (the platform's weight and the twin's interface force at the
-//! sensor) plus `M_q a` (the leg-space mass matrix times the legs' accelerations), and sets them
-//! beside the bounds in force in that phase (`transfer.phase_limits`, else the platform's
-//! limits), the platform's own limits, and the drives' force at that speed (back-EMF,
-//! `drives.no_load_speed_mps`). Each swing's pitch turn is the time-optimal move of the leg
-//! that travels farthest from the take-off pose to the touch-down pose, at the swing's bounds,
-//! against the twin's swing.
+//! or plan), its delay compensation and stewart's limiter with the bounds by phase
+//! (`transfer.phase_limits`), with the foot where it was sent (ideal tracking), onto the
+//! bench's mounting. On every control tick, per phase (the model's prosthetic stance and
+//! swing), it takes the limited command's leg strokes, speeds and accelerations and the drive
+//! forces from the statics `f = J^-T w` (the platform's weight and the twin's interface force at
+//! the sensor) plus `M_q a` (the leg-space mass matrix times the legs' accelerations), and sets
+//! them beside the bounds in force (a blend's ticks against the blend), the platform's own
+//! limits, and the drives' force at that speed (back-EMF, `drives.no_load_speed_mps`); and how
+//! far the limiter's command is from the mapped pose. Each swing's pitch turn is the
+//! time-optimal move of the leg that travels farthest from the take-off pose to the model's
+//! swing pose at the touch-down, at the swing's bounds, against the twin's swing. The gait fits
+//! when every rate and force is within its bound and every turn within its swing.
 
 use nalgebra::Vector3;
 use nalgebra::Vector6;
@@ -124,113 +125,18 @@ const PHASES: [&str; 2] = ["stance", "swing"];
 
 /// Runs the check of `config` over `strides` twin strides.
 pub fn check(config: &RunConfig, strides: u32) -> Result<PlatformCheck, RunError> {
-    let hil_err = |e: transfer::HilError| RunError::Hil(e);
-    let bench = virtual_bench::VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
-    let mounting = virtual_bench_mounting(&bench, config);
-    drop(bench);
-    let geometry = Geometry::new(&config.platform.geometry, &config.platform.legs)
-        .map_err(|e| hil_err(transfer::HilError::Platform(e.into())))?;
-    let foot = foot_geometry(&config.foot);
     let model_config = &config.model;
     let mut model = Model::new(model_config, ModelKind::Amputee)
-        .map_err(|e| hil_err(transfer::HilError::Config(e)))?;
+        .map_err(|e| RunError::Hil(transfer::HilError::Config(e)))?;
     let analytic = AnalyticFoot::from_config(model_config);
-    let mut path = FootPath::new(model_config, &config.transfer, foot, mounting, BASE_TICK_S);
-    path.set_stance(model.interface_command().stance);
-    let period = u64::from(config.transfer.control_period_ticks);
-    let dt_c = period as f64 * BASE_TICK_S;
-    let mut delay = DelayCompensator::new(&config.transfer.delay, dt_c);
-    // The start pose, where the run's approach ends (HilLoop::start asks the path once).
-    let start = path
-        .target(&PathInput {
-            command: &model.interface_command(),
-            left: model.phase(Leg::Left),
-            tick: 0,
-            actual: SagittalPose::default(),
-            geometry: &geometry,
-        })
-        .0;
-    let start_pose = mounting.plate_pose(&start);
-    transfer::start_reachable(&geometry, &start_pose).map_err(hil_err)?;
-    let mut limiter = WorkspaceLimiter::new(&geometry, &config.platform.limiter, dt_c, &start_pose)
-        .map_err(|e| hil_err(transfer::HilError::Platform(e.into())))?;
-    let mut phase = config
-        .transfer
-        .phase_limits
-        .map(|p| PhaseSchedule::new(&p, path.in_stance()));
+    let mut walk = Walk::new(config, &model)?;
     let mut tracker = RunTracker::new(StopRule::Strides(strides), model.time_step_s());
     let mut sample = Sample::default();
-    let legs = &config.platform.legs;
-    let loads = Loads {
-        weight_n: (legs.platform_mass_kg + legs.payload_mass_kg) * model_config.body.gravity_mps2,
-        drive_max_n: config.bench.drives.max_force_n.unwrap_or(legs.max_force_n),
-        no_load_speed_mps: config.bench.drives.no_load_speed_mps,
-        com_m: Vector3::from(legs.platform_com_m),
-    };
-    let mut phases = [PhaseUse::empty(); 2];
-    let mut swings = Vec::new();
-    let mut actual = start;
-    let mut take_off: Option<(u64, SagittalPose)> = None;
-    let mut last_target = start;
     let max_ticks = (crate::sim::MAX_MODEL_TIME_S / model_config.integration.time_step_s) as u64;
     while model.tick() < max_ticks {
         let cmd = model.interface_command();
-        let tick = model.tick();
-        let (target, changed) = path.target(&PathInput {
-            command: &cmd,
-            left: model.phase(Leg::Left),
-            tick,
-            actual,
-            geometry: &geometry,
-        });
-        if changed {
-            delay.reset();
-            if cmd.stance {
-                if let Some((t0, from)) = take_off.take() {
-                    // From the take-off pose to the model's own swing pose at the touch-down.
-                    let to = path.mapped(&cmd);
-                    let m = path.swing_move(&geometry, &from, &to);
-                    swings.push(SwingTurn {
-                        pitch_turn_rad: (to.pitch_rad - from.pitch_rad).abs(),
-                        leg_travel_m: m.distance_m,
-                        needed_s: m.duration_s(),
-                        available_s: (tick - t0) as f64 * BASE_TICK_S,
-                    });
-                }
-            } else {
-                take_off = Some((tick, last_target));
-            }
-        }
-        last_target = target;
-        if tick % period == 0 {
-            if let Some(ph) = phase.as_mut() {
-                // Within the platform's capability: checked with the config.
-                let _ = limiter.set_motion_bounds(ph.update(path.in_stance(), dt_c));
-            }
-            let desired = mounting.plate_pose(&delay.compensate(&target));
-            let out = limiter.limit(&desired);
-            let p = &mut phases[usize::from(!path.in_stance())];
-            p.add(
-                &geometry,
-                &out,
-                &desired,
-                &loads,
-                &mounting,
-                &analytic.wrench(&cmd),
-                &cmd,
-            );
-            let bound = limiter.motion_bounds();
-            for i in 0..LEGS {
-                p.speed_share = p
-                    .speed_share
-                    .max(out.leg_speeds_mps[i].abs() / bound.max_speed_mps);
-                p.accel_share = p
-                    .accel_share
-                    .max(out.leg_accels_mps2[i].abs() / bound.max_accel_mps2);
-            }
-            actual = mounting.foot_pose(&out.pose);
-        }
         let input = analytic.wrench(&cmd);
+        walk.tick(&model, &input);
         let events = match model.step_into(&input, &mut sample) {
             Ok(e) => e,
             Err(_) => break,
@@ -240,7 +146,156 @@ pub fn check(config: &RunConfig, strides: u32) -> Result<PlatformCheck, RunError
         }
     }
     let outcome = tracker.finish();
-    Ok(summarise(config, phases, swings, outcome.gait_cycles.len()))
+    Ok(summarise(
+        config,
+        walk.phases,
+        walk.swings,
+        outcome.gait_cycles.len(),
+    ))
+}
+
+/// The twin's walk on the bench: the transfer's path, delay compensation and limiter with the
+/// bounds by phase, the foot where it was sent.
+struct Walk {
+    geometry: Geometry,
+    mounting: transfer::Mounting,
+    path: FootPath,
+    delay: DelayCompensator,
+    limiter: WorkspaceLimiter,
+    phase: Option<PhaseSchedule>,
+    loads: Loads,
+    period: u64,
+    dt_c: f64,
+    phases: [PhaseUse; 2],
+    swings: Vec<SwingTurn>,
+    actual: SagittalPose,
+    take_off: Option<(u64, SagittalPose)>,
+    last_target: SagittalPose,
+}
+
+impl Walk {
+    fn new(config: &RunConfig, model: &Model) -> Result<Self, RunError> {
+        let hil_err = RunError::Hil;
+        let bench =
+            virtual_bench::VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
+        let mounting = virtual_bench_mounting(&bench, config);
+        drop(bench);
+        let geometry = Geometry::new(&config.platform.geometry, &config.platform.legs)
+            .map_err(|e| hil_err(transfer::HilError::Platform(e.into())))?;
+        let foot = foot_geometry(&config.foot);
+        let mut path = FootPath::new(&config.model, &config.transfer, foot, mounting, BASE_TICK_S);
+        path.set_stance(model.interface_command().stance);
+        let period = u64::from(config.transfer.control_period_ticks);
+        let dt_c = period as f64 * BASE_TICK_S;
+        // The start pose, where the run's approach ends (HilLoop::start asks the path once).
+        let start = path
+            .target(&PathInput {
+                command: &model.interface_command(),
+                left: model.phase(Leg::Left),
+                tick: 0,
+                actual: SagittalPose::default(),
+                geometry: &geometry,
+            })
+            .0;
+        let start_pose = mounting.plate_pose(&start);
+        transfer::start_reachable(&geometry, &start_pose).map_err(hil_err)?;
+        let limiter = WorkspaceLimiter::new(&geometry, &config.platform.limiter, dt_c, &start_pose)
+            .map_err(|e| hil_err(transfer::HilError::Platform(e.into())))?;
+        let legs = &config.platform.legs;
+        Ok(Self {
+            phase: config
+                .transfer
+                .phase_limits
+                .map(|p| PhaseSchedule::new(&p, path.in_stance())),
+            loads: Loads {
+                weight_n: (legs.platform_mass_kg + legs.payload_mass_kg)
+                    * config.model.body.gravity_mps2,
+                drive_max_n: config.bench.drives.max_force_n.unwrap_or(legs.max_force_n),
+                no_load_speed_mps: config.bench.drives.no_load_speed_mps,
+                com_m: Vector3::from(legs.platform_com_m),
+            },
+            delay: DelayCompensator::new(&config.transfer.delay, dt_c),
+            geometry,
+            mounting,
+            path,
+            limiter,
+            period,
+            dt_c,
+            phases: [PhaseUse::empty(); 2],
+            swings: Vec::new(),
+            actual: start,
+            take_off: None,
+            last_target: start,
+        })
+    }
+
+    /// One model tick with the twin's interface force `wrench`.
+    fn tick(&mut self, model: &Model, wrench: &vpp_model::InterfaceWrench) {
+        let cmd = model.interface_command();
+        let tick = model.tick();
+        let (target, changed) = self.path.target(&PathInput {
+            command: &cmd,
+            left: model.phase(Leg::Left),
+            tick,
+            actual: self.actual,
+            geometry: &self.geometry,
+        });
+        if changed {
+            self.delay.reset();
+            self.phase_changed(&cmd, tick);
+        }
+        self.last_target = target;
+        if tick % self.period != 0 {
+            return;
+        }
+        if let Some(ph) = self.phase.as_mut() {
+            // Within the platform's capability: checked with the config.
+            let _ = self
+                .limiter
+                .set_motion_bounds(ph.update(self.path.in_stance(), self.dt_c));
+        }
+        let desired = self.mounting.plate_pose(&self.delay.compensate(&target));
+        let out = self.limiter.limit(&desired);
+        let p = &mut self.phases[usize::from(!self.path.in_stance())];
+        p.add(
+            &self.geometry,
+            &out,
+            &desired,
+            &self.loads,
+            &self.mounting,
+            wrench,
+            &cmd,
+        );
+        let bound = self.limiter.motion_bounds();
+        for i in 0..LEGS {
+            p.speed_share = p
+                .speed_share
+                .max(out.leg_speeds_mps[i].abs() / bound.max_speed_mps);
+            p.accel_share = p
+                .accel_share
+                .max(out.leg_accels_mps2[i].abs() / bound.max_accel_mps2);
+        }
+        self.actual = self.mounting.foot_pose(&out.pose);
+    }
+
+    /// A take-off starts a swing; a touch-down ends it: the pitch turn from the take-off pose
+    /// to the model's own swing pose at the touch-down, the time it needs, the time it had.
+    fn phase_changed(&mut self, cmd: &vpp_model::InterfaceCommand, tick: u64) {
+        if !cmd.stance {
+            self.take_off = Some((tick, self.last_target));
+            return;
+        }
+        if let Some((t0, from)) = self.take_off.take() {
+            let to = self.path.mapped(cmd);
+            let m = self.path.swing_move(&self.geometry, &from, &to);
+            self.swings.push(SwingTurn {
+                pitch_turn_rad: (to.pitch_rad - from.pitch_rad).abs(),
+                leg_travel_m: m.distance_m,
+                needed_s: m.duration_s(),
+                available_s: (tick - t0) as f64 * BASE_TICK_S,
+            });
+        }
+    }
 }
 
 /// What loads the legs besides the motion.

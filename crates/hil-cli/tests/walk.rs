@@ -213,7 +213,7 @@ fn bad_phase_limits_exit_2_naming_the_key() {
     for (from, to, key, range) in cases {
         assert!(text.contains(from), "{from}");
         let bad = text.replace(from, to);
-        let e = RunConfig::from_toml_str(&bad, "run-walk.toml", Some(&configs()))
+        let e = RunConfig::from_toml_str(&bad, "run-walk.toml", Some(configs()))
             .unwrap_err()
             .to_string();
         assert!(e.contains(key) && e.contains(range), "{e}");
