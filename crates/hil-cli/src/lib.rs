@@ -5,3 +5,4 @@
 #![warn(missing_docs)]
 
 pub mod perf;
+pub mod platform_check;

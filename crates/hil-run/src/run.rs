@@ -10,7 +10,7 @@ use transfer::{
 };
 use virtual_bench::VirtualBench;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
-use vpp_model::sim::StopRule;
+use vpp_model::sim::{MidstanceDetector, StopRule};
 use vpp_model::{ModelKind, Sample};
 
 use crate::run_config::RunConfig;
@@ -171,33 +171,44 @@ pub fn run_hil_on<B: transfer::Bench, M: transfer::NumericalModel>(
 ) -> Result<(RunReport, PartTimes), RunError> {
     hil.start()?;
     let max_ticks = (MAX_MODEL_TIME_S / config.model.integration.time_step_s).ceil() as u64;
-    let mut samples: Vec<Sample> = Vec::new();
+    let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
+    // Memory bounded on long runs: only the current gait cycle's samples (from its left
+    // midstance on) are kept, and the first cycle's for the first-cycle metrics; each cycle's
+    // metrics are computed when it ends (the same left-midstance detection as the run's).
+    let mut cycle: Vec<Sample> = Vec::new();
+    let mut first_cycle: Vec<Sample> = Vec::new();
+    let mut all_strides: Vec<Option<GaitMetrics>> = Vec::new();
+    let mut midstance = MidstanceDetector::default();
     hil.platform_mut().set_profiling(profile);
     let outcome = hil.run_with(
         stop,
         max_ticks,
         |t| {
-            samples.push(*t.sample);
+            let s = t.sample;
+            let hit = midstance.update(s);
+            if hit || !cycle.is_empty() {
+                cycle.push(*s);
+            }
+            if hit && cycle.len() > 1 {
+                all_strides.push(gait_metrics(&cycle, cycle[0].tick, s.tick, bw).ok());
+                if first_cycle.is_empty() {
+                    first_cycle = std::mem::take(&mut cycle);
+                } else {
+                    cycle.clear();
+                }
+                cycle.push(*s);
+            }
             sink(t);
         },
         interlock,
     );
     let times = outcome.part_times;
-    let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
-    let first_tick = samples.first().map_or(0, |s| s.tick);
-    let metrics_of = |start: u64, end: u64| {
-        let lo = (start - first_tick) as usize;
-        let hi = ((end - first_tick) as usize + 1).min(samples.len());
-        gait_metrics(&samples[lo..hi], start, end, bw)
-    };
-    let all_strides: Vec<Option<GaitMetrics>> = outcome
-        .model
-        .gait_cycles
-        .iter()
-        .map(|c| metrics_of(c.start_tick, c.end_tick).ok())
-        .collect();
+    // The run's own gait cycles are the ones counted (a stop rule met mid-tick ends the run).
+    all_strides.truncate(outcome.model.gait_cycles.len());
     let per_stride: Vec<GaitMetrics> = all_strides.iter().flatten().cloned().collect();
-    let metrics = crate::sim::first_cycle_metrics(&outcome.model, metrics_of);
+    let metrics = crate::sim::first_cycle_metrics(&outcome.model, |start, end| {
+        gait_metrics(&first_cycle, start, end, bw)
+    });
     Ok((
         RunReport {
             sim: SimReport {
@@ -354,6 +365,56 @@ pub fn human_summary(r: &RunReport) -> String {
     );
     if r.sim.per_stride.len() > 1 {
         s.push_str(&crate::sim::per_stride_table(&r.sim.per_stride));
+        s.push_str(&variability_text(&r.per_stride));
     }
+    s
+}
+
+/// Mean and sample standard deviation of `v` (`None` for fewer than two values).
+pub fn mean_sd(v: &[f64]) -> Option<(f64, f64)> {
+    if v.len() < 2 {
+        return None;
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
+    Some((m, var.sqrt()))
+}
+
+/// The strides walked and the stride-to-stride variability over the strides after the first
+/// two (mean +- sd): gait cycle, right stance, CoM oscillation, each GRF_y peak, trunk pitch
+/// change per stride.
+pub fn variability_text(per_stride: &[GaitMetrics]) -> String {
+    let mut s = format!("strides walked: {}", per_stride.len());
+    let rest = per_stride.get(2..).unwrap_or(&[]);
+    let stat = |f: &dyn Fn(&GaitMetrics) -> Option<f64>| {
+        mean_sd(&rest.iter().filter_map(f).collect::<Vec<_>>())
+    };
+    let Some((gc, gc_sd)) = stat(&|m| Some(m.gait_cycle_s)) else {
+        s.push('\n');
+        return s;
+    };
+    let _ = write!(
+        s,
+        "; after the first two ({} strides, mean +- sd): gait cycle {gc:.4} +- {gc_sd:.4} s \
+         ({:.2} %)",
+        rest.len(),
+        100.0 * gc_sd / gc
+    );
+    if let Some((m, sd)) = stat(&|m| Some(m.stance_right_pct)) {
+        let _ = write!(s, ", stance R {m:.1} +- {sd:.1} %");
+    }
+    if let Some((m, sd)) = stat(&|m| Some(m.com_oscillation_m)) {
+        let _ = write!(s, ", CoM oscillation {m:.4} +- {sd:.4} m");
+    }
+    for k in 0..2 {
+        if let Some((m, sd)) = stat(&|m| m.grf_right_y_peaks_bw.get(k).copied()) {
+            let _ = write!(s, ", GRF_y peak {} {m:.1} +- {sd:.1} % BW", k + 1);
+        }
+    }
+    if let Some((m, sd)) = stat(&|m| Some(m.trunk_pitch_change_rad)) {
+        let _ = write!(s, ", trunk pitch change {m:+.4} +- {sd:.4} rad per stride");
+    }
+    s.push('\n');
     s
 }

@@ -9,6 +9,7 @@ use vpp_model::ParamError;
 use crate::adapt::FilterConfig;
 use crate::contact::ContactConfig;
 use crate::delay::DelayConfig;
+use crate::phase::PhaseLimitsConfig;
 use crate::realtime::RealtimeConfig;
 use crate::supervisor::SafetyConfig;
 
@@ -145,6 +146,13 @@ pub struct TransferConfig {
     /// from the model's pose than this is anchored at the model's pose plus this (per axis).
     #[serde(default = "default_max_anchor_offset_m")]
     pub max_anchor_offset_m: f64,
+    /// With `touchdown_anchor = "actual"`: the anchor's offset goes linearly to zero over this
+    /// time after the touch-down, s, so the stance ends on the model's ground (absent: 0, the
+    /// offset holds for the whole stance). The command starts continuous with the landed foot
+    /// (no force-correction step at the landing) and the model's leg geometry is restored
+    /// before roll-over.
+    #[serde(default, skip_serializing_if = "is_zero_s")]
+    pub anchor_blend_time_s: f64,
     /// How the interface height is mapped onto the bench foot.
     pub rollover: Rollover,
     /// Delay compensation of the pose command.
@@ -164,10 +172,18 @@ pub struct TransferConfig {
     /// The overrun strategy of a real-time run (absent: the default, written only when set).
     #[serde(default, skip_serializing_if = "RealtimeConfig::is_default")]
     pub realtime: RealtimeConfig,
+    /// The platform's leg speed and acceleration bounds by phase (stance, swing), switched at
+    /// the measured contact (absent: the platform's own limits in both).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase_limits: Option<PhaseLimitsConfig>,
 }
 
 fn default_max_anchor_offset_m() -> f64 {
     0.01
+}
+
+fn is_zero_s(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for TransferConfig {
@@ -178,6 +194,7 @@ impl Default for TransferConfig {
             ground_origin_x_m: 0.0,
             touchdown_anchor: TouchdownAnchor::Model,
             max_anchor_offset_m: default_max_anchor_offset_m(),
+            anchor_blend_time_s: 0.0,
             rollover: Rollover::MapCompression,
             delay: DelayConfig::Polynomial {
                 order: 2,
@@ -191,6 +208,7 @@ impl Default for TransferConfig {
                 on_threshold_n: 15.0,
                 off_threshold_n: 8.0,
                 debounce_ticks: 2,
+                min_stance_time_s: 0.0,
             },
             swing: SwingConfig {
                 retract_time_s: 0.06,
@@ -212,6 +230,7 @@ impl Default for TransferConfig {
                 park_tolerance_m: 0.001,
             },
             realtime: RealtimeConfig::default(),
+            phase_limits: None,
         }
     }
 }
@@ -234,6 +253,11 @@ impl TransferConfig {
             "transfer.max_anchor_offset_m",
             self.max_anchor_offset_m,
             R::closed(0.0, 0.1, "m"),
+        )?;
+        check(
+            "transfer.anchor_blend_time_s",
+            self.anchor_blend_time_s,
+            R::closed(0.0, 1.0, "s"),
         )?;
         match self.delay {
             DelayConfig::None => {}
@@ -288,6 +312,11 @@ impl TransferConfig {
             "transfer.contact.debounce_ticks",
             f64::from(c.debounce_ticks),
             R::closed(1.0, 100.0, "base ticks"),
+        )?;
+        check(
+            "transfer.contact.min_stance_time_s",
+            c.min_stance_time_s,
+            R::closed(0.0, 0.2, "s"),
         )?;
         let s = &self.swing;
         check(
@@ -360,7 +389,25 @@ impl TransferConfig {
             f.park_tolerance_m,
             R::positive(0.05, "m"),
         )?;
+        if let Some(p) = &self.phase_limits {
+            p.validate()?;
+        }
         self.realtime.validate()
+    }
+
+    /// [`TransferConfig::validate`] plus the checks against the platform's legs (`legs`) and
+    /// the model's shortest swing (`min_swing_time_s`): the phase limits within the platform's
+    /// capability, their blend no longer than a swing.
+    pub fn validate_with(
+        &self,
+        legs: &stewart::LegLimitsConfig,
+        min_swing_time_s: f64,
+    ) -> Result<(), ParamError> {
+        self.validate()?;
+        if let Some(p) = &self.phase_limits {
+            p.validate_with(legs, min_swing_time_s)?;
+        }
+        Ok(())
     }
 }
 
