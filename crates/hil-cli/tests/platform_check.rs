@@ -154,3 +154,42 @@ fn summary_json_and_bad_input_exit_2_from_check_and_run() {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// The check against a run of the same config (two strides of `run-walk.toml` on the virtual
+/// bench): per phase the run's commanded leg speeds and accelerations stay within the bounds the
+/// check reports, the run's swing reaches the speed the check says it needs (within 25 %), and
+/// its drive forces stay below the platform's force limit the check says has its margin.
+#[test]
+fn the_check_holds_against_a_run() {
+    let config = load("run-walk.toml");
+    let c = check(&config, 2).unwrap();
+    let mut run_use = [[0.0f64; 3]; 2];
+    let r = hil_cli::run::run_hil(&config, vpp_model::sim::StopRule::Strides(2), |t| {
+        if let Some(p) = t.control {
+            let k = usize::from(!t.sample.right.stance);
+            for i in 0..6 {
+                run_use[k][0] = run_use[k][0].max(p.limited.leg_speeds_mps[i].abs());
+                run_use[k][1] = run_use[k][1].max(p.limited.leg_accels_mps2[i].abs());
+                run_use[k][2] = run_use[k][2].max(p.leg_commands[i].force_n.abs());
+            }
+        }
+    })
+    .unwrap();
+    assert!(!r.safety_stop());
+    for (k, u) in run_use.iter().enumerate() {
+        let p = &c.phases[k];
+        eprintln!(
+            "phase {k}: run speed {:.3} accel {:.2} force {:.0}; check speed {:.3} accel {:.2} force {:.0}",
+            u[0], u[1], u[2], p.speed_mps, p.accel_mps2, p.force_n
+        );
+        let bounds = config.transfer.phase_limits.unwrap();
+        let swing = bounds.swing();
+        assert!(u[0] <= swing.max_speed_mps + 1e-9 && u[1] <= swing.max_accel_mps2 + 1e-6);
+        assert!(u[2] < config.platform.legs.max_force_n);
+    }
+    let (run_swing, check_swing) = (run_use[1][0], c.phases[1].speed_mps);
+    assert!(
+        (run_swing - check_swing).abs() <= 0.25 * check_swing,
+        "{run_swing} vs {check_swing}"
+    );
+}
