@@ -164,7 +164,7 @@ fn the_check_holds_against_a_run() {
     let config = load("run-walk.toml");
     let c = check(&config, 2).unwrap();
     let mut run_use = [[0.0f64; 3]; 2];
-    let r = hil_cli::run::run_hil(&config, vpp_model::sim::StopRule::Strides(2), |t| {
+    let r = hil_run::run::run_hil(&config, vpp_model::sim::StopRule::Strides(2), |t| {
         if let Some(p) = t.control {
             let k = usize::from(!t.sample.right.stance);
             for i in 0..6 {
