@@ -279,7 +279,9 @@ fn a_killed_process_brings_the_others_to_their_safe_state_and_the_recording_is_k
                 // is alive).
                 let s: serde_json::Value =
                     serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-                let stop = s["fault"]["bench_stop_tick"].as_u64().unwrap();
+                let stop = s["fault"]["bench_stop_tick"]
+                    .as_u64()
+                    .unwrap_or_else(|| panic!("{sub}: no fault record: {s}\n{stderr}"));
                 let start_ticks = s["hil"]["start_ticks"].as_u64().unwrap();
                 let served = s["fault"]["model_tick"].as_u64().unwrap();
                 assert!(
