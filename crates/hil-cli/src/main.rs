@@ -66,7 +66,11 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            // One write: the run's processes share the terminal, and a line written in pieces
+            // interleaves with the others' (a pipe keeps a write of < 4 KiB whole).
+            use std::io::Write;
+            let line = format!("error: {e}\n");
+            let _ = std::io::stderr().lock().write_all(line.as_bytes());
             ExitCode::from(e.exit_code())
         }
     }
