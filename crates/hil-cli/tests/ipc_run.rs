@@ -218,6 +218,28 @@ fn wait_output(mut child: Child, limit: Duration) -> Output {
     child.wait_with_output().unwrap()
 }
 
+/// Starts a run to mid-stride and freezes its process `sub` (SIGSTOP) there: a polling thread
+/// starved on a busy machine may see the recording pass mid-stride late, so the recording is
+/// checked again with the process frozen (far from the stride's 3.3 MB end), and the run is
+/// started anew if it went too far. Returns the run and the frozen process's pid.
+fn frozen_mid_stride(out: &Path, json: &Path, sub: &str) -> (Child, u32) {
+    for _ in 0..5 {
+        let child = spawn_to_mid_stride(out, json, &[]);
+        let pid = child_pid(child.id(), sub).unwrap_or_else(|| panic!("no {sub} process"));
+        let signal = |s: &str| {
+            let _ = Command::new("kill").args([s, &pid.to_string()]).status();
+        };
+        signal("-STOP");
+        if tmp_size(out) < 2_000_000 {
+            return (child, pid);
+        }
+        signal("-CONT");
+        let _ = wait_output(child, Duration::from_secs(120));
+        let _ = std::fs::remove_file(out);
+    }
+    panic!("{sub}: five runs went past mid-stride before the process could be stopped");
+}
+
 #[test]
 fn a_killed_process_brings_the_others_to_their_safe_state_and_the_recording_is_kept() {
     let _machine = shared();
@@ -230,8 +252,7 @@ fn a_killed_process_brings_the_others_to_their_safe_state_and_the_recording_is_k
     ] {
         let out = dir.path().join(format!("kill-{sub}.mcap"));
         let json = dir.path().join(format!("kill-{sub}.json"));
-        let child = spawn_to_mid_stride(&out, &json, &[]);
-        let pid = child_pid(child.id(), sub).unwrap_or_else(|| panic!("no {sub} process"));
+        let (child, pid) = frozen_mid_stride(&out, &json, sub);
         let killed = Command::new("kill")
             .arg("-KILL")
             .arg(pid.to_string())
