@@ -6,6 +6,9 @@ use proptest::prelude::*;
 use std::path::Path;
 use std::process::Command;
 
+#[path = "common/run_default.rs"]
+mod run_default;
+
 /// A valid range `lo .. hi`, each end open or closed.
 #[derive(Debug, Clone, Copy)]
 struct Range {
@@ -467,8 +470,7 @@ fn cli_refuses_a_bad_overrun_strategy_or_window_with_status_2() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(named), "{args:?}: {err}");
     }
-    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
-    let base = std::fs::read_to_string(configs.join("run-default.toml")).unwrap();
+    let base = run_default::run_default_toml();
     let dir = tempfile::tempdir().unwrap();
     for (section, named) in [
         (
@@ -482,15 +484,6 @@ fn cli_refuses_a_bad_overrun_strategy_or_window_with_status_2() {
         ("on_overrun = \"ignore\"", "on_overrun"),
     ] {
         let mut text = base.clone();
-        for f in [
-            "default.toml",
-            "stewart-default.toml",
-            "bench-default.toml",
-            "feet/c-walk.toml",
-        ] {
-            let abs = configs.join(f).display().to_string();
-            text = text.replace(&format!("\"{f}\""), &format!("{abs:?}"));
-        }
         text.push_str(&format!("\n[transfer.realtime]\n{section}\n"));
         let cfg = dir.path().join("rt.toml");
         std::fs::write(&cfg, text).unwrap();

@@ -7,6 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "common/run_default.rs"]
+mod run_default;
+
 const BIN: &str = env!("CARGO_BIN_EXE_hil-cli");
 
 /// The real-time test runs alone (a write lock), the others side by side (read locks): under
@@ -620,18 +623,8 @@ fn a_recorder_that_falls_behind_stops_the_run_before_a_tick_is_lost() {
 fn a_transfer_process_that_cannot_park_leaves_the_park_to_the_bench() {
     let _machine = shared();
     let dir = tempfile::tempdir().unwrap();
-    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
-    let text = std::fs::read_to_string(configs.join("run-default.toml")).unwrap();
-    let mut text = text.replace("park_timeout_s = 3.0", "park_timeout_s = 0.01");
-    for f in [
-        "default.toml",
-        "stewart-default.toml",
-        "bench-default.toml",
-        "feet/c-walk.toml",
-    ] {
-        let abs = configs.join(f).display().to_string();
-        text = text.replace(&format!("\"{f}\""), &format!("{abs:?}"));
-    }
+    let text =
+        run_default::run_default_toml().replace("park_timeout_s = 3.0", "park_timeout_s = 0.01");
     let cfg = dir.path().join("short-park.toml");
     std::fs::write(&cfg, text).unwrap();
     let (o, _, json) = run(
