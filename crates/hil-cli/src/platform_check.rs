@@ -26,7 +26,7 @@ use vpp_model::foot::AnalyticFoot;
 use vpp_model::sim::{RunTracker, StopRule};
 use vpp_model::{Leg, Model, ModelKind, Sample};
 
-use hil_run::run::{foot_geometry, virtual_bench_mounting, RunError};
+use hil_run::run::{foot_geometry, RunError};
 use hil_run::run_config::RunConfig;
 
 /// What the legs did in one phase, the largest over the control ticks.
@@ -176,10 +176,7 @@ struct Walk {
 impl Walk {
     fn new(config: &RunConfig, model: &Model) -> Result<Self, RunError> {
         let hil_err = RunError::Hil;
-        let bench =
-            virtual_bench::VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
-        let mounting = virtual_bench_mounting(&bench, config);
-        drop(bench);
+        let mounting = virtual_bench::mounting(&config.platform, &config.bench, &config.foot)?;
         let geometry = Geometry::new(&config.platform.geometry, &config.platform.legs)
             .map_err(|e| hil_err(transfer::HilError::Platform(e.into())))?;
         let foot = foot_geometry(&config.foot);

@@ -28,7 +28,7 @@ use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelRepl
 use super::wire::{Status, TickRecord, TickTiming, WireSupervisor};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
 use hil_record::RecordError;
-use hil_run::run::{foot_geometry, run_hil_on, virtual_bench_mounting, RunError, RunReport};
+use hil_run::run::{foot_geometry, run_hil_on, RunError, RunReport};
 use hil_run::run_config::RunConfig;
 
 /// Why a process of a run failed.
@@ -785,10 +785,7 @@ pub fn run_transfer(
         true => Some(RecordFeed::connect(&link, config, strides, !realtime)?),
         false => None,
     };
-    // The mounting is the bench config's (a virtual bench built here only to read it).
-    let local = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
-    let mounting = virtual_bench_mounting(&local, config);
-    drop(local);
+    let mounting = virtual_bench::mounting(&config.platform, &config.bench, &config.foot)?;
     let feed_stop = Cell::new(None);
     let mut interlock = Interlock {
         asked: 0,

@@ -933,9 +933,8 @@ pub fn for_run(
     strides: u32,
 ) -> Result<(RunInfo, BenchScene), RecordError> {
     let config_toml = toml::to_string(config).map_err(|e| RecordError::Config(e.to_string()))?;
-    let bench = virtual_bench::VirtualBench::new(&config.platform, &config.bench, &config.foot)
+    let mounting = virtual_bench::mounting(&config.platform, &config.bench, &config.foot)
         .map_err(|e| RecordError::Config(e.to_string()))?;
-    let mounting = hil_run::run::virtual_bench_mounting(&bench, config);
     let geometry = stewart::Geometry::new(&config.platform.geometry, &config.platform.legs)
         .map_err(|e| RecordError::Config(e.to_string()))?;
     let m = &config.model;
@@ -951,7 +950,7 @@ pub fn for_run(
             time_step_s: m.integration.time_step_s,
             body_weight_n: bw,
             torque_scale_n_m: bw * m.leg.rest_length_m,
-            base_tick_s: transfer::Bench::base_tick_s(&bench),
+            base_tick_s: transfer::BASE_TICK_S,
             timed: false,
         },
         BenchScene {

@@ -1,12 +1,10 @@
 //! `hil-cli run`: the paper's HiL test, the amputee model coupled with the virtual bench
 //! through the transfer system ([`transfer::HilLoop`]).
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::fmt::Write as _;
 use transfer::{
-    FootGeometry, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, Mounting, PartTimes,
-    SupervisorState,
+    FootGeometry, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, PartTimes, SupervisorState,
 };
 use virtual_bench::VirtualBench;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
@@ -28,19 +26,6 @@ pub enum RunError {
     /// Writing the CSV trace failed.
     #[error("cannot write the CSV trace: {0}")]
     Csv(#[from] std::io::Error),
-}
-
-/// The virtual bench's mounting: the base frame where the bench put it, the sensor
-/// `mount.sensor_offset_m` below the top plate, flipped (z up).
-pub fn virtual_bench_mounting(bench: &VirtualBench, config: &RunConfig) -> Mounting {
-    let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI);
-    Mounting {
-        world_from_base: bench.world_from_base().to_isometry(),
-        plate_from_sensor: Isometry3::from_parts(
-            Translation3::new(0.0, 0.0, config.bench.mount.sensor_offset_m),
-            flip,
-        ),
-    }
 }
 
 /// Everything a HiL run produced.
@@ -126,7 +111,7 @@ pub fn hil_loop<B: transfer::Bench>(
     wrap: impl FnOnce(VirtualBench) -> B,
 ) -> Result<HilLoop<B>, RunError> {
     let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
-    let mounting = virtual_bench_mounting(&bench, config);
+    let mounting = virtual_bench::mounting(&config.platform, &config.bench, &config.foot)?;
     Ok(HilLoop::new(
         &config.model,
         &config.transfer,

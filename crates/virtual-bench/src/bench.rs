@@ -70,12 +70,11 @@ use rapier3d_f64::prelude::*;
 use stewart::{Geometry, Pose as StewartPose, StewartConfig, LEGS};
 use transfer::{Bench, BenchError, LegCommands, SensorFrame, Wrench};
 
-use crate::config::{BenchConfig, ConfigError, Fidelity, FootConfig, MountConfig};
+use crate::config::{BenchConfig, ConfigError, Fidelity, FootConfig};
 use crate::foot::{build_foot, ground_contact, sensor_wrench, FootHandles};
 use crate::legs::{insert_full_legs, LeanLegs, LegBodies, LegMasses};
-use crate::scene::{
-    configure_world, flip_x, insert_ground_plate, to_glam_pose, to_glam_v, to_na_v, to_stewart_pose,
-};
+use crate::mount::MountFrames;
+use crate::scene::{configure_world, insert_ground_plate, to_glam_v, to_na_v, to_stewart_pose};
 use crate::sensor::SensorModel;
 
 /// The legs in the scene, per fidelity.
@@ -93,25 +92,6 @@ struct Drives {
     max_force_n: f64,
     no_load_speed_mps: Option<f64>,
     damping_n_s_per_m: f64,
-}
-
-/// The mount's frames at the neutral pose: base B, top plate P in the world,
-/// sensor S on the plate.
-struct MountFrames {
-    t_wb: Pose,
-    t_wp: Pose,
-    t_ps: Pose,
-}
-
-impl MountFrames {
-    fn new(geometry: &Geometry, m: &MountConfig, foot: &FootConfig) -> Self {
-        let z_base =
-            m.home_sole_clearance_m + foot.height_m + m.sensor_offset_m + geometry.neutral_height_m;
-        let t_wb = Pose::from_parts(DVec3::new(0.0, 0.0, z_base), flip_x());
-        let t_wp = t_wb * to_glam_pose(&geometry.neutral_pose());
-        let t_ps = Pose::from_parts(DVec3::new(0.0, 0.0, m.sensor_offset_m), flip_x());
-        Self { t_wb, t_wp, t_ps }
-    }
 }
 
 /// The top plate's own mass properties: a disk of `mass_kg` and `radius_m`,

@@ -42,6 +42,7 @@ pub mod bench;
 pub mod config;
 pub mod foot;
 mod legs;
+mod mount;
 pub mod rig;
 mod scene;
 pub mod sensor;
@@ -51,5 +52,6 @@ pub use config::{
     BenchConfig, ConfigError, DriveConfig, EncoderConfig, Fidelity, FootConfig, FootSprings,
     GroundConfig, MountConfig, PhysicsConfig, SensorConfig,
 };
+pub use mount::mounting;
 pub use rig::{FootRig, RigMode, RigModeError, RigSupport};
 pub use sensor::SensorModel;
