@@ -14,9 +14,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use transfer::Peer;
+use crate::Peer;
 
-use super::wire::state;
+use super::wire::State;
 use super::{IpcError, IpcOptions, Link};
 
 /// What the launched processes are given.
@@ -284,7 +284,7 @@ fn supervise(
             // A transfer process that failed with its own error has printed it and is not
             // a fault of the run, but the survivors still hear of it (a free-running bench
             // has no other way but its timeout).
-            let _ = link.status(state::FAULT, 0, Some(p.peer));
+            let _ = link.status(State::Fault, 0, Some(p.peer));
             fault_at.get_or_insert_with(Instant::now);
             if fault.is_none() && !(p.peer == Peer::Transfer && s.code().is_some()) {
                 // A process that ends with its own error (bad input 2, I/O 1) has printed

@@ -33,12 +33,15 @@
 
 pub mod latency;
 pub mod launch;
+pub mod peer;
 pub mod perf;
 pub mod proxy;
 pub mod realtime;
 pub mod recover;
 pub mod serve;
 pub mod wire;
+
+pub use peer::Peer;
 
 use std::time::{Duration, Instant};
 
@@ -48,7 +51,6 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use transfer::Peer;
 
 use wire::{Status, LAYOUT_VERSION};
 
@@ -665,16 +667,21 @@ impl Link {
             return Ok(());
         }
         self.last_beat.set(now);
-        self.status(wire::state::RUNNING, tick, None)
+        self.status(wire::State::Running, tick, None)
     }
 
     /// Publishes this process's status.
-    pub fn status(&self, state: u32, tick: u64, fault: Option<Peer>) -> Result<(), IpcError> {
+    pub fn status(
+        &self,
+        state: wire::State,
+        tick: u64,
+        fault: Option<Peer>,
+    ) -> Result<(), IpcError> {
         self.status_out
             .send(Status {
-                header: wire::Header::new(0, 0),
+                header: wire::Header::new(wire::Kind::Message, 0),
                 process: wire::peer_code(self.me),
-                state,
+                state: state.code(),
                 tick,
                 fault_process: fault.map_or(u32::MAX, wire::peer_code),
                 pid: std::process::id(),
@@ -690,7 +697,7 @@ impl Link {
             if !self.heard.contains(&from) {
                 self.heard.push(from);
             }
-            if s.state == wire::state::FAULT && s.fault_process != u32::MAX {
+            if s.state() == Ok(wire::State::Fault) && s.fault_process != u32::MAX {
                 let p = wire::peer_of(s.fault_process);
                 if !self.faults.contains(&p) {
                     self.faults.push(p);
@@ -914,7 +921,7 @@ mod tests {
 
     #[test]
     fn another_layout_version_is_refused_with_both_versions_named() {
-        let mut h = wire::Header::new(wire::kind::HELLO, 1);
+        let mut h = wire::Header::new(wire::Kind::Hello, 1);
         assert!(check_layout(Peer::Transfer, Peer::Bench, &h).is_ok());
         h.layout_version = LAYOUT_VERSION + 1;
         let e = check_layout(Peer::Transfer, Peer::Bench, &h).unwrap_err();

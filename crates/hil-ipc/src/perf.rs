@@ -10,10 +10,10 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::Peer;
 use serde::Serialize;
-use transfer::Peer;
 
-use super::wire::{kind, BenchReply, BenchRequest, Header};
+use super::wire::{BenchReply, BenchRequest, Header, Kind};
 use super::{IpcError, IpcOptions, Link, WaitStrategy};
 pub use crate::latency::Latency;
 use crate::realtime::Pacer;
@@ -57,11 +57,11 @@ pub fn echo_iceoryx(options: &IpcOptions) -> Result<(), IpcError> {
     let pong = link.outbox::<BenchReply>(PONG)?;
     loop {
         let r = link.wait_for(&ping, Peer::Transfer, &[], |_| true)?;
-        if r.header.kind == kind::SHUTDOWN {
+        if r.header.kind() == Ok(Kind::Shutdown) {
             return Ok(());
         }
         pong.send(BenchReply {
-            header: Header::new(r.header.kind, r.header.seq),
+            header: r.header.reply(),
             ..Default::default()
         })?;
     }
@@ -123,7 +123,7 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
         let ping = link.outbox::<BenchRequest>(PING)?;
         let pong = link.inbox::<BenchReply>(PONG, 16)?;
         let hello = BenchRequest {
-            header: Header::new(kind::HELLO, 0),
+            header: Header::new(Kind::Hello, 0),
             ..Default::default()
         };
         link.hello(&ping, hello, &pong, Peer::Bench, |r| r.header.seq == 0)?;
@@ -131,14 +131,14 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
         for seq in 1..=n as u64 {
             let t = Instant::now();
             ping.send(BenchRequest {
-                header: Header::new(kind::STEP, seq),
+                header: Header::new(Kind::Step, seq),
                 ..Default::default()
             })?;
             link.wait_for(&pong, Peer::Bench, &[], |r| r.header.seq == seq)?;
             times.push(t.elapsed().as_secs_f64() / 2.0);
         }
         ping.send(BenchRequest {
-            header: Header::new(kind::SHUTDOWN, 0),
+            header: Header::new(Kind::Shutdown, 0),
             ..Default::default()
         })?;
         Ok::<_, IpcBenchError>(Latency::of(&mut times))
@@ -224,7 +224,7 @@ pub fn hop_udp(exe: &Path, n: usize, spin: bool) -> Result<Latency, IpcBenchErro
 #[inline(never)]
 fn echo_call(r: &BenchRequest) -> BenchReply {
     BenchReply {
-        header: Header::new(r.header.kind, r.header.seq),
+        header: r.header.reply(),
         ..Default::default()
     }
 }
@@ -235,7 +235,7 @@ pub fn hop_in_process(n: usize) -> Latency {
     for seq in 1..=n as u64 {
         let t = Instant::now();
         let r = std::hint::black_box(echo_call(std::hint::black_box(&BenchRequest {
-            header: Header::new(kind::STEP, seq),
+            header: Header::new(Kind::Step, seq),
             ..Default::default()
         })));
         std::hint::black_box(r);

@@ -12,11 +12,12 @@
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
-use transfer::{Bench, BenchError, LegCommands, ModelFault, NumericalModel, Peer, SensorFrame};
+use crate::Peer;
+use transfer::{Bench, BenchError, LegCommands, ModelFault, NumericalModel, SensorFrame};
 use vpp_model::{GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegPhase, Sample};
 
 use super::wire::TickTiming;
-use super::wire::{self, kind, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
+use super::wire::{self, BenchReply, BenchRequest, Header, Kind, ModelReply, ModelRequest};
 use super::{Inbox, IpcError, Link, Outbox};
 
 /// The link shared by the proxies of one process (one node, one status service).
@@ -111,7 +112,7 @@ impl RemoteBench {
             lost: None,
             patience: None,
         };
-        let r = b.exchange(kind::HELLO, 1, true)?;
+        let r = b.exchange(Kind::Hello, 1, true)?;
         b.link.borrow().check_layout(Peer::Bench, &r.header)?;
         b.frame = r.frame;
         b.base_tick_s = r.base_tick_s;
@@ -120,7 +121,7 @@ impl RemoteBench {
 
     /// Sends a request of `kind` over `ticks` and waits for its (first) reply; with `repeat`,
     /// as a hello ([`Link::hello`]).
-    fn exchange(&mut self, kind: u32, ticks: u64, repeat: bool) -> Result<BenchReply, IpcError> {
+    fn exchange(&mut self, kind: Kind, ticks: u64, repeat: bool) -> Result<BenchReply, IpcError> {
         let msg = self.next_request(kind, ticks);
         let seq = msg.header.seq;
         self.request.send(msg)?;
@@ -139,7 +140,7 @@ impl RemoteBench {
     /// Real-time clock: sends the commands (the first request starts the bench).
     fn start_or_send(&mut self) -> Result<(), BenchError> {
         self.started = true;
-        let msg = self.next_request(kind::STEP, 0);
+        let msg = self.next_request(Kind::Step, 0);
         let sent = self.request.send(msg);
         sent.map(|_| ()).map_err(|e| {
             let text = e.to_string();
@@ -150,7 +151,7 @@ impl RemoteBench {
 
     /// The next request (a new sequence number): `kind`, the held commands for the bench's
     /// next tick, over `ticks` base ticks (0: on the wall clock).
-    fn next_request(&mut self, kind: u32, ticks: u64) -> BenchRequest {
+    fn next_request(&mut self, kind: Kind, ticks: u64) -> BenchRequest {
         self.seq += 1;
         BenchRequest {
             header: Header::new(kind, self.seq),
@@ -169,7 +170,7 @@ impl RemoteBench {
         let reply = &self.reply;
         link.wait_poll_within(reply, Peer::Bench, &[], timeout, || {
             while let Some(r) = reply.try_receive()? {
-                if r.header.kind == kind::STEP && (any || r.header.seq == seq) {
+                if r.header.kind() == Ok(Kind::Step) && (any || r.header.seq == seq) {
                     return Ok(Some(r));
                 }
             }
@@ -185,7 +186,7 @@ impl RemoteBench {
     /// Asks the bench process to end; `parked`: the loop parked the platform (if not, the
     /// bench parks it on its own first).
     pub fn shutdown(&mut self, parked: bool) {
-        let mut msg = self.next_request(kind::SHUTDOWN, 0);
+        let mut msg = self.next_request(Kind::Shutdown, 0);
         msg.parked = u32::from(parked);
         let _ = self.request.send(msg);
     }
@@ -240,7 +241,7 @@ impl Bench for RemoteBench {
             // Up to the next control tick.
             let ticks = self.ticks_per_control - self.frame.tick % self.ticks_per_control;
             self.pending = ticks;
-            self.exchange(kind::STEP, ticks, false)
+            self.exchange(Kind::Step, ticks, false)
         } else {
             self.next_frame()
         };
@@ -263,24 +264,14 @@ impl Bench for RemoteBench {
             self.frame = r.frame;
             return Err(e);
         }
-        if r.error != wire::bench_error::NONE {
+        let stepped = r.bench_error();
+        if stepped.is_err() {
             // The bench ended the batch at the failed tick.
             self.pending = 0;
         }
         self.frame = r.frame;
         self.timing.set(r.timing);
-        match r.error {
-            wire::bench_error::NONE => Ok(()),
-            wire::bench_error::NON_FINITE_COMMAND => Err(BenchError::NonFiniteCommand {
-                leg: r.error_leg as usize,
-                value: r.error_value,
-            }),
-            wire::bench_error::DIVERGED => Err(BenchError::Diverged {
-                tick: r.frame.tick,
-                what: "reported by the bench process".into(),
-            }),
-            _ => Err(BenchError::Hardware("reported by the bench process".into())),
-        }
+        stepped
     }
 
     fn read_frame(&self) -> SensorFrame {
@@ -337,7 +328,7 @@ impl RemoteModel {
         m.seq += 1;
         let seq = m.seq;
         let hello = ModelRequest {
-            header: Header::new(kind::HELLO, seq),
+            header: Header::new(Kind::Hello, seq),
             wrench: InterfaceWrench::default(),
         };
         let r = m
@@ -355,7 +346,7 @@ impl RemoteModel {
     pub fn shutdown(&mut self) {
         self.seq += 1;
         let _ = self.request.send(ModelRequest {
-            header: Header::new(kind::SHUTDOWN, self.seq),
+            header: Header::new(Kind::Shutdown, self.seq),
             wrench: InterfaceWrench::default(),
         });
     }
@@ -397,12 +388,12 @@ impl NumericalModel for RemoteModel {
         out: &mut Sample,
     ) -> Result<[Option<GaitEvent>; 4], ModelFault> {
         if self.lost.is_some() {
-            return Err(ModelFault::Lost(Peer::Model));
+            return Err(ModelFault::Lost(Peer::Model.name()));
         }
         self.seq += 1;
         let seq = self.seq;
         let sent = self.request.send(ModelRequest {
-            header: Header::new(kind::STEP, seq),
+            header: Header::new(Kind::Step, seq),
             wrench: *input,
         });
         let r = sent.and_then(|_| {
@@ -418,7 +409,7 @@ impl NumericalModel for RemoteModel {
                     _ => Peer::Model,
                 };
                 self.lost = Some(e);
-                return Err(ModelFault::Lost(peer));
+                return Err(ModelFault::Lost(peer.name()));
             }
         };
         self.state = r.state;

@@ -18,8 +18,8 @@
 
 use std::time::{Duration, Instant};
 
+use crate::Peer;
 use serde::Serialize;
-use transfer::Peer;
 
 use super::WaitStrategy;
 use crate::latency::Latency;

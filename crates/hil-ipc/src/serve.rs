@@ -15,16 +15,17 @@ use std::cell::{Cell, RefCell};
 use std::path::PathBuf;
 use std::rc::Rc;
 
+use crate::Peer;
 use serde::{Deserialize, Serialize};
 use stewart::{FkSettings, Geometry, PlatformController};
-use transfer::{Bench, HilLoop, Peer, PlatformLoop, StopReason, SupervisorState};
+use transfer::{Bench, HilLoop, PlatformLoop, StopReason, SupervisorState};
 use virtual_bench::VirtualBench;
 use vpp_model::sim::StopRule;
 use vpp_model::{Model, ModelKind, Sample};
 
 use super::proxy::{topic, RemoteBench, RemoteModel, FREE_RUN_FRAMES};
 use super::realtime::{Clock, Pacer};
-use super::wire::{self, kind, state, BenchReply, BenchRequest, Header, ModelReply, ModelRequest};
+use super::wire::{self, BenchReply, BenchRequest, Header, Kind, ModelReply, ModelRequest, State};
 use super::wire::{Status, TickRecord, TickTiming, WireSupervisor};
 use super::{IpcError, IpcOptions, Link, RECORD_WINDOW_TICKS};
 use hil_record::RecordError;
@@ -129,7 +130,7 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
         false => link.outbox::<BenchReply>(topic::BENCH_REPLY)?,
     };
     let hanging_n = bench.read_frame().wrench.force_n;
-    link.status(state::READY, 0, None)?;
+    link.status(State::Ready, 0, None)?;
     BenchServer {
         link,
         bench,
@@ -165,15 +166,15 @@ impl BenchServer<'_> {
                 Ok(r) => r,
                 Err(e) => return self.alone(e, tick),
             };
-            match (req.header.kind, pacer.take()) {
-                (kind::HELLO, p) => {
+            match (req.header.kind(), pacer.take()) {
+                (Ok(Kind::Hello), p) => {
                     pacer = p;
                     self.link.check_layout(Peer::Transfer, &req.header)?;
                     let hello = bench_reply(&req, &self.bench, Ok(()), TickTiming::default());
                     self.replies.send(hello)?;
                 }
-                (kind::STEP, Some(p)) if req.ticks == 0 => return self.free_run(p, req),
-                (kind::STEP, mut p) => {
+                (Ok(Kind::Step), Some(p)) if req.ticks == 0 => return self.free_run(p, req),
+                (Ok(Kind::Step), mut p) => {
                     self.step_batch(&req, p.as_mut())?;
                     pacer = p;
                 }
@@ -231,13 +232,13 @@ impl BenchServer<'_> {
             };
             while let Some(r) = self.requests.try_receive()? {
                 last_heard = std::time::Instant::now();
-                match r.header.kind {
-                    kind::STEP => {
+                match r.header.kind() {
+                    Ok(Kind::Step) => {
                         if let Some(dropped) = next.replace(r) {
                             pacer.commands_dropped(dropped.tick);
                         }
                     }
-                    kind::HELLO => {}
+                    Ok(Kind::Hello) => {}
                     _ => return self.done(&r, tick, Some(&pacer)),
                 }
             }
@@ -311,7 +312,7 @@ impl BenchServer<'_> {
                 }
             );
         }
-        link.status(state::DONE, tick, None)?;
+        link.status(State::Done, tick, None)?;
         if let Some(p) = pacer {
             println!(
                 "timing: {}",
@@ -336,7 +337,7 @@ impl BenchServer<'_> {
             d => d,
         };
         if let Ended::Safe { lost, tick, .. } = &ended {
-            self.link.status(state::SAFE, *tick, Some(*lost))?;
+            self.link.status(State::Safe, *tick, Some(*lost))?;
         }
         Ok(ended)
     }
@@ -350,24 +351,13 @@ fn bench_reply(
     timing: TickTiming,
 ) -> BenchReply {
     let mut reply = BenchReply {
-        header: Header::new(req.header.kind, req.header.seq),
+        header: req.header.reply(),
         frame: bench.read_frame(),
         base_tick_s: bench.base_tick_s(),
         timing,
         ..Default::default()
     };
-    match stepped {
-        Ok(()) => {}
-        Err(transfer::BenchError::NonFiniteCommand { leg, value }) => {
-            reply.error = wire::bench_error::NON_FINITE_COMMAND;
-            reply.error_leg = leg as u32;
-            reply.error_value = value;
-        }
-        Err(transfer::BenchError::Diverged { .. }) => reply.error = wire::bench_error::DIVERGED,
-        Err(transfer::BenchError::Hardware(_) | transfer::BenchError::Lost(_)) => {
-            reply.error = wire::bench_error::HARDWARE;
-        }
-    }
+    reply.set_error(stepped.as_ref().map(|_| ()));
     reply
 }
 
@@ -435,7 +425,7 @@ pub fn serve_model(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
     let mut model = Model::new(&config.model, ModelKind::Amputee)?;
     let requests = link.inbox::<ModelRequest>(topic::MODEL_REQUEST, 16)?;
     let replies = link.outbox::<ModelReply>(topic::MODEL_REPLY)?;
-    link.status(state::READY, 0, None)?;
+    link.status(State::Ready, 0, None)?;
     let mut reply = ModelReply::default();
     loop {
         let req = match link.wait_for(&requests, Peer::Transfer, &[], |_| true) {
@@ -443,20 +433,20 @@ pub fn serve_model(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
             Err(e) => {
                 let ended = lost_of(e, model.tick())?;
                 if let Ended::Safe { lost, tick, .. } = &ended {
-                    link.status(state::SAFE, *tick, Some(*lost))?;
+                    link.status(State::Safe, *tick, Some(*lost))?;
                 }
                 return Ok(ended);
             }
         };
-        reply.header = Header::new(req.header.kind, req.header.seq);
-        match req.header.kind {
-            kind::HELLO => {
+        reply.header = req.header.reply();
+        match req.header.kind() {
+            Ok(Kind::Hello) => {
                 link.check_layout(Peer::Transfer, &req.header)?;
                 reply.sample = Sample::default();
                 reply.events = Default::default();
                 reply.state = wire::ModelState::of(&model, None);
             }
-            kind::STEP => match model.step_into(&req.wrench, &mut reply.sample) {
+            Ok(Kind::Step) => match model.step_into(&req.wrench, &mut reply.sample) {
                 Ok(events) => {
                     reply.events = wire::encode_events(&events);
                     reply.state = wire::ModelState::of(&model, None);
@@ -467,7 +457,7 @@ pub fn serve_model(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
                 }
             },
             _ => {
-                link.status(state::DONE, model.tick(), None)?;
+                link.status(State::Done, model.tick(), None)?;
                 return Ok(Ended::Done);
             }
         }
@@ -536,9 +526,9 @@ pub fn serve_recorder(
     let last_tick = w.last_tick;
     let line = w.finish(&supervisor, &summary)?;
     let code = if ended == Ended::Done {
-        state::DONE
+        State::Done
     } else {
-        state::SAFE
+        State::Safe
     };
     link.status(code, last_tick, None)?;
     Ok((ended, line))
@@ -617,17 +607,17 @@ impl RecordWriter {
                 Ok(ports.end.try_receive()?.map(Err))
             })?;
             match got {
-                Ok(t) if t.header.kind == kind::HELLO => {
+                Ok(t) if t.header.kind() == Ok(Kind::Hello) => {
                     link.check_layout(Peer::Transfer, &t.header)?;
                     ports.acks.send(Status {
-                        header: Header::new(kind::HELLO, t.header.seq),
+                        header: Header::new(Kind::Hello, t.header.seq),
                         ..Default::default()
                     })?;
                 }
                 Ok(t) => {
                     self.write(&t);
                     let ack = Status {
-                        header: Header::new(0, t.header.seq),
+                        header: Header::new(Kind::Message, t.header.seq),
                         tick: t.header.seq,
                         ..Default::default()
                     };
@@ -689,7 +679,9 @@ impl RecordWriter {
             unreachable!("lost_of gives Safe")
         };
         let s = SupervisorState::Stopping {
-            reason: Some(StopReason::PeerLost { process: *lost }),
+            reason: Some(StopReason::PeerLost {
+                process: lost.name(),
+            }),
             tick: *tick,
         };
         let summary = serde_json::json!({ "fault": fault_json(*lost, why, *tick, recorded) });
@@ -834,8 +826,8 @@ pub fn run_transfer(
         end_recording(&link, &end, &report.hil.supervisor, &summary)?;
     }
     let code = match lost_peer {
-        Some(_) => state::SAFE,
-        None => state::DONE,
+        Some(_) => State::Safe,
+        None => State::Done,
     };
     let lost_process = lost_peer.as_ref().map(|(p, _)| *p);
     let tick = report.sim.outcome.ticks;
@@ -860,7 +852,7 @@ fn end_recording(
     };
     let bytes = serde_json::to_vec(&msg).expect("the end message serialises");
     end.send(&bytes)?;
-    let _ = wait_state(link, Peer::Recorder, &[state::DONE, state::SAFE]);
+    let _ = wait_state(link, Peer::Recorder, &[State::Done, State::Safe]);
     Ok(())
 }
 
@@ -897,7 +889,7 @@ impl Interlock {
         if self.asked % 5 == 0 {
             let mut l = link.borrow_mut();
             if let Ok(Some(p)) = l.poll_status(|_| {}) {
-                return Some(StopReason::PeerLost { process: p });
+                return Some(StopReason::PeerLost { process: p.name() });
             }
             if self.asked % 50 == 0 && l.interrupted() {
                 return Some(StopReason::Interrupted);
@@ -950,7 +942,7 @@ fn lost_proxy(
         | SupervisorState::ParkFailed {
             reason: Some(StopReason::PeerLost { process }),
             ..
-        } => Some((*process, "the supervisor reported it lost".into())),
+        } => Peer::of_name(process).map(|p| (p, "the supervisor reported it lost".into())),
         _ => None,
     }
 }
@@ -1021,7 +1013,7 @@ impl RecordFeed {
             TickRecord::hello(0, &supervisor),
             &acks,
             Peer::Recorder,
-            |a| a.header.kind == kind::HELLO,
+            |a| a.header.kind() == Ok(Kind::Hello),
         )?;
         l.check_layout(Peer::Recorder, &hello.header)?;
         Ok(Self {
@@ -1041,7 +1033,7 @@ impl RecordFeed {
         self.fell_behind.or_else(|| {
             self.lost
                 .as_ref()
-                .map(|(p, _)| StopReason::PeerLost { process: *p })
+                .map(|(p, _)| StopReason::PeerLost { process: p.name() })
         })
     }
 
@@ -1097,13 +1089,13 @@ impl RecordFeed {
 }
 
 /// Waits until `peer` reported one of `states`.
-fn wait_state(link: &Rc<RefCell<Link>>, peer: Peer, states: &[u32]) -> Result<(), IpcError> {
+fn wait_state(link: &Rc<RefCell<Link>>, peer: Peer, states: &[State]) -> Result<(), IpcError> {
     let code = wire::peer_code(peer);
     let deadline = std::time::Instant::now() + link.borrow().options().peer_timeout();
     loop {
         let mut found = false;
         link.borrow_mut().poll_status(|s| {
-            if s.process == code && states.contains(&s.state) {
+            if s.process == code && s.state().is_ok_and(|st| states.contains(&st)) {
                 found = true;
             }
         })?;

@@ -15,9 +15,10 @@
 //! which the layout version pins.
 #![allow(unsafe_code)]
 
+use crate::Peer;
 use iceoryx2::prelude::ZeroCopySend;
 use stewart::PlatformTick;
-use transfer::{Adapted, LegCommands, Peer, SagittalPose, SensorFrame, StopReason};
+use transfer::{Adapted, LegCommands, SagittalPose, SensorFrame, StopReason};
 use transfer::{SafetyConfig, Supervisor, SupervisorState, NON_FINITE_INPUTS};
 use vpp_model::{EventKind, GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegPhase};
 use vpp_model::{Sample, StepError};
@@ -25,16 +26,72 @@ use vpp_model::{Sample, StepError};
 /// Version of the payload layouts below; raise it whenever any of them changes.
 pub const LAYOUT_VERSION: u32 = 3;
 
-/// What a request asks for.
-pub mod kind {
-    /// Connect: reply with the current state, start nothing.
-    pub const HELLO: u32 = 1;
-    /// Do one step (model: one model tick; bench: [`super::BenchRequest::ticks`] base ticks,
-    /// a frame after each).
-    pub const STEP: u32 = 2;
-    /// The run is over: end the process cleanly.
-    pub const SHUTDOWN: u32 = 3;
+/// A code on the wire that no variant of its enum has: a peer of another build, or memory
+/// that is not a payload of this layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("unknown `{field}` code {code} on the wire (valid: {valid})")]
+pub struct UnknownCode {
+    /// The payload field.
+    pub field: &'static str,
+    /// The code received.
+    pub code: u32,
+    /// The valid codes, as text.
+    pub valid: &'static str,
 }
+
+/// A `#[repr(u32)]` enum of wire codes: the payload fields stay `u32` (any bit pattern is a
+/// valid `u32`; an out-of-range enum in shared memory would not be), read through the checked
+/// `TryFrom<u32>` and written with `code()`.
+macro_rules! wire_code {
+    ($(#[$doc:meta])* $name:ident, $field:literal, { $($(#[$vdoc:meta])* $v:ident = $c:literal,)* }) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(u32)]
+        pub enum $name {
+            $($(#[$vdoc])* $v = $c,)*
+        }
+
+        impl $name {
+            /// Every variant, in code order.
+            pub const ALL: &'static [$name] = &[$($name::$v),*];
+
+            /// The code on the wire.
+            pub fn code(self) -> u32 {
+                self as u32
+            }
+        }
+
+        impl TryFrom<u32> for $name {
+            type Error = UnknownCode;
+
+            fn try_from(code: u32) -> Result<Self, UnknownCode> {
+                match code {
+                    $($c => Ok($name::$v),)*
+                    _ => Err(UnknownCode {
+                        field: $field,
+                        code,
+                        valid: concat!($(stringify!($c), " (", stringify!($v), ") "),*),
+                    }),
+                }
+            }
+        }
+    };
+}
+
+wire_code!(
+    /// What a message is ([`Header::kind`]): a request's ask, or a plain message.
+    Kind, "kind", {
+        /// A message that asks for nothing: a status, a tick record, an acknowledgement.
+        Message = 0,
+        /// Connect: reply with the current state, start nothing.
+        Hello = 1,
+        /// Do one step (model: one model tick; bench: [`BenchRequest::ticks`] base ticks, a
+        /// frame after each).
+        Step = 2,
+        /// The run is over: end the process cleanly.
+        Shutdown = 3,
+    }
+);
 
 /// The start of every payload.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -42,7 +99,7 @@ pub mod kind {
 pub struct Header {
     /// [`LAYOUT_VERSION`] of the sender's build.
     pub layout_version: u32,
-    /// What the message is ([`kind`] for requests).
+    /// What the message is: a [`Kind`] code ([`Header::kind`]).
     pub kind: u32,
     /// Sequence number: a reply carries its request's.
     pub seq: u64,
@@ -50,12 +107,27 @@ pub struct Header {
 
 impl Header {
     /// A header of this build's layout.
-    pub fn new(kind: u32, seq: u64) -> Self {
+    pub fn new(kind: Kind, seq: u64) -> Self {
         Self {
             layout_version: LAYOUT_VERSION,
-            kind,
+            kind: kind.code(),
             seq,
         }
+    }
+
+    /// The header of the reply to this message: its kind and sequence number, this build's
+    /// layout (a kind this build does not know is echoed as it came).
+    pub fn reply(&self) -> Self {
+        Self {
+            layout_version: LAYOUT_VERSION,
+            kind: self.kind,
+            seq: self.seq,
+        }
+    }
+
+    /// What the message is.
+    pub fn kind(&self) -> Result<Kind, UnknownCode> {
+        Kind::try_from(self.kind)
     }
 }
 
@@ -72,30 +144,33 @@ impl Header {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct BenchRequest {
-    /// Header; `kind` is [`kind::HELLO`], [`kind::STEP`] or [`kind::SHUTDOWN`].
+    /// Header; `kind` is [`Kind::Hello`], [`Kind::Step`] or [`Kind::Shutdown`].
     pub header: Header,
-    /// Drive force per leg, N (applied, then `ticks` base ticks, on [`kind::STEP`]).
+    /// Drive force per leg, N (applied, then `ticks` base ticks, on [`Kind::Step`]).
     pub commands: LegCommands,
     /// Base ticks to step with these commands; 0: step on the wall clock.
     pub ticks: u32,
-    /// On [`kind::SHUTDOWN`]: 1 if the transfer process parked the platform; 0: it did not
+    /// On [`Kind::Shutdown`]: 1 if the transfer process parked the platform; 0: it did not
     /// (a failed park), and the bench parks it on its own before it ends. Zero otherwise.
     pub parked: u32,
     /// The bench tick the commands are for (a control tick).
     pub tick: u64,
 }
 
-/// Bench error codes of [`BenchReply::error`].
-pub mod bench_error {
-    /// No error.
-    pub const NONE: u32 = 0;
-    /// A command was not finite (`leg`, `value`).
-    pub const NON_FINITE_COMMAND: u32 = 1;
-    /// The bench diverged.
-    pub const DIVERGED: u32 = 2;
-    /// A hardware fault.
-    pub const HARDWARE: u32 = 3;
-}
+wire_code!(
+    /// The bench's error of a step ([`BenchReply::error`]; [`BenchReply::set_error`] and
+    /// [`BenchReply::bench_error`] translate [`transfer::BenchError`]).
+    BenchErrorCode, "bench_error", {
+        /// No error.
+        None = 0,
+        /// A command was not finite (`error_leg`, `error_value`).
+        NonFiniteCommand = 1,
+        /// The bench diverged.
+        Diverged = 2,
+        /// A hardware fault (or, behind the bench process, a lost bench).
+        Hardware = 3,
+    }
+);
 
 /// Bench -> transfer: the sensor frame at the end of the tick (or the current one on hello).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -105,7 +180,7 @@ pub struct BenchReply {
     pub header: Header,
     /// The sensor frame.
     pub frame: SensorFrame,
-    /// [`bench_error`] code.
+    /// A [`BenchErrorCode`].
     pub error: u32,
     /// Leg of a refused command.
     pub error_leg: u32,
@@ -125,7 +200,7 @@ pub use hil_record::timing::TickTiming;
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct ModelRequest {
-    /// Header; `kind` is [`kind::HELLO`], [`kind::STEP`] or [`kind::SHUTDOWN`].
+    /// Header; `kind` is [`Kind::Hello`], [`Kind::Step`] or [`Kind::Shutdown`].
     pub header: Header,
     /// The interface wrench (Eq. (8), Eq. (12)).
     pub wrench: InterfaceWrench,
@@ -193,7 +268,7 @@ pub struct ModelReply {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct TickRecord {
-    /// Header; `kind` 0, or [`kind::HELLO`] for the connection's hello.
+    /// Header; [`Kind::Message`], or [`Kind::Hello`] for the connection's hello.
     pub header: Header,
     /// The model's sample.
     pub sample: Sample,
@@ -276,19 +351,23 @@ pub struct WireSupervisor {
     pub index: u64,
 }
 
-/// Status codes of [`Status::state`].
-pub mod state {
-    /// Ports created, waiting for the peers.
-    pub const READY: u32 = 1;
-    /// Running.
-    pub const RUNNING: u32 = 2;
-    /// Ended normally.
-    pub const DONE: u32 = 3;
-    /// Went to its safe state after a fault.
-    pub const SAFE: u32 = 4;
-    /// A fault was detected: `fault_process` died or stopped answering.
-    pub const FAULT: u32 = 5;
-}
+wire_code!(
+    /// Where a process is ([`Status::state`]).
+    State, "state", {
+        /// Nothing said yet (a status that is only an acknowledgement).
+        Unset = 0,
+        /// Ports created, waiting for the peers.
+        Ready = 1,
+        /// Running.
+        Running = 2,
+        /// Ended normally.
+        Done = 3,
+        /// Went to its safe state after a fault.
+        Safe = 4,
+        /// A fault was detected: `fault_process` died or stopped answering.
+        Fault = 5,
+    }
+);
 
 /// Every process -> everyone: who it is, where it is (the heartbeat and fault channel).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -298,11 +377,11 @@ pub struct Status {
     pub header: Header,
     /// Sender: index of [`Peer::ALL`].
     pub process: u32,
-    /// [`state`] code.
+    /// A [`State`] code ([`Status::state`]).
     pub state: u32,
     /// The sender's tick (bench or model tick).
     pub tick: u64,
-    /// With [`state::FAULT`]: the lost process, index of [`Peer::ALL`].
+    /// With [`State::Fault`]: the lost process, index of [`Peer::ALL`].
     pub fault_process: u32,
     /// Sender's process id.
     pub pid: u32,
@@ -327,6 +406,53 @@ zero_copy!(
     TickRecord,
     Status
 );
+
+impl Status {
+    /// Where the sender is.
+    pub fn state(&self) -> Result<State, UnknownCode> {
+        State::try_from(self.state)
+    }
+}
+
+impl BenchReply {
+    /// Writes the step's result: the error's code and what the wire carries of it (the leg
+    /// and value of a refused command). The texts of `Diverged` and `Hardware` stay in the
+    /// bench process, which reports them on its own stderr.
+    pub fn set_error(&mut self, stepped: Result<(), &transfer::BenchError>) {
+        use transfer::BenchError as E;
+        let (code, leg, value) = match stepped {
+            Ok(()) => (BenchErrorCode::None, 0, 0.0),
+            Err(E::NonFiniteCommand { leg, value }) => {
+                (BenchErrorCode::NonFiniteCommand, *leg as u32, *value)
+            }
+            Err(E::Diverged { .. }) => (BenchErrorCode::Diverged, 0, 0.0),
+            Err(E::Hardware(_) | E::Lost(_)) => (BenchErrorCode::Hardware, 0, 0.0),
+        };
+        self.error = code.code();
+        self.error_leg = leg;
+        self.error_value = value;
+    }
+
+    /// The step's result as the bench process reported it (a `Diverged` at this frame's tick;
+    /// an unknown code is a hardware fault that names it).
+    pub fn bench_error(&self) -> Result<(), transfer::BenchError> {
+        use transfer::BenchError as E;
+        let from_bench = || "reported by the bench process".to_string();
+        match BenchErrorCode::try_from(self.error) {
+            Ok(BenchErrorCode::None) => Ok(()),
+            Ok(BenchErrorCode::NonFiniteCommand) => Err(E::NonFiniteCommand {
+                leg: self.error_leg as usize,
+                value: self.error_value,
+            }),
+            Ok(BenchErrorCode::Diverged) => Err(E::Diverged {
+                tick: self.frame.tick,
+                what: from_bench(),
+            }),
+            Ok(BenchErrorCode::Hardware) => Err(E::Hardware(from_bench())),
+            Err(e) => Err(E::Hardware(format!("{} ({e})", from_bench()))),
+        }
+    }
+}
 
 /// Encodes the events of a step.
 pub fn encode_events(events: &[Option<GaitEvent>; 4]) -> [WireEvent; 4] {
@@ -471,7 +597,11 @@ fn encode_reason(r: Option<StopReason>) -> (u32, [f64; 3], u64) {
         Some(StopReason::ForwardKinematics) => (6, [0.0; 3], 0),
         Some(StopReason::ModelFell) => (7, [0.0; 3], 0),
         Some(StopReason::ModelDiverged) => (8, [0.0; 3], 0),
-        Some(StopReason::PeerLost { process }) => (9, [0.0; 3], u64::from(peer_code(process))),
+        Some(StopReason::PeerLost { process }) => (
+            9,
+            [0.0; 3],
+            Peer::of_name(process).map_or(u64::from(u32::MAX), |p| u64::from(peer_code(p))),
+        ),
         Some(StopReason::Interrupted) => (10, [0.0; 3], 0),
         Some(StopReason::RecordingFellBehind {
             backlog_ticks,
@@ -510,7 +640,7 @@ fn decode_reason(code: u32, v: [f64; 3], index: u64) -> Option<StopReason> {
         7 => StopReason::ModelFell,
         8 => StopReason::ModelDiverged,
         9 => StopReason::PeerLost {
-            process: peer_of(index as u32),
+            process: peer_of(index as u32).name(),
         },
         10 => StopReason::Interrupted,
         11 => StopReason::RecordingFellBehind {
@@ -575,7 +705,7 @@ impl TickRecord {
     /// The record of one HiL tick, timed by the bench as `timing`.
     pub fn of(t: &transfer::HilTick, seq: u64, timing: TickTiming) -> Self {
         Self {
-            header: Header::new(0, seq),
+            header: Header::new(Kind::Message, seq),
             sample: *t.sample,
             events: encode_events(t.events),
             frame: *t.frame,
@@ -591,7 +721,7 @@ impl TickRecord {
     /// The hello of the recorder's connection (no tick; `supervisor` the run's, at its start).
     pub fn hello(seq: u64, supervisor: &Supervisor) -> Self {
         Self {
-            header: Header::new(kind::HELLO, seq),
+            header: Header::new(Kind::Hello, seq),
             sample: Sample::default(),
             events: Default::default(),
             frame: SensorFrame::default(),
@@ -670,7 +800,7 @@ mod tests {
             Some(StopReason::ModelFell),
             Some(StopReason::ModelDiverged),
             Some(StopReason::PeerLost {
-                process: Peer::Recorder,
+                process: Peer::Recorder.name(),
             }),
             Some(StopReason::Interrupted),
             Some(StopReason::RecordingFellBehind {
@@ -699,6 +829,82 @@ mod tests {
             WireSupervisor::encode(&SupervisorState::Running).decode(),
             SupervisorState::Running
         );
+    }
+
+    /// Every code of every wire enum reads back as its variant; the codes around them are
+    /// refused, naming the field.
+    #[test]
+    fn wire_codes_round_trip() {
+        fn check<T: Copy + PartialEq + std::fmt::Debug + TryFrom<u32, Error = UnknownCode>>(
+            all: &[T],
+            code: impl Fn(T) -> u32,
+            field: &str,
+        ) {
+            for v in all {
+                assert_eq!(T::try_from(code(*v)), Ok(*v));
+            }
+            let beyond = all.iter().map(|v| code(*v)).max().unwrap() + 1;
+            for bad in [beyond, u32::MAX] {
+                let e = T::try_from(bad).unwrap_err();
+                assert_eq!((e.field, e.code), (field, bad));
+                assert!(e.to_string().contains(field), "{e}");
+            }
+        }
+        check(Kind::ALL, Kind::code, "kind");
+        check(State::ALL, State::code, "state");
+        check(BenchErrorCode::ALL, BenchErrorCode::code, "bench_error");
+        assert_eq!(Kind::ALL.len(), 4);
+        assert_eq!(State::ALL.len(), 6);
+        assert_eq!(BenchErrorCode::ALL.len(), 4);
+        let h = Header::new(Kind::Step, 7);
+        assert_eq!((h.kind(), h.reply()), (Ok(Kind::Step), h));
+    }
+
+    /// A bench error crosses the wire as the transfer process needs it: the refused command's
+    /// leg and value exactly, a divergence at the frame's tick, a hardware fault (or a lost
+    /// bench behind the bench process) as a hardware fault; no error as none.
+    #[test]
+    fn bench_errors_round_trip() {
+        use transfer::BenchError as E;
+        let mut reply = BenchReply::default();
+        reply.frame.tick = 42;
+        let cases = [
+            (Ok(()), "ok"),
+            (
+                Err(E::NonFiniteCommand {
+                    leg: 5,
+                    value: f64::NEG_INFINITY,
+                }),
+                "leg 5: force command -inf N is not finite",
+            ),
+            (
+                Err(E::Diverged {
+                    tick: 42,
+                    what: "plate left its bounds".into(),
+                }),
+                "bench diverged at tick 42: reported by the bench process",
+            ),
+            (
+                Err(E::Hardware("link down".into())),
+                "bench hardware fault: reported by the bench process",
+            ),
+            (
+                Err(E::Lost("gone".into())),
+                "bench hardware fault: reported by the bench process",
+            ),
+        ];
+        for (sent, text) in cases {
+            reply.set_error(sent.as_ref().map(|_| ()));
+            let back = reply.bench_error();
+            let shown = back
+                .as_ref()
+                .map_or_else(|e| e.to_string(), |()| "ok".into());
+            assert_eq!(shown, text);
+            assert_eq!(back.is_ok(), sent.is_ok());
+        }
+        reply.error = 9;
+        let e = reply.bench_error().unwrap_err().to_string();
+        assert!(e.contains("unknown `bench_error` code 9"), "{e}");
     }
 
     #[test]

@@ -305,7 +305,7 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
 fn bench_stop(e: &BenchError) -> StopReason {
     match e {
         BenchError::Lost(_) => StopReason::PeerLost {
-            process: crate::supervisor::Peer::Bench,
+            process: crate::supervisor::BENCH_PROCESS,
         },
         _ => StopReason::BenchFault,
     }

@@ -65,5 +65,5 @@ pub use phase::{PhaseLimitsConfig, PhaseSchedule};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};
 pub use realtime::{OnOverrun, OverrunMonitor, RealtimeConfig};
 pub use supervisor::{
-    Peer, SafetyConfig, StopReason, Supervisor, SupervisorState, NON_FINITE_INPUTS,
+    SafetyConfig, StopReason, Supervisor, SupervisorState, BENCH_PROCESS, NON_FINITE_INPUTS,
 };

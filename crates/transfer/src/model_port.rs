@@ -9,17 +9,15 @@
 
 use vpp_model::{GaitEvent, InterfaceCommand, InterfaceWrench, Leg, LegPhase, Model, Sample};
 
-use crate::supervisor::Peer;
-
 /// Why a numerical model could not step.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelFault {
     /// The model itself refused the input or diverged.
     #[error(transparent)]
     Step(#[from] vpp_model::StepError),
-    /// The model runs in another process, which died or stopped answering.
+    /// The model runs in another process, which died or stopped answering (its name).
     #[error("the {0} process died or stopped answering")]
-    Lost(Peer),
+    Lost(&'static str),
 }
 
 /// The walking model of a HiL run (the amputee model of Section 3.1).

@@ -65,8 +65,8 @@ pub enum StopReason {
     ModelDiverged,
     /// A process of a multi-process run died or stopped answering.
     PeerLost {
-        /// Which one.
-        process: Peer,
+        /// Which one: the process's name, as the run that started it names it.
+        process: &'static str,
     },
     /// The user interrupted the run (Ctrl-C).
     Interrupted,
@@ -88,49 +88,10 @@ pub enum StopReason {
     },
 }
 
-/// The processes of a multi-process run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Peer {
-    /// The numerical model (`hil-cli model`).
-    Model,
-    /// The transfer system (`hil-cli transfer`).
-    Transfer,
-    /// The bench driver (`hil-cli bench-driver`, or a real bench's).
-    Bench,
-    /// The recorder (`hil-cli record`).
-    Recorder,
-    /// The run's supervisor (`hil-cli run`, which started the others).
-    Supervisor,
-}
-
-impl Peer {
-    /// Every process, in a fixed order (index = wire code).
-    pub const ALL: [Peer; 5] = [
-        Peer::Model,
-        Peer::Transfer,
-        Peer::Bench,
-        Peer::Recorder,
-        Peer::Supervisor,
-    ];
-
-    /// The process's name, as on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Peer::Model => "model",
-            Peer::Transfer => "transfer",
-            Peer::Bench => "bench",
-            Peer::Recorder => "recorder",
-            Peer::Supervisor => "supervisor",
-        }
-    }
-}
-
-impl std::fmt::Display for Peer {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
+/// The name the bench's process goes by in [`StopReason::PeerLost`] when a bench behind a
+/// link is lost ([`crate::BenchError::Lost`]); the processes themselves are the binary's
+/// (`hil_ipc::Peer`, whose `Bench` has this name).
+pub const BENCH_PROCESS: &str = "bench";
 
 /// The bench inputs [`non_finite`] names (index = wire code).
 pub const NON_FINITE_INPUTS: [&str; 4] =

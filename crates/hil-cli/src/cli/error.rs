@@ -42,7 +42,7 @@ pub enum CliError {
     )]
     ProcessFault {
         /// Which process.
-        process: transfer::Peer,
+        process: hil_ipc::Peer,
         /// How it ended.
         why: String,
     },
@@ -50,7 +50,7 @@ pub enum CliError {
     #[error("the {process} process died or stopped answering ({why}); went to the safe state")]
     PeerLost {
         /// Which process.
-        process: transfer::Peer,
+        process: hil_ipc::Peer,
         /// Why it is taken as lost.
         why: String,
     },
@@ -193,7 +193,7 @@ impl From<IpcError> for CliError {
         match e {
             IpcError::PeerLost { peer, why } => CliError::PeerLost { process: peer, why },
             IpcError::Interrupted => CliError::PeerLost {
-                process: transfer::Peer::Supervisor,
+                process: hil_ipc::Peer::Supervisor,
                 why: "interrupted".into(),
             },
             e @ (IpcError::BadRunId(_) | IpcError::LayoutMismatch { .. }) => {
