@@ -15,7 +15,7 @@
 //!     cargo run --release -p hil-cli -- sim --model amputee --strides 1 --csv tests/golden/amputee-stride.csv
 //!     cargo run --release -p hil-cli -- run --strides 1 --csv tests/golden/hil-c-walk-stride.csv
 
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use hil_run::run::run_hil;
 use hil_run::run_config::RunConfig;
 use hil_run::sim::simulate;
@@ -28,7 +28,7 @@ const ABS_TOL: f64 = 1e-9;
 const REL_TOL: f64 = 1e-9;
 
 fn fresh(kind: ModelKind) -> Trace {
-    let config = HilConfig::load(None).unwrap();
+    let config = SimConfig::load(None).unwrap();
     let mut csv = Vec::new();
     let report = simulate(&config, kind, StopRule::Strides(1), Some(&mut csv)).unwrap();
     assert!(report.outcome.completed, "the stride did not complete");

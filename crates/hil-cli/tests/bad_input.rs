@@ -1,7 +1,7 @@
 //! Bad input: every config value out of range, non-finite or unknown gives an error naming the
 //! key, exit status 2 from the CLI, and no output file (not even half-written).
 
-use hil_run::config::{HilConfig, DEFAULT_CONFIG_TOML};
+use hil_run::config::{SimConfig, DEFAULT_CONFIG_TOML};
 use proptest::prelude::*;
 use std::path::Path;
 use std::process::Command;
@@ -95,7 +95,7 @@ fn bad_values(r: Range) -> Vec<f64> {
 }
 
 fn assert_refused(text: &str, key: &str, value: f64) {
-    let err = HilConfig::from_toml_str(text, "test").expect_err("bad value accepted");
+    let err = SimConfig::from_toml_str(text, "test").expect_err("bad value accepted");
     let msg = err.to_string();
     assert!(msg.contains(key), "error does not name `{key}`: {msg}");
     assert!(
@@ -126,7 +126,7 @@ proptest! {
         let table: toml::Table = toml::from_str(DEFAULT_CONFIG_TOML).unwrap();
         prop_assume!(!table["model"][section].as_table().unwrap().contains_key(&name));
         let text = with_value(section, &name, toml::Value::Float(1.0));
-        let msg = HilConfig::from_toml_str(&text, "test").unwrap_err().to_string();
+        let msg = SimConfig::from_toml_str(&text, "test").unwrap_err().to_string();
         prop_assert!(msg.contains(&name) && msg.contains("unknown field"), "{}", msg);
     }
 
@@ -138,7 +138,7 @@ proptest! {
         model["body"].as_table_mut().unwrap().insert("mass_kg".into(), m.into());
         model["leg"].as_table_mut().unwrap().insert("stiffness_n_per_m".into(), k.into());
         model["leg"].as_table_mut().unwrap().insert("touchdown_angle_deg".into(), a.into());
-        prop_assert!(HilConfig::from_toml_str(&toml::to_string(&t).unwrap(), "test").is_ok());
+        prop_assert!(SimConfig::from_toml_str(&toml::to_string(&t).unwrap(), "test").is_ok());
     }
 }
 
@@ -173,11 +173,11 @@ proptest! {
 #[test]
 fn shipped_configs_equal_the_documented_ones() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
-    let table1 = HilConfig::load(Some(&dir.join("insam2021-table1.toml"))).unwrap();
+    let table1 = SimConfig::load(Some(&dir.join("insam2021-table1.toml"))).unwrap();
     assert_eq!(table1.model, vpp_model::ModelConfig::insam2021_table1());
-    let default = HilConfig::load(Some(&dir.join("default.toml"))).unwrap();
+    let default = SimConfig::load(Some(&dir.join("default.toml"))).unwrap();
     assert_eq!(default.model, vpp_model::default_config());
-    assert_eq!(HilConfig::load(None).unwrap(), default);
+    assert_eq!(SimConfig::load(None).unwrap(), default);
 }
 
 /// Ranges that depend on other values: the fall criteria, and the consistency checks.
@@ -238,7 +238,7 @@ fn dependent_ranges_and_inconsistent_values_are_refused() {
         ),
     ] {
         let text = with_value(section, key, toml::Value::Float(value));
-        let msg = HilConfig::from_toml_str(&text, "test")
+        let msg = SimConfig::from_toml_str(&text, "test")
             .expect_err(&format!("{key} = {value} accepted"))
             .to_string();
         assert!(msg.contains(named), "{key} = {value}: {msg}");
@@ -326,7 +326,7 @@ fn cli_full_stdout_is_an_error_not_a_panic() {
 #[test]
 fn missing_key_is_named() {
     let text = DEFAULT_CONFIG_TOML.replace("mass_kg = 30.0", "");
-    let msg = HilConfig::from_toml_str(&text, "test")
+    let msg = SimConfig::from_toml_str(&text, "test")
         .unwrap_err()
         .to_string();
     assert!(msg.contains("mass_kg"), "{msg}");

@@ -3,7 +3,7 @@
 
 mod common;
 
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use std::process::Command;
 use vpp_model::StabiliserConfig;
 
@@ -81,7 +81,7 @@ fn gait_find_writes_a_config_sim_and_run_take() {
     );
 
     // 50 strides through sim's code path, the section states from its samples.
-    let config = HilConfig::load(Some(&out)).unwrap();
+    let config = SimConfig::load(Some(&out)).unwrap();
     assert!(matches!(
         config.model.stabiliser,
         StabiliserConfig::FootPlacement { .. }

@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use hil_run::run::run_hil;
 use hil_run::run_config::RunConfig;
 use hil_run::sim::simulate_with;
@@ -39,7 +39,7 @@ fn right_swings(events: &[vpp_model::GaitEvent]) -> Vec<(u64, u64)> {
 /// without a fall, the 50th stride's section state within 1e-6 of the start.
 #[test]
 fn shipped_periodic_gait_is_a_stable_cycle_of_the_twin() {
-    let config = HilConfig::load(Some(&configs().join("gait-periodic.toml"))).unwrap();
+    let config = SimConfig::load(Some(&configs().join("gait-periodic.toml"))).unwrap();
     let (report, d50) = common::walk_from_the_section(&config, 50);
     eprintln!("50th stride's section state {d50:.2e} from the fixed point");
     assert!(d50 < 1e-6);
@@ -67,7 +67,7 @@ fn shipped_periodic_gait_is_a_stable_cycle_of_the_twin() {
 fn periodic_gait_on_the_default_platform_and_why_it_stops() {
     let run = RunConfig::load(Some(&configs().join("run-gait-periodic.toml"))).unwrap();
     // The twin's swing of the right (prosthetic) leg.
-    let twin = HilConfig::load(Some(&configs().join("gait-periodic.toml"))).unwrap();
+    let twin = SimConfig::load(Some(&configs().join("gait-periodic.toml"))).unwrap();
     let sim = simulate_with(
         &twin,
         ModelKind::Amputee,

@@ -5,7 +5,7 @@
 //! This checks the coupling (frames, roll-over mapping, force adaptation, force correction,
 //! contact detection), not only the bench.
 
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use hil_run::run::run_hil;
 use hil_run::run_config::RunConfig;
 use hil_run::sim::simulate;
@@ -42,7 +42,7 @@ fn hil_on_an_ideal_bench_reproduces_the_twin() {
     let hil = run_hil(&config, StopRule::Strides(1), |_| {}).unwrap();
     assert!(!hil.safety_stop(), "{:?}", hil.hil.supervisor);
     let twin = simulate(
-        &HilConfig {
+        &SimConfig {
             model: config.model.clone(),
         },
         ModelKind::Amputee,

@@ -5,7 +5,7 @@
 
 use hil_record::live::LiveServer;
 use hil_record::{for_sim, Outputs, Recorder};
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::net::TcpStream;
@@ -17,7 +17,7 @@ use vpp_model::ModelKind;
 
 #[test]
 fn a_viewer_that_does_not_read_loses_messages_and_it_is_reported() {
-    let config = HilConfig::load(None).unwrap();
+    let config = SimConfig::load(None).unwrap();
     let stop = StopRule::Steps(20);
     let info = for_sim(&config, ModelKind::Vpp, stop).unwrap();
     // A small per-viewer queue: 64 messages.

@@ -437,7 +437,7 @@ fn sim_records_by_default_deterministically_and_no_record_writes_nothing() {
     assert_eq!(rec.run_value("command"), Some("sim"));
     let loaded = hil_report::report::from_recording(rec).unwrap();
     let twin = hil_run::sim::simulate(
-        &hil_run::config::HilConfig::load(None).unwrap(),
+        &hil_run::config::SimConfig::load(None).unwrap(),
         ModelKind::Amputee,
         StopRule::Strides(1),
         None,
@@ -446,7 +446,7 @@ fn sim_records_by_default_deterministically_and_no_record_writes_nothing() {
     assert_eq!(loaded.metrics, twin.metrics);
     assert!(hil_report::report::replay(&loaded).unwrap().reproduced());
     let info = for_sim(
-        &hil_run::config::HilConfig::load(None).unwrap(),
+        &hil_run::config::SimConfig::load(None).unwrap(),
         ModelKind::Amputee,
         StopRule::Strides(1),
     )

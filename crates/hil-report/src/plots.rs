@@ -65,11 +65,23 @@ fn range(
     (lo - pad, hi + pad)
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String>
+/// Why a figure could not be drawn: the drawing backend's error (the PNG encoder, the SVG
+/// writer, the font), whichever backend it was.
+#[derive(Debug, thiserror::Error)]
+#[error(transparent)]
+pub struct DrawError(Box<dyn std::error::Error + Send + Sync>);
+
+impl DrawError {
+    fn of<E: std::error::Error + Send + Sync + 'static>(e: E) -> Self {
+        DrawError(Box::new(e))
+    }
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), DrawError>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(DrawError::of)?;
     let (x0, x1) = range(&f.series, None, |p| p.0);
     let (y0, y1) = range(&f.series, f.hline.as_ref().map(|h| h.0), |p| p.1);
     let mut chart = ChartBuilder::on(&root)
@@ -78,7 +90,7 @@ where
         .x_label_area_size(50)
         .y_label_area_size(80)
         .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| e.to_string())?;
+        .map_err(DrawError::of)?;
     chart
         .configure_mesh()
         .x_desc(f.x_label)
@@ -86,7 +98,7 @@ where
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
         .draw()
-        .map_err(|e| e.to_string())?;
+        .map_err(DrawError::of)?;
     for (i, (label, pts)) in f.series.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
         // Break the line at non-finite values (a leg in swing).
@@ -102,7 +114,7 @@ where
         for seg in segments.into_iter().filter(|s| !s.is_empty()) {
             let s = chart
                 .draw_series(LineSeries::new(seg, c.stroke_width(2)))
-                .map_err(|e| e.to_string())?;
+                .map_err(DrawError::of)?;
             if first {
                 s.label(label.clone()).legend(move |(x, y)| {
                     PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2))
@@ -114,7 +126,7 @@ where
     if let Some((y, label)) = &f.hline {
         chart
             .draw_series(LineSeries::new([(x0, *y), (x1, *y)], BLACK.stroke_width(1)))
-            .map_err(|e| e.to_string())?
+            .map_err(DrawError::of)?
             .label(label.clone())
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(1)));
     }
@@ -125,8 +137,8 @@ where
         .label_font(("sans-serif", 15))
         .position(SeriesLabelPosition::UpperRight)
         .draw()
-        .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())?;
+        .map_err(DrawError::of)?;
+    root.present().map_err(DrawError::of)?;
     Ok(())
 }
 
@@ -227,16 +239,16 @@ pub fn write_plots(runs: &[Loaded], dir: &Path) -> Result<Vec<PathBuf>, ReportEr
             BitMapBackend::new(&png, (1000, 640)).into_drawing_area(),
             &f,
         )
-        .map_err(|message| ReportError::Plot {
+        .map_err(|source| ReportError::Plot {
             path: png.clone(),
-            message,
+            source,
         })?;
         out.push(png);
         let svg = dir.join(format!("{}.svg", f.stem));
-        draw(SVGBackend::new(&svg, (1000, 640)).into_drawing_area(), &f).map_err(|message| {
+        draw(SVGBackend::new(&svg, (1000, 640)).into_drawing_area(), &f).map_err(|source| {
             ReportError::Plot {
                 path: svg.clone(),
-                message,
+                source,
             }
         })?;
         out.push(svg);

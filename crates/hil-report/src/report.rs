@@ -37,12 +37,12 @@ pub enum ReportError {
         source: std::io::Error,
     },
     /// A figure could not be drawn.
-    #[error("cannot draw {path}: {message}")]
+    #[error("cannot draw {path}: {source}")]
     Plot {
         /// The file.
         path: PathBuf,
         /// The drawing error.
-        message: String,
+        source: crate::plots::DrawError,
     },
 }
 
@@ -98,7 +98,7 @@ pub fn recorded_model(rec: &Recording) -> Result<(ModelKind, ModelConfig), Repor
                 .model
         }
         Some("model_config") => {
-            hil_run::config::HilConfig::from_toml_str(text, &origin)
+            hil_run::config::SimConfig::from_toml_str(text, &origin)
                 .map_err(|e| invalid(p, e.to_string()))?
                 .model
         }

@@ -7,10 +7,11 @@ use vpp_model::{ModelConfig, ParamError};
 /// `configs/default.toml`, embedded so every command works with no file given.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../../configs/default.toml");
 
-/// The whole configuration file.
+/// A model config file (`sim --config`, `gait find --config`, `run --model-config`): the
+/// walking model only, `[model.*]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct HilConfig {
+pub struct SimConfig {
     /// The walking model (`[model.*]`).
     pub model: ModelConfig,
 }
@@ -44,10 +45,10 @@ pub enum ConfigError {
     },
 }
 
-impl HilConfig {
+impl SimConfig {
     /// Parses and validates TOML text; `origin` names it in errors.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<HilConfig, ConfigError> {
-        let config: HilConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<SimConfig, ConfigError> {
+        let config: SimConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
@@ -62,15 +63,15 @@ impl HilConfig {
     }
 
     /// Loads a file, or the embedded default when `path` is `None`.
-    pub fn load(path: Option<&Path>) -> Result<HilConfig, ConfigError> {
+    pub fn load(path: Option<&Path>) -> Result<SimConfig, ConfigError> {
         match path {
-            None => HilConfig::from_toml_str(DEFAULT_CONFIG_TOML, "embedded default"),
+            None => SimConfig::from_toml_str(DEFAULT_CONFIG_TOML, "embedded default"),
             Some(p) => {
                 let text = std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
                     path: p.to_path_buf(),
                     source,
                 })?;
-                HilConfig::from_toml_str(&text, &p.display().to_string())
+                SimConfig::from_toml_str(&text, &p.display().to_string())
             }
         }
     }

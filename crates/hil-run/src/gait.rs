@@ -1,7 +1,7 @@
 //! `hil-cli gait find`: a periodic gait of the walking model ([`vpp_model::periodic::find`]),
 //! reported and written as a model config that `sim --config` and `run --model-config` take.
 
-use crate::config::HilConfig;
+use crate::config::SimConfig;
 use serde::Serialize;
 use std::fmt::Write as _;
 use vpp_model::periodic::{FixedPoint, FreeParameter, SECTION_KEYS, SECTION_NAMES};
@@ -209,10 +209,10 @@ pub fn report_text(fp: &FixedPoint, wall_time_s: f64) -> String {
 }
 
 /// The found config as TOML: a header saying how it was found, and a comment with the old value
-/// on every line the search changed. It parses back with [`HilConfig::from_toml_str`] to
+/// on every line the search changed. It parses back with [`SimConfig::from_toml_str`] to
 /// exactly `fp.config`.
-pub fn config_toml(original: &HilConfig, fp: &FixedPoint, origin: &str) -> String {
-    let found = HilConfig {
+pub fn config_toml(original: &SimConfig, fp: &FixedPoint, origin: &str) -> String {
+    let found = SimConfig {
         model: fp.config.clone(),
     };
     let body = toml::to_string(&found).expect("a model config serialises");
@@ -257,7 +257,7 @@ pub fn config_toml(original: &HilConfig, fp: &FixedPoint, origin: &str) -> Strin
 /// The old value of every key the search may have written (`was ...`, for the comments of
 /// [`config_toml`]): the moved parameters with their bounds, the start state, the residual
 /// leg's start, the stabiliser's kind if it was chosen.
-fn old_values(original: &HilConfig, fp: &FixedPoint) -> Vec<(String, String)> {
+fn old_values(original: &SimConfig, fp: &FixedPoint) -> Vec<(String, String)> {
     let o = &original.model;
     let mut old: Vec<(String, String)> = fp
         .parameters

@@ -4,7 +4,8 @@
 use serde::Serialize;
 use std::fmt::Write as _;
 use transfer::{
-    FootGeometry, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, PartTimes, SupervisorState,
+    FootGeometry, HilError, HilLoop, HilOutcome, HilSetup, HilTick, LimiterCounts, PartTimes,
+    SupervisorState,
 };
 use virtual_bench::VirtualBench;
 use vpp_model::metrics::{gait_metrics, GaitMetrics};
@@ -111,15 +112,19 @@ pub fn hil_loop<B: transfer::Bench>(
     wrap: impl FnOnce(VirtualBench) -> B,
 ) -> Result<HilLoop<B>, RunError> {
     let bench = VirtualBench::new(&config.platform, &config.bench, &config.foot)?;
-    let mounting = virtual_bench::mounting(&config.platform, &config.bench, &config.foot)?;
-    Ok(HilLoop::new(
-        &config.model,
-        &config.transfer,
-        &config.platform,
-        wrap(bench),
-        mounting,
-        foot_geometry(&config.foot),
-    )?)
+    Ok(HilLoop::new(&hil_setup(config)?, wrap(bench))?)
+}
+
+/// What the HiL loop of `config` is built from: its configs, the virtual bench's mounting and
+/// the foot's sole.
+pub fn hil_setup(config: &RunConfig) -> Result<HilSetup<'_>, RunError> {
+    Ok(HilSetup {
+        model: &config.model,
+        transfer: &config.transfer,
+        platform: &config.platform,
+        mounting: virtual_bench::mounting(&config.platform, &config.bench, &config.foot)?,
+        foot: foot_geometry(&config.foot),
+    })
 }
 
 /// Runs the HiL test of `config` until `stop`; every model tick goes to `sink`.

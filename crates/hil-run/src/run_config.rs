@@ -11,7 +11,7 @@ use transfer::TransferConfig;
 use virtual_bench::{BenchConfig, FootConfig};
 use vpp_model::ModelConfig;
 
-use crate::config::{ConfigError, HilConfig};
+use crate::config::{ConfigError, SimConfig};
 
 /// `configs/run-default.toml`, embedded so `hil-cli run` works with no file given.
 pub const DEFAULT_RUN_TOML: &str = include_str!("../../../configs/run-default.toml");
@@ -175,7 +175,7 @@ impl RunConfig {
             Part::Inline(m) => m,
             Part::File(name) => {
                 let (text, o) = at.read(&name)?;
-                HilConfig::from_toml_str(&text, &o)?.model
+                SimConfig::from_toml_str(&text, &o)?.model
             }
         };
         model.validate().map_err(|source| ConfigError::Invalid {
@@ -245,8 +245,8 @@ impl RunConfig {
     }
 
     /// The model part as the `sim` command's config (for the numerical twin).
-    pub fn model_config(&self) -> HilConfig {
-        HilConfig {
+    pub fn model_config(&self) -> SimConfig {
+        SimConfig {
             model: self.model.clone(),
         }
     }

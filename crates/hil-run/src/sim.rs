@@ -1,6 +1,6 @@
 //! `hil-cli sim`: the walking model alone (VPP, or the amputee with the analytic foot).
 
-use crate::config::HilConfig;
+use crate::config::SimConfig;
 use crate::trace;
 use serde::Serialize;
 use std::io::Write;
@@ -114,7 +114,7 @@ pub enum SimError {
 /// Runs the model of `config` until `stop`. Every sample is written to `csv` as it is
 /// produced (nothing but the current gait cycle is kept in memory, for its metrics).
 pub fn simulate(
-    config: &HilConfig,
+    config: &SimConfig,
     kind: ModelKind,
     stop: StopRule,
     csv: Option<&mut dyn Write>,
@@ -124,7 +124,7 @@ pub fn simulate(
 
 /// [`simulate`], with every sample and its events also handed to `tap` (the recorder).
 pub fn simulate_with(
-    config: &HilConfig,
+    config: &SimConfig,
     kind: ModelKind,
     stop: StopRule,
     mut csv: Option<&mut dyn Write>,

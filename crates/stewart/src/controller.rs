@@ -42,7 +42,7 @@
 
 use crate::config::LegControllerConfig;
 use crate::geometry::LegLimits;
-use vpp_model::params::{self, Range};
+use vpp_model::params::{self, ParamError, Range};
 
 /// Position, velocity and acceleration reference of one leg.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -85,16 +85,10 @@ pub struct LegDemand {
 /// A controller configuration value out of range. Names the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControllerError {
-    /// A key is non-finite or out of range.
-    #[error("`controller.{key}` = {value} is out of range; valid: {valid}")]
-    Invalid {
-        /// Key inside `[controller]`.
-        key: &'static str,
-        /// Offending value.
-        value: f64,
-        /// The valid range, in words with its unit.
-        valid: String,
-    },
+    /// A key is non-finite or out of range (the key in full, `controller.*`; the workspace's
+    /// one message: "is not a finite number" or "is out of range", and the valid range).
+    #[error(transparent)]
+    Invalid(ParamError),
     /// The effective mass is not positive/finite.
     #[error("effective leg mass {mass_kg} kg must be finite and > 0")]
     Mass {
@@ -128,12 +122,8 @@ fn check_with(
     range: Range,
     ok: impl Fn(f64) -> bool,
 ) -> Result<f64, ControllerError> {
-    // A NaN here reads "out of range" too: the controller's one message form.
-    params::check_with(key, value, range, ok).map_err(|_| ControllerError::Invalid {
-        key,
-        value,
-        valid: range.describe(),
-    })?;
+    params::check_with(&format!("controller.{key}"), value, range, ok)
+        .map_err(ControllerError::Invalid)?;
     Ok(value)
 }
 

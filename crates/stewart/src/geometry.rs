@@ -86,15 +86,14 @@ pub enum GeometryError {
         distance_m: f64,
     },
     /// `stroke_min_length_m >= stroke_max_length_m`.
-    #[error(
-        "`legs.stroke_min_length_m` = {min_m} is out of range; valid: a number in (0, {max_m}) m \
-         (below `legs.stroke_max_length_m` = {max_m})"
-    )]
+    #[error("`legs.stroke_min_length_m` = {min_m} is out of range; valid: {valid}")]
     StrokeOrder {
         /// Minimum length, m.
         min_m: f64,
         /// Maximum length, m.
         max_m: f64,
+        /// The valid range ([`Range::describe`]: below the maximum).
+        valid: String,
     },
     /// Neither or both of the parametric and explicit anchor descriptions given.
     #[error("`{key}`: {problem}")]
@@ -451,7 +450,13 @@ fn leg_limits(l: &LegLimitsConfig) -> Result<LegLimits, GeometryError> {
     let min_m = positive("legs.stroke_min_length_m", l.stroke_min_length_m, "m")?;
     let max_m = positive("legs.stroke_max_length_m", l.stroke_max_length_m, "m")?;
     if min_m >= max_m {
-        return Err(GeometryError::StrokeOrder { min_m, max_m });
+        return Err(GeometryError::StrokeOrder {
+            min_m,
+            max_m,
+            valid: Range::open(0.0, max_m, "m")
+                .note("below `legs.stroke_max_length_m`")
+                .describe(),
+        });
     }
     Ok(LegLimits {
         stroke_min_length_m: min_m,

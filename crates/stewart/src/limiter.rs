@@ -46,7 +46,7 @@ use crate::kinematics::{
     condition_number, InverseKinematicsError, Pose, LEGS, MAX_CONDITION_NUMBER,
 };
 use nalgebra::{Matrix6, Vector6};
-use vpp_model::params::{self, Range};
+use vpp_model::params::{self, ParamError, Range};
 
 /// The leg speed and acceleration bounds the limiter enforces (and the leg loops' speed
 /// clamp), at most the platform's capability (`legs.max_speed_mps`, `legs.max_accel_mps2`):
@@ -137,16 +137,10 @@ impl LimiterOutput {
 /// Limiter construction/reset error. Names the config key where there is one.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LimiterError {
-    /// A config value is out of range.
-    #[error("`{key}` = {value} is out of range; valid: {valid}")]
-    InvalidConfig {
-        /// Full config key, e.g. `limiter.margin_m`.
-        key: &'static str,
-        /// Offending value.
-        value: f64,
-        /// The valid range, in words with its unit.
-        valid: String,
-    },
+    /// A config value is not finite or out of range (the full key, e.g. `limiter.margin_m`,
+    /// the value and the valid range, in the workspace's one message form).
+    #[error(transparent)]
+    InvalidConfig(ParamError),
     /// The initial/reset pose has no inverse kinematics (not finite, or a leg of zero length).
     #[error("initial pose is infeasible: {0}")]
     InitialPoseKinematics(#[from] InverseKinematicsError),
@@ -246,15 +240,10 @@ impl Settings {
         config: &LimiterConfig,
         sample_time_s: f64,
     ) -> Result<Self, LimiterError> {
-        // A NaN here reads "out of range" too: the limiter's one message form.
         let check = |key: &'static str, value: f64, range: Range| {
             params::check(key, value, range)
                 .map(|()| value)
-                .map_err(|_| LimiterError::InvalidConfig {
-                    key,
-                    value,
-                    valid: range.describe(),
-                })
+                .map_err(LimiterError::InvalidConfig)
         };
         let (dt, wt, wr) = (
             sample_time_s,
@@ -273,11 +262,11 @@ impl Settings {
             .note("1e-3 x `legs.max_speed_mps` x `controller.sample_time_s`");
         let margin_m = check("limiter.margin_m", config.margin_m, margin_range)?;
         if config.max_iterations == 0 {
-            return Err(LimiterError::InvalidConfig {
-                key: "limiter.max_iterations",
+            return Err(LimiterError::InvalidConfig(ParamError::OutOfRange {
+                key: "limiter.max_iterations".into(),
                 value: 0.0,
                 valid: "an integer >= 1".to_string(),
-            });
+            }));
         }
         let tl = check(
             "limiter.time_limit_s",

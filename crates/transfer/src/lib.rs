@@ -39,6 +39,7 @@ pub mod delay;
 pub mod frames;
 pub mod hil;
 pub mod model_port;
+pub mod motion;
 pub mod path;
 pub mod phase;
 pub mod platform_loop;
@@ -56,10 +57,9 @@ pub use config::{
 pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 pub use frames::{interface_wrench, FootGeometry, Mounting, SagittalPose};
-pub use hil::{
-    park, start_reachable, HilError, HilLoop, HilOutcome, HilTick, LimiterCounts, RestToRest,
-};
+pub use hil::{start_reachable, HilError, HilLoop, HilOutcome, HilSetup, HilTick, LimiterCounts};
 pub use model_port::{ModelFault, NumericalModel};
+pub use motion::{park, RestToRest};
 pub use path::{touchdown_allowed, FootPath, PathInput};
 pub use phase::{PhaseLimitsConfig, PhaseSchedule};
 pub use platform_loop::{measured_legs, PartTimes, PlatformLoop};

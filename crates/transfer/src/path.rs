@@ -10,7 +10,7 @@ use vpp_model::{InterfaceCommand, LegPhase, ModelConfig};
 
 use crate::config::{Rollover, SwingPlan, TouchdownAnchor, TransferConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
-use crate::hil::RestToRest;
+use crate::motion::{min_jerk, RestToRest};
 
 /// The swing shaping's memory: where and when the foot left the ground, and the planned
 /// blend (`transfer.swing.plan = "platform_limits"`; `None`: minimum jerk over
@@ -54,11 +54,6 @@ pub struct FootPath {
     anchor_offset_m: [f64; 2],
     /// The bench tick of the model's last prosthetic touch-down.
     touch_down_tick: Option<u64>,
-}
-
-fn min_jerk(tau: f64) -> f64 {
-    let t = tau.clamp(0.0, 1.0);
-    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
 }
 
 impl FootPath {
@@ -269,17 +264,4 @@ pub fn touchdown_allowed(cmd: &InterfaceCommand, left: LegPhase) -> bool {
             LegPhase::Swing => true,
             LegPhase::Stance { foot_point_x_m } => foot_point_x_m < hip_x,
         }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::min_jerk;
-
-    #[test]
-    fn min_jerk_profile() {
-        assert_eq!(min_jerk(0.0), 0.0);
-        assert_eq!(min_jerk(1.0), 1.0);
-        assert!((min_jerk(0.5) - 0.5).abs() < 1e-15);
-        assert_eq!(min_jerk(2.0), 1.0);
-    }
 }

@@ -29,11 +29,11 @@
 mod forces;
 mod interface;
 mod kinematics;
-mod params;
 mod phases;
 mod sample;
 mod stabiliser;
 mod state;
+mod step_params;
 mod vec2;
 
 pub use forces::cop_shift_x_m;
@@ -43,9 +43,9 @@ pub use sample::{Energy, LegSample, Sample};
 
 use crate::params::ModelConfig;
 use kinematics::Kinematics;
-use params::Params;
 use stabiliser::{MidstanceMemory, SwingAngle};
 use state::State;
+use step_params::StepParams;
 
 /// Which model runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -143,7 +143,7 @@ pub enum StepError {
 pub struct Model {
     kind: ModelKind,
     /// Parameters.
-    p: Params,
+    p: StepParams,
     /// State.
     s: State,
     tick: u64,
@@ -168,7 +168,7 @@ impl Model {
     /// CoM, right leg in swing). Validates the config first.
     pub fn new(config: &ModelConfig, kind: ModelKind) -> Result<Model, crate::ParamError> {
         config.validate()?;
-        let p = Params::from_config(config, kind);
+        let p = StepParams::from_config(config, kind);
         let i = &config.initial;
         let s = State {
             x: i.x_m,

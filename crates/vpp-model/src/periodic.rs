@@ -3,13 +3,15 @@
 
 mod find;
 mod parameters;
+mod problem;
+mod settings;
 mod stride;
 
-pub use find::{
-    find, stability, FindError, FinderSettings, FixedPoint, FreeParameter, MovedParameter,
-    Progress, Stabilised,
-};
+pub use find::{find, stability};
 pub use parameters::{canonical_key, get as parameter, parameter_keys, STABILISER_GAIN_KEY};
+pub use settings::{
+    FindError, FinderSettings, FixedPoint, FreeParameter, MovedParameter, Progress, Stabilised,
+};
 pub use stride::{
     section_scale, start_of, state_at_tick, stride, with_start, SectionDetector, SectionState,
     Stride, StrideError, TickState, SECTION_KEYS, SECTION_NAMES,

@@ -3,7 +3,7 @@
 
 use super::error::{BadInput, CliError};
 use clap::{Args, ValueEnum};
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use hil_run::run_config::{foot_from_arg, RunConfig};
 use std::path::PathBuf;
 
@@ -56,7 +56,7 @@ impl RunSetup {
     pub fn load(&self) -> Result<RunConfig, CliError> {
         let mut config = RunConfig::load(self.config.as_deref())?;
         if let Some(path) = &self.model_config {
-            config.model = HilConfig::load(Some(path))?.model;
+            config.model = SimConfig::load(Some(path))?.model;
         }
         if let Some(f) = &self.foot {
             config.foot = foot_from_arg(f).map_err(BadInput::Foot)?;

@@ -4,7 +4,7 @@ use super::error::{BadInput, CliError, IoFailure};
 use super::outputs::{print_stdout, write_summary};
 use super::sim::ModelArg;
 use clap::{Args, Subcommand};
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use hil_run::gait::{config_toml, parse_free, report_text, summary};
 use hil_run::output::AtomicFile;
 use std::io::Write;
@@ -57,7 +57,7 @@ pub fn gait(args: GaitArgs) -> Result<(), CliError> {
 }
 
 fn find_command(args: FindArgs) -> Result<(), CliError> {
-    let config = HilConfig::load(args.config.as_deref())?;
+    let config = SimConfig::load(args.config.as_deref())?;
     let origin = args
         .config
         .as_ref()

@@ -10,6 +10,7 @@ use hil_ipc::serve::{self, Ended, RecordArgs};
 use hil_ipc::{IpcOptions, WaitStrategy};
 use hil_run::run_config::RunConfig;
 use std::path::PathBuf;
+use vpp_model::params::{self, Range};
 use vpp_model::sim::StopRule;
 
 /// How a process waits for its next message.
@@ -65,26 +66,24 @@ pub struct CouplingArgs {
 }
 
 fn parse_record_buffer_s(s: &str) -> Result<f64, String> {
-    const VALID: &str = "valid is 0.01 to 600 s of model time";
-    match s.parse::<f64>() {
-        Ok(v) if (0.01..=600.0).contains(&v) => Ok(v),
-        Ok(v) => Err(format!("{v} is out of range; {VALID}")),
-        Err(_) => Err(format!("{s:?} is not a number; {VALID}")),
-    }
+    let range = Range::closed(0.01, 600.0, "s of model time");
+    let v: f64 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number; valid: {}", range.describe()))?;
+    // The workspace's one message: "is not a finite number" or "is out of range".
+    params::check("--record-buffer-s", v, range).map_err(|e| e.to_string())?;
+    Ok(v)
 }
 
 /// Heartbeats come every 20 ms: a timeout below 100 control ticks would take a busy peer for
 /// a lost one.
 fn parse_timeout_ticks(s: &str) -> Result<u64, String> {
-    const VALID: &str = "valid is 100 to 600000 control ticks";
+    let range = Range::closed(100.0, 600_000.0, "control ticks").note("a whole number");
     let v: u64 = s
         .parse()
-        .map_err(|_| format!("{s:?} is not a whole number; {VALID}"))?;
-    if (100..=600_000).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("{v} is out of range; {VALID}"))
-    }
+        .map_err(|_| format!("{s:?} is not a whole number; valid: {}", range.describe()))?;
+    params::check("--peer-timeout-ticks", v as f64, range).map_err(|e| e.to_string())?;
+    Ok(v)
 }
 
 impl CouplingArgs {

@@ -5,7 +5,7 @@ use super::error::CliError;
 use super::outputs::{finish_recorder, print_stdout, start_recorder};
 use clap::{Args, ValueEnum};
 use hil_record::for_sim;
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use hil_run::sim::simulate_with;
 use std::path::PathBuf;
 use vpp_model::sim::StopRule;
@@ -50,7 +50,7 @@ pub struct SimArgs {
 
 /// Simulates, writes the outputs, prints the summary.
 pub fn sim(args: SimArgs) -> Result<(), CliError> {
-    let config = HilConfig::load(args.config.as_deref())?;
+    let config = SimConfig::load(args.config.as_deref())?;
     let kind = args.model.into();
     let stop = match (args.strides, args.steps) {
         (_, Some(n)) => StopRule::Steps(n),

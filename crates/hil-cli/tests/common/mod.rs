@@ -1,6 +1,6 @@
 //! Helpers shared by the integration tests.
 
-use hil_run::config::HilConfig;
+use hil_run::config::SimConfig;
 use hil_run::sim::{simulate_with, SimReport};
 use vpp_model::periodic::{start_of, SectionDetector};
 use vpp_model::sim::StopRule;
@@ -10,7 +10,7 @@ use vpp_model::ModelKind;
 /// config's start state; the report and how far the last stride's left-midstance section
 /// state lies from the start's (largest component). Asserts that it did not fall and that
 /// every stride crossed the section.
-pub fn walk_from_the_section(config: &HilConfig, strides: u32) -> (SimReport, f64) {
+pub fn walk_from_the_section(config: &SimConfig, strides: u32) -> (SimReport, f64) {
     let fixed = start_of(&config.model);
     let mut detector = SectionDetector::default();
     let mut states = Vec::new();

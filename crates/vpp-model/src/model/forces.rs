@@ -8,9 +8,9 @@
 //! Eq. (14), Eq. (15) for the amputee, and the sample of the state is filled on the way.
 
 use super::kinematics::{ground_angle_rad, Kinematics};
-use super::params::Params;
 use super::stabiliser::SwingAngle;
 use super::state::Accelerations;
+use super::step_params::StepParams;
 use super::vec2::{cross, dot, norm, perp, scale, sub};
 use super::{
     Energy, InterfaceCommand, InterfaceWrench, Leg, LegPhase, LegSample, Model, ModelKind, Sample,
@@ -83,7 +83,7 @@ struct LegForces {
     sample: LegSample,
 }
 
-impl Params {
+impl StepParams {
     /// CoP of a stance leg (Eq. (9), or the foot point when the shift is off).
     pub(super) fn cop(&self, fp: f64, alpha: f64) -> f64 {
         if self.cop_on {

@@ -2,9 +2,9 @@
 //! and the interface command, where the transfer system has to put the prosthetic foot. All of
 //! it depends on the state alone, so a step computes it once, for the new state.
 
-use super::params::Params;
 use super::stabiliser::SwingAngle;
 use super::state::State;
+use super::step_params::StepParams;
 use super::vec2::{dot, norm, perp, scale, sub};
 use super::{InterfaceCommand, Leg, LegPhase, Model};
 
@@ -19,7 +19,7 @@ pub(super) struct Kinematics {
 impl Kinematics {
     /// Appendix A: `x_h = x - r_h sin(phi)`, `y_h = y - r_h cos(phi)`; the VPP likewise above
     /// the CoM at r_VPP; the hip velocity is the time derivative of the hip position.
-    pub(super) fn of(p: &Params, s: &State) -> Kinematics {
+    pub(super) fn of(p: &StepParams, s: &State) -> Kinematics {
         let (sp, cp) = s.phi.sin_cos();
         Kinematics {
             hip: [s.x - p.r_h * sp, s.y - p.r_h * cp],

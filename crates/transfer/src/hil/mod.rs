@@ -14,9 +14,9 @@
 //! pose, rests, and the sensor is tared ([`HilLoop::start`]). After the run, or after a
 //! safety stop, the platform lifts the foot and parks at its neutral pose ([`HilLoop::run`]).
 
-use stewart::{ActiveLimit, LimiterStatus, PlatformController, PlatformError, PlatformTick, Pose};
 use stewart::{FkSettings, StewartConfig, LEGS};
-use vpp_model::sim::{RunOutcome, RunTracker, StopRule};
+use stewart::{PlatformController, PlatformError, PlatformTick, Pose};
+use vpp_model::sim::{RunTracker, StopRule};
 use vpp_model::{GaitEvent, Leg, Model, ModelConfig, ModelKind, ParamError, Sample};
 
 use crate::adapt::{Adapted, ForceAdaptation};
@@ -28,8 +28,15 @@ use crate::frames::{FootGeometry, Mounting, SagittalPose};
 use crate::model_port::{ModelFault, NumericalModel};
 use crate::path::{FootPath, PathInput};
 use crate::phase::PhaseSchedule;
-use crate::platform_loop::{PartTimes, PlatformLoop};
-use crate::supervisor::{StopReason, Supervisor, SupervisorState};
+use crate::platform_loop::PlatformLoop;
+use crate::supervisor::{StopReason, Supervisor};
+
+mod outcome;
+
+use crate::motion::min_jerk;
+use crate::motion::park;
+pub(crate) use outcome::RunStats;
+pub use outcome::{HilOutcome, HilTick, LimiterCounts};
 
 /// Why a HiL loop could not be built or started.
 #[derive(Debug, thiserror::Error)]
@@ -76,206 +83,6 @@ pub enum HilError {
     },
 }
 
-/// Per-stride count of what the workspace limiter did (the "does the motion fit the platform"
-/// report).
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct LimiterCounts {
-    /// Control ticks counted.
-    pub control_ticks: u64,
-    /// Ticks the desired pose passed unchanged.
-    pub unchanged: u64,
-    /// Ticks the desired pose was projected onto the feasible set.
-    pub limited: u64,
-    /// Ticks the limiter held.
-    pub held: u64,
-    /// Leg-ticks with a stroke limit active.
-    pub stroke_leg_ticks: u64,
-    /// Leg-ticks with a speed limit active.
-    pub speed_leg_ticks: u64,
-    /// Leg-ticks with an acceleration limit active.
-    pub accel_leg_ticks: u64,
-    /// Leg-ticks braking toward the target.
-    pub target_leg_ticks: u64,
-    /// Largest distance between the desired and the commanded (limited) pose, m.
-    pub max_pose_deviation_m: f64,
-    /// Largest rotation between the desired and the commanded pose, rad.
-    pub max_rotation_deviation_rad: f64,
-}
-
-impl LimiterCounts {
-    fn add(&mut self, desired: &Pose, tick: &PlatformTick) {
-        self.control_ticks += 1;
-        match tick.limited.status {
-            LimiterStatus::Unchanged => self.unchanged += 1,
-            LimiterStatus::Limited { .. } => self.limited += 1,
-            LimiterStatus::Held(_) => self.held += 1,
-        }
-        for a in tick.limited.active {
-            match a {
-                ActiveLimit::None => {}
-                ActiveLimit::StrokeMin | ActiveLimit::StrokeMax => self.stroke_leg_ticks += 1,
-                ActiveLimit::SpeedMin | ActiveLimit::SpeedMax => self.speed_leg_ticks += 1,
-                ActiveLimit::AccelMin | ActiveLimit::AccelMax => self.accel_leg_ticks += 1,
-                ActiveLimit::TargetMin | ActiveLimit::TargetMax => self.target_leg_ticks += 1,
-            }
-        }
-        let (dp, dr) = desired.distance_to(&tick.limited.pose);
-        self.max_pose_deviation_m = self.max_pose_deviation_m.max(dp);
-        self.max_rotation_deviation_rad = self.max_rotation_deviation_rad.max(dr);
-    }
-}
-
-/// The running counts of a HiL run.
-#[derive(Debug, Default)]
-struct RunStats {
-    limiter: LimiterCounts,
-    stride: LimiterCounts,
-    per_stride: Vec<LimiterCounts>,
-    max_tracking_error_m: f64,
-    max_force_n: f64,
-}
-
-impl RunStats {
-    fn add_control(&mut self, desired: &Pose, tick: &PlatformTick, error_m: &[f64; LEGS]) {
-        self.limiter.add(desired, tick);
-        self.stride.add(desired, tick);
-        self.max_tracking_error_m = error_m
-            .iter()
-            .fold(self.max_tracking_error_m, |m, e| m.max(e.abs()));
-    }
-
-    fn end_stride(&mut self) {
-        self.per_stride.push(std::mem::take(&mut self.stride));
-    }
-}
-
-/// What one model tick of a HiL run saw and did, handed to the run's sink.
-#[derive(Debug, Clone, Copy)]
-pub struct HilTick<'a> {
-    /// The model's sample (state at the tick, the interface wrench it took).
-    pub sample: &'a Sample,
-    /// Gait events at the tick.
-    pub events: &'a [Option<GaitEvent>; 4],
-    /// The bench's sensor frame of the tick.
-    pub frame: &'a SensorFrame,
-    /// Tared, filtered wrench and the interface wrench given to the model.
-    pub adapted: &'a Adapted,
-    /// The foot pose the model commands (after the swing shaping), bench frame.
-    pub foot_command: SagittalPose,
-    /// The foot pose sent to the limiter (after delay compensation), bench frame.
-    pub foot_desired: SagittalPose,
-    /// The foot pose the platform has, from the commanded (limited) plate pose, bench frame.
-    pub foot_limited: SagittalPose,
-    /// The foot pose measured (forward kinematics of the encoders), bench frame.
-    pub foot_actual: SagittalPose,
-    /// What the force correction added to `F_int,par`, N.
-    pub force_correction_n: f64,
-    /// The controller's output, on control ticks.
-    pub control: Option<&'a PlatformTick>,
-    /// The safety supervisor after this tick's checks (state, hold count, tracking errors).
-    pub supervisor: &'a Supervisor,
-}
-
-impl HilTick<'_> {
-    /// The four foot poses of the tick: commanded, desired, limited, actual (bench frame).
-    pub fn foot_poses(&self) -> [SagittalPose; 4] {
-        [
-            self.foot_command,
-            self.foot_desired,
-            self.foot_limited,
-            self.foot_actual,
-        ]
-    }
-}
-
-/// What a HiL run did.
-#[derive(Debug, Clone)]
-pub struct HilOutcome {
-    /// The model's run: events, gait cycles, fall, completion (model ticks).
-    pub model: RunOutcome,
-    /// Where the supervisor ended (safe after a normal end, or with the stop's reason).
-    pub supervisor: SupervisorState,
-    /// The limiter's counts over the whole run.
-    pub limiter: LimiterCounts,
-    /// The limiter's counts per gait cycle (`model.gait_cycles`), and for the part after the
-    /// last complete one.
-    pub limiter_per_stride: Vec<LimiterCounts>,
-    /// Bench ticks spent before the model started (approach, settle, tare).
-    pub start_ticks: u64,
-    /// Bench ticks spent parking after the run.
-    pub park_ticks: u64,
-    /// The tare, `[Fx, Fy, Fz, Tx, Ty, Tz]`, N and N m.
-    pub tare_bias: [f64; 6],
-    /// Largest leg tracking error over the run, m.
-    pub max_tracking_error_m: f64,
-    /// Largest tared interface force magnitude over the run, N.
-    pub max_interface_force_n: f64,
-    /// Wall time per part of the run phase (zero unless the platform loop was profiling).
-    pub part_times: PartTimes,
-    /// The transfer delay measured during the start (with `delay.kind = "estimated"`), s.
-    pub estimated_delay_s: Option<f64>,
-}
-
-/// A time-optimal rest-to-rest move of one leg over `distance_m`: accelerate at `accel_mps2`,
-/// coast at `speed_mps` (if the distance allows reaching it), brake at `accel_mps2`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RestToRest {
-    /// Distance to travel, m (>= 0).
-    pub distance_m: f64,
-    /// Speed limit, m/s (> 0).
-    pub speed_mps: f64,
-    /// Acceleration limit, m/s^2 (> 0).
-    pub accel_mps2: f64,
-}
-
-impl RestToRest {
-    /// Duration of the acceleration (and of the braking) phase, s.
-    fn accel_time_s(&self) -> f64 {
-        (self.speed_mps / self.accel_mps2).min((self.distance_m / self.accel_mps2).sqrt())
-    }
-
-    /// The move's duration, s: `d / v + v / a` when the speed limit is reached
-    /// (`d >= v^2 / a`), else `2 sqrt(d / a)`.
-    pub fn duration_s(&self) -> f64 {
-        let d = self.distance_m.max(0.0);
-        let (v, a) = (self.speed_mps, self.accel_mps2);
-        if d >= v * v / a {
-            d / v + v / a
-        } else {
-            2.0 * (d / a).sqrt()
-        }
-    }
-
-    /// The fraction of the distance covered `t_s` after the start, in [0, 1].
-    pub fn fraction(&self, t_s: f64) -> f64 {
-        let d = self.distance_m;
-        let total = self.duration_s();
-        if d <= 0.0 || total <= 0.0 {
-            return 1.0;
-        }
-        let t = t_s.clamp(0.0, total);
-        let a = self.accel_mps2;
-        let ta = self.accel_time_s();
-        let s = if t < ta {
-            0.5 * a * t * t
-        } else if t <= total - ta {
-            0.5 * a * ta * ta + a * ta * (t - ta)
-        } else {
-            d - 0.5 * a * (total - t) * (total - t)
-        };
-        (s / d).clamp(0.0, 1.0)
-    }
-
-    /// The same move `margin` times slower (speed `/ margin`, acceleration `/ margin^2`).
-    pub fn slowed(self, margin: f64) -> Self {
-        Self {
-            speed_mps: self.speed_mps / margin,
-            accel_mps2: self.accel_mps2 / (margin * margin),
-            ..self
-        }
-    }
-}
-
 /// The model, the transfer system and a bench, coupled. The model is the in-process
 /// [`Model`] unless another [`NumericalModel`] (a proxy of a model process) is given.
 pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
@@ -311,49 +118,44 @@ fn bench_stop(e: &BenchError) -> StopReason {
     }
 }
 
-fn min_jerk(tau: f64) -> f64 {
-    let t = tau.clamp(0.0, 1.0);
-    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+/// What a HiL loop is built from: the configs of the model, the transfer system and the
+/// platform, and how the bench holds the foot.
+#[derive(Debug, Clone, Copy)]
+pub struct HilSetup<'a> {
+    /// The amputee model (Section 3.1): its parameters and start state.
+    pub model: &'a ModelConfig,
+    /// The transfer system: control period, filter, contact, delay, safety, swing.
+    pub transfer: &'a TransferConfig,
+    /// The Stewart platform: geometry, legs, controller, limiter.
+    pub platform: &'a StewartConfig,
+    /// The bench's frames: base in the world, sensor on the plate.
+    pub mounting: Mounting,
+    /// The sole geometry of the foot on the bench.
+    pub foot: FootGeometry,
 }
 
 impl<B: Bench> HilLoop<B> {
-    /// Couples the amputee model of `model_config` with `bench` through the platform of
-    /// `stewart` mounted as `mounting`, with `foot` the sole geometry of the foot on the bench.
-    /// The bench must be at rest at the platform's neutral pose.
-    pub fn new(
-        model_config: &ModelConfig,
-        transfer: &TransferConfig,
-        stewart: &StewartConfig,
-        bench: B,
-        mounting: Mounting,
-        foot: FootGeometry,
-    ) -> Result<Self, HilError> {
-        model_config.validate()?;
-        let model = Model::new(model_config, ModelKind::Amputee)?;
-        HilLoop::with_model(
-            model,
-            model_config,
-            transfer,
-            stewart,
-            bench,
-            mounting,
-            foot,
-        )
+    /// Couples the amputee model of `setup.model` with `bench` through the platform of
+    /// `setup.platform` mounted as `setup.mounting`. The bench must be at rest at the
+    /// platform's neutral pose.
+    pub fn new(setup: &HilSetup, bench: B) -> Result<Self, HilError> {
+        setup.model.validate()?;
+        let model = Model::new(setup.model, ModelKind::Amputee)?;
+        HilLoop::with_model(setup, model, bench)
     }
 }
 
 impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
     /// [`HilLoop::new`] with `model` as the numerical part (at its start state, built from
-    /// `model_config`, e.g. a proxy of a model process).
-    pub fn with_model(
-        model: M,
-        model_config: &ModelConfig,
-        transfer: &TransferConfig,
-        stewart: &StewartConfig,
-        bench: B,
-        mounting: Mounting,
-        foot: FootGeometry,
-    ) -> Result<Self, HilError> {
+    /// `setup.model`, e.g. a proxy of a model process).
+    pub fn with_model(setup: &HilSetup, model: M, bench: B) -> Result<Self, HilError> {
+        let HilSetup {
+            model: model_config,
+            transfer,
+            platform: stewart,
+            mounting,
+            foot,
+        } = *setup;
         model_config.validate()?;
         transfer.validate_with(&stewart.legs, model_config.leg.min_swing_time_s)?;
         let geometry = stewart::Geometry::new(&stewart.geometry, &stewart.legs)
@@ -820,99 +622,5 @@ pub fn start_reachable(geometry: &stewart::Geometry, pose: &Pose) -> Result<(), 
             max_m,
         }),
         None => Ok(()),
-    }
-}
-
-/// Drives the platform to `park_pose` (through the limiter, so within its limits) until every
-/// leg is within `safety.park_tolerance_m` of its park length, slower than 1 mm/s, and the foot
-/// `unloaded`; or until `safety.park_timeout_s`. The bench tick it parked at, `None` if it did
-/// not (timeout or a bench fault). The HiL loop parks with it after every run; a bench process
-/// whose transfer process died parks with it on its own.
-pub fn park<B: Bench>(
-    platform: &mut PlatformLoop<B>,
-    park_pose: &Pose,
-    safety: &crate::supervisor::SafetyConfig,
-    mut unloaded: impl FnMut(&SensorFrame) -> bool,
-) -> Option<u64> {
-    let dt = platform.bench().base_tick_s();
-    let park_lengths = platform.controller().geometry().leg_lengths_m(park_pose);
-    let timeout = (safety.park_timeout_s / dt).round() as u64;
-    for _ in 0..timeout {
-        if platform.step(|| *park_pose).is_err() {
-            return None;
-        }
-        let frame = platform.frame();
-        let free = unloaded(&frame);
-        let at_rest = (0..LEGS).all(|i| {
-            (frame.leg_length_m[i] - park_lengths[i]).abs() <= safety.park_tolerance_m
-                && frame.leg_speed_mps[i].abs() <= 1e-3
-        });
-        if at_rest && free {
-            return Some(platform.tick());
-        }
-    }
-    None
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{min_jerk, RestToRest};
-
-    #[test]
-    fn rest_to_rest_moves() {
-        // Speed limit reached: d = 0.18 m at 0.5 m/s, 10 m/s^2: 0.05 s up, 0.31 s coasting,
-        // 0.05 s down.
-        let m = RestToRest {
-            distance_m: 0.18,
-            speed_mps: 0.5,
-            accel_mps2: 10.0,
-        };
-        assert!((m.duration_s() - 0.41).abs() < 1e-12);
-        assert_eq!(m.fraction(0.0), 0.0);
-        assert!((m.fraction(0.05) - 0.0125 / 0.18).abs() < 1e-12);
-        assert!((m.fraction(0.205) - 0.5).abs() < 1e-12);
-        assert!((m.fraction(0.41) - 1.0).abs() < 1e-12);
-        assert_eq!(m.fraction(1.0), 1.0);
-        // Not reached: 2 sqrt(d / a), the speed peaks at sqrt(d a) < v.
-        let m = RestToRest {
-            distance_m: 0.01,
-            speed_mps: 0.5,
-            accel_mps2: 10.0,
-        };
-        assert!((m.duration_s() - 2.0 * 0.001_f64.sqrt()).abs() < 1e-12);
-        assert!((m.fraction(0.001_f64.sqrt()) - 0.5).abs() < 1e-12);
-        // Slowed by 2: twice the time, the same path.
-        let s = m.slowed(2.0);
-        assert!((s.duration_s() - 2.0 * m.duration_s()).abs() < 1e-12);
-        assert!((s.fraction(0.02) - m.fraction(0.01)).abs() < 1e-12);
-        // The fraction never decreases, and the speed never exceeds the limit.
-        let m = RestToRest {
-            distance_m: 0.18,
-            speed_mps: 0.5,
-            accel_mps2: 10.0,
-        };
-        let dt = 1e-4;
-        let mut last = 0.0;
-        for k in 1..=4200 {
-            let f = m.fraction(k as f64 * dt);
-            assert!(f >= last);
-            assert!((f - last) * 0.18 / dt <= 0.5 + 1e-9);
-            last = f;
-        }
-        // Nothing to move: already there.
-        let z = RestToRest {
-            distance_m: 0.0,
-            ..m
-        };
-        assert_eq!(z.duration_s(), 0.0);
-        assert_eq!(z.fraction(0.0), 1.0);
-    }
-
-    #[test]
-    fn min_jerk_profile() {
-        assert_eq!(min_jerk(0.0), 0.0);
-        assert_eq!(min_jerk(1.0), 1.0);
-        assert!((min_jerk(0.5) - 0.5).abs() < 1e-15);
-        assert_eq!(min_jerk(2.0), 1.0);
     }
 }

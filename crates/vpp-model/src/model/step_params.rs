@@ -8,7 +8,7 @@ use crate::params::{ModelConfig, StabiliserConfig};
 
 /// Parameters in the form the step uses, SI units, named after the paper's symbols.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Params {
+pub(super) struct StepParams {
     /// m_VPP, kg.
     pub(super) m: f64,
     /// J_VPP, kg m^2.
@@ -57,9 +57,9 @@ pub(super) struct Params {
     pub(super) max_pitch: f64,
 }
 
-impl Params {
-    pub(super) fn from_config(c: &ModelConfig, kind: ModelKind) -> Params {
-        Params {
+impl StepParams {
+    pub(super) fn from_config(c: &ModelConfig, kind: ModelKind) -> StepParams {
+        StepParams {
             m: c.body.mass_kg,
             j: c.body.inertia_kg_m2,
             r_vpp: c.body.vpp_distance_m,
