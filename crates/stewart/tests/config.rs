@@ -374,7 +374,12 @@ fn refusal(section: &str, key: &str, value: toml::Value) -> String {
 fn out_of_range_errors_give_key_value_and_valid_range() {
     for &(section, key, value, valid) in OUT_OF_RANGE {
         let msg = refusal(section, key, value.into());
-        let want = format!("`{section}.{key}` = {value} is out of range; valid: {valid}");
+        // A NaN reads as everywhere in the workspace (issue 18): "is not a finite number".
+        let what = match value.is_finite() {
+            true => "is out of range",
+            false => "is not a finite number",
+        };
+        let want = format!("`{section}.{key}` = {value} {what}; valid: {valid}");
         assert!(msg.contains(&want), "`{msg}` is not `{want}`");
     }
     let msg = refusal("limiter", "max_iterations", 0.into());
