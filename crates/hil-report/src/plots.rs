@@ -7,7 +7,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-use crate::report::{Loaded, ReportError};
+use crate::report::{DrawError, Loaded, ReportError};
 
 /// DejaVu Sans (Bitstream Vera licence, `assets/DejaVuSans-LICENSE.txt`), so figures have
 /// text on a machine without fonts.
@@ -63,18 +63,6 @@ fn range(
     }
     let pad = ((hi - lo) * 0.05).max(1e-6);
     (lo - pad, hi + pad)
-}
-
-/// Why a figure could not be drawn: the drawing backend's error (the PNG encoder, the SVG
-/// writer, the font), whichever backend it was.
-#[derive(Debug, thiserror::Error)]
-#[error(transparent)]
-pub struct DrawError(Box<dyn std::error::Error + Send + Sync>);
-
-impl DrawError {
-    fn of<E: std::error::Error + Send + Sync + 'static>(e: E) -> Self {
-        DrawError(Box::new(e))
-    }
 }
 
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), DrawError>

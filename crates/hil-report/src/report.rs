@@ -42,8 +42,20 @@ pub enum ReportError {
         /// The file.
         path: PathBuf,
         /// The drawing error.
-        source: crate::plots::DrawError,
+        source: DrawError,
     },
+}
+
+/// Why a figure could not be drawn: the drawing backend's error (the PNG encoder, the SVG
+/// writer, the font), whichever backend it was.
+#[derive(Debug, thiserror::Error)]
+#[error(transparent)]
+pub struct DrawError(Box<dyn std::error::Error + Send + Sync>);
+
+impl DrawError {
+    pub(crate) fn of<E: std::error::Error + Send + Sync + 'static>(e: E) -> Self {
+        DrawError(Box::new(e))
+    }
 }
 
 /// A recording decoded: the model's samples and events, its config, its metrics.
