@@ -57,6 +57,9 @@ enum Command {
     BenchDriver(cli::process::BenchDriverArgs),
     /// A process of a multi-process run: the recorder (MCAP, CSV).
     Record(cli::process::RecordProcessArgs),
+    /// Is this machine fit for `--clock realtime`? Kernel, cores, real-time rights, quota, the
+    /// idle floor at the 0.2 ms slot (and cyclictest's), a verdict per tick.
+    Doctor(cli::doctor::DoctorArgs),
     /// The echo peer of `bench ipc` (started by it).
     #[command(hide = true)]
     BenchEcho(cli::process::EchoArgs),
@@ -91,5 +94,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Gait(args) => cli::gait::gait(args),
         Command::Compare(args) => cli::compare::compare_command(args),
         Command::Platform(args) => cli::platform::platform(args),
+        Command::Doctor(args) => cli::doctor::doctor(args),
     }
 }

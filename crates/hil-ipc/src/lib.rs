@@ -31,6 +31,7 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod doctor;
 pub mod latency;
 pub mod launch;
 pub mod perf;

@@ -5,6 +5,7 @@
 pub mod args;
 pub mod bench;
 pub mod compare;
+pub mod doctor;
 pub mod error;
 pub mod gait;
 pub mod outputs;
