@@ -1,5 +1,6 @@
 //! `hil-cli bench`: the HiL stride's wall time against the simulated time, and the share of each
-//! part per tick (model, controller with the QP limiter, bench), measured in one run.
+//! part per tick (model, controller with the QP limiter, bench, the rest), with each fidelity
+//! of the bench side by side in one run.
 
 use serde::Serialize;
 use transfer::PartTimes;
@@ -7,10 +8,13 @@ use vpp_model::sim::StopRule;
 
 use hil_run::run::{run_hil_profiled, RunError};
 use hil_run::run_config::RunConfig;
+use virtual_bench::config::Fidelity;
 
 /// What one benchmark run measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
+    /// The bench's fidelity (`physics.fidelity`).
+    pub fidelity: Fidelity,
     /// The foot.
     pub foot: String,
     /// Base ticks of the run phase.
@@ -21,51 +25,129 @@ pub struct BenchReport {
     pub times: PartTimes,
     /// Simulated time over the loop's wall time (> 1: faster than real time).
     pub real_time_factor: f64,
+    /// The loop's own cost over the bench's physics: (control + rest) / bench.
+    pub control_and_rest_over_bench: f64,
 }
 
-/// Runs `strides` HiL strides of `config` with the loop profiled.
-pub fn bench(config: &RunConfig, strides: u32) -> Result<BenchReport, RunError> {
-    let (report, times) = run_hil_profiled(config, StopRule::Strides(strides), true, |_| {})?;
+/// The stride with each fidelity of the bench, side by side in one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct StrideBench {
+    /// The config's own fidelity (what `hil-cli run` uses).
+    pub configured: Fidelity,
+    /// Runs of each fidelity, alternating; the fastest of each is kept.
+    pub repeats: u32,
+    /// Full, then lean.
+    pub runs: Vec<BenchReport>,
+}
+
+fn rest_s(t: &PartTimes) -> f64 {
+    t.total_s - t.model_s - t.control_s - t.bench_s
+}
+
+/// Runs `strides` HiL strides of `config` with the loop profiled, with the bench's fidelity
+/// set to `fidelity`.
+pub fn bench_fidelity(
+    config: &RunConfig,
+    strides: u32,
+    fidelity: Fidelity,
+) -> Result<BenchReport, RunError> {
+    let mut config = config.clone();
+    config.bench.physics.fidelity = fidelity;
+    let (report, times) = run_hil_profiled(&config, StopRule::Strides(strides), true, |_| {})?;
     let ticks = report.sim.outcome.ticks;
     let simulated_s = ticks as f64 * report.sim.outcome.time_step_s;
     Ok(BenchReport {
+        fidelity,
         foot: report.foot,
         ticks,
         simulated_s,
         real_time_factor: simulated_s / times.total_s,
+        control_and_rest_over_bench: (times.control_s + rest_s(&times)) / times.bench_s,
         times,
     })
 }
 
-impl BenchReport {
+/// Runs `strides` strides of `config` with each fidelity, alternating, `repeats` times; keeps
+/// the fastest run of each.
+pub fn bench(config: &RunConfig, strides: u32, repeats: u32) -> Result<StrideBench, RunError> {
+    let fidelities = [Fidelity::Full, Fidelity::Lean];
+    let mut best: Vec<Option<BenchReport>> = vec![None, None];
+    for _ in 0..repeats.max(1) {
+        for (b, f) in best.iter_mut().zip(fidelities) {
+            let r = bench_fidelity(config, strides, f)?;
+            if b.as_ref().is_none_or(|b| r.times.total_s < b.times.total_s) {
+                *b = Some(r);
+            }
+        }
+    }
+    Ok(StrideBench {
+        configured: config.bench.physics.fidelity,
+        repeats: repeats.max(1),
+        runs: best.into_iter().flatten().collect(),
+    })
+}
+
+fn fidelity_name(f: Fidelity) -> &'static str {
+    match f {
+        Fidelity::Full => "full",
+        Fidelity::Lean => "lean",
+    }
+}
+
+impl StrideBench {
     /// The table printed by `hil-cli bench`.
     pub fn table(&self) -> String {
-        let t = &self.times;
-        let per_tick = |s: f64| 1e6 * s / self.ticks as f64;
-        let share = |s: f64| 100.0 * s / t.total_s;
-        let rest = t.total_s - t.model_s - t.control_s - t.bench_s;
+        let Some(first) = self.runs.first() else {
+            return String::new();
+        };
         let mut out = format!(
-            "HiL stride, foot {}: {:.3} s simulated ({} ticks) in {:.3} s wall: {:.2}x real time\n",
-            self.foot, self.simulated_s, self.ticks, t.total_s, self.real_time_factor
+            "HiL stride, foot {}: {:.3} s simulated ({} ticks); per tick, us, fastest of {} runs \
+             each (the config's fidelity: {})\n",
+            first.foot,
+            first.simulated_s,
+            first.ticks,
+            self.repeats,
+            fidelity_name(self.configured)
         );
-        out.push_str(&format!(
-            "{:<38} {:>10} {:>8}\n",
-            "part", "us/tick", "share"
-        ));
-        for (name, s) in [
-            ("model (vpp-model step)", t.model_s),
-            ("control (QP limiter, IK, leg loops)", t.control_s),
-            ("bench (rapier tick)", t.bench_s),
-            ("rest (frames, adaptation, supervisor)", rest),
-            ("total", t.total_s),
-        ] {
-            out.push_str(&format!(
-                "{:<38} {:>10.2} {:>7.1}%\n",
-                name,
-                per_tick(s),
-                share(s)
-            ));
+        let cell = |r: &BenchReport, s: f64| {
+            format!(
+                "{:>9.2} {:>5.1}%",
+                1e6 * s / r.ticks as f64,
+                100.0 * s / r.times.total_s
+            )
+        };
+        out.push_str(&format!("{:<38}", "part"));
+        for r in &self.runs {
+            out.push_str(&format!(" {:>16}", fidelity_name(r.fidelity)));
         }
+        out.push('\n');
+        type Part = fn(&PartTimes) -> f64;
+        let parts: [(&str, Part); 5] = [
+            ("model (vpp-model step)", |t| t.model_s),
+            ("control (QP limiter, IK, leg loops)", |t| t.control_s),
+            ("bench (rapier tick)", |t| t.bench_s),
+            ("rest (frames, adaptation, supervisor)", rest_s),
+            ("total", |t| t.total_s),
+        ];
+        for (name, part) in parts {
+            out.push_str(&format!("{name:<38}"));
+            for r in &self.runs {
+                out.push_str(&format!(" {}", cell(r, part(&r.times))));
+            }
+            out.push('\n');
+        }
+        out.push_str(&format!("{:<38}", "real-time factor (goal >= 10)"));
+        for r in &self.runs {
+            out.push_str(&format!(" {:>15.2}x", r.real_time_factor));
+        }
+        out.push_str(&format!(
+            "\n{:<38}",
+            "(control + rest) / bench (goal <= 0.5)"
+        ));
+        for r in &self.runs {
+            out.push_str(&format!(" {:>16.2}", r.control_and_rest_over_bench));
+        }
+        out.push('\n');
         out
     }
 }

@@ -36,6 +36,7 @@ pub mod latency;
 pub mod launch;
 pub mod perf;
 pub mod proxy;
+pub mod pubsub_reference;
 pub mod realtime;
 pub mod recover;
 pub mod serve;

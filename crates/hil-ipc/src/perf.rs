@@ -305,6 +305,14 @@ pub struct IpcBench {
     pub payload_bytes: usize,
     /// One-way hop over iceoryx2, per wait strategy.
     pub iceoryx2: Vec<(&'static str, Latency)>,
+    /// iceoryx2's own publish-subscribe benchmark, the same payload ([`crate::pubsub_reference`]).
+    pub iceoryx2_own: crate::pubsub_reference::ReferenceHop,
+    /// The same with each receiver reading the payload, as our hop's receivers do.
+    pub iceoryx2_own_read: crate::pubsub_reference::ReferenceHop,
+    /// Our spin hop over iceoryx2's own, at p50 and p99 (the goal is at most 1.2 at p50).
+    pub ours_over_own: (f64, f64),
+    /// Our spin hop over iceoryx2's own with the payload read, at p50 and p99.
+    pub ours_over_own_read: (f64, f64),
     /// One-way hop over UDP loopback, both sides blocking in `recv`.
     pub udp: Latency,
     /// One-way hop over UDP loopback, both sides polling the socket.
@@ -471,6 +479,10 @@ pub fn bench_ipc(
     for w in waits {
         iceoryx2.push((w.name(), hop_iceoryx(exe, w, round_trips)?));
     }
+    let bytes = std::mem::size_of::<BenchReply>();
+    let iceoryx2_own = crate::pubsub_reference::hop(round_trips, bytes, false)?;
+    let iceoryx2_own_read = crate::pubsub_reference::hop(round_trips, bytes, true)?;
+    let spin = iceoryx2[0].1;
     let udp = hop_udp(exe, round_trips, false)?;
     let udp_spin = hop_udp(exe, round_trips, true)?;
     let in_process = hop_in_process(round_trips);
@@ -490,6 +502,16 @@ pub fn bench_ipc(
         round_trips,
         payload_bytes: std::mem::size_of::<BenchReply>(),
         iceoryx2,
+        ours_over_own: (
+            spin.p50_us / iceoryx2_own.latency.p50_us,
+            spin.p99_us / iceoryx2_own.latency.p99_us,
+        ),
+        ours_over_own_read: (
+            spin.p50_us / iceoryx2_own_read.latency.p50_us,
+            spin.p99_us / iceoryx2_own_read.latency.p99_us,
+        ),
+        iceoryx2_own,
+        iceoryx2_own_read,
         udp,
         udp_spin,
         in_process,
@@ -575,6 +597,11 @@ impl IpcBench {
         for (w, l) in &self.iceoryx2 {
             s.push_str(&row(&format!("iceoryx2 ({w})"), l));
         }
+        s.push_str(&row("iceoryx2's own benchmark", &self.iceoryx2_own.latency));
+        s.push_str(&row(
+            "iceoryx2's own, payload read",
+            &self.iceoryx2_own_read.latency,
+        ));
         s.push_str(&row("UDP loopback (blocking)", &self.udp));
         s.push_str(&row("UDP loopback (polling)", &self.udp_spin));
         s.push_str(&row("in-process call", &self.in_process));
@@ -586,6 +613,16 @@ impl IpcBench {
             self.udp_polling_over_iceoryx2_p50,
             self.udp.p50_us / self.cache_line.p50_us,
             self.udp_spin.p50_us / self.cache_line.p50_us
+        ));
+        s.push_str(&format!(
+            "our hop (spin) / iceoryx2's own (its publish-subscribe benchmark: 2 threads, loaned \
+             samples, buffer 1; mean {:.2} us), goal <= 1.2 at p50: {:.2}x at p50, {:.2}x at p99; \
+             over it with the payload read: {:.2}x, {:.2}x\n",
+            self.iceoryx2_own.mean_us,
+            self.ours_over_own.0,
+            self.ours_over_own.1,
+            self.ours_over_own_read.0,
+            self.ours_over_own_read.1
         ));
         s.push_str(&format!(
             "{:<28} {:>12} {:>14} {:>12}\n",

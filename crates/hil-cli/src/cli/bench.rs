@@ -68,7 +68,7 @@ pub fn bench(args: BenchArgs) -> Result<(), CliError> {
         }
         report.table()
     } else {
-        let report = bench_stride(&config, strides)?;
+        let report = bench_stride(&config, strides, 3)?;
         if let Some(path) = &args.summary_json {
             write_summary(path, &report)?;
         }
