@@ -31,6 +31,7 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod doctor;
 pub mod latency;
 pub mod launch;
 mod link;
@@ -38,6 +39,7 @@ pub mod peer;
 pub mod perf;
 mod ports;
 pub mod proxy;
+pub mod pubsub_reference;
 pub mod realtime;
 pub mod recover;
 pub mod serve;
