@@ -49,6 +49,9 @@ enum Command {
     /// The HiL with several feet in parallel: each gait metric's mean and std over the strides
     /// after the first two, differences beyond three std marked.
     Compare(cli::compare::CompareArgs),
+    /// Studies: feet and parameters over many strides and seeds (`study run`, `task`,
+    /// `report`, `status`), on this machine or a Slurm cluster.
+    Study(cli::study::StudyArgs),
     /// A process of a multi-process run: the numerical model.
     Model(cli::process::ModelArgs),
     /// A process of a multi-process run: the transfer system (drives the run).
@@ -91,5 +94,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Gait(args) => cli::gait::gait(args),
         Command::Compare(args) => cli::compare::compare_command(args),
         Command::Platform(args) => cli::platform::platform(args),
+        Command::Study(args) => cli::study::study(args),
     }
 }

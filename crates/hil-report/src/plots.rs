@@ -13,7 +13,7 @@ use crate::report::{Loaded, ReportError};
 /// text on a machine without fonts.
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
-const PALETTE: [RGBColor; 6] = [
+pub(crate) const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -31,7 +31,7 @@ struct Figure {
     hline: Option<(f64, String)>,
 }
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);

@@ -115,6 +115,9 @@ pub enum BadInput {
     /// A config a process of the run refuses.
     #[error(transparent)]
     Serve(ServeError),
+    /// A study file, one of its values, or a folder of another study.
+    #[error(transparent)]
+    Study(hil_study::StudyError),
     /// A recording that ends early (what could be read was reported).
     #[error("{} was cut: {reason}", path.display())]
     Cut {
@@ -183,6 +186,9 @@ pub enum IoFailure {
     /// A process of the run could not be started.
     #[error(transparent)]
     Launch(LaunchError),
+    /// A study's files, processes or scheduler.
+    #[error(transparent)]
+    Study(hil_study::StudyError),
     /// The coupling benchmark failed.
     #[error("bench ipc: {0}")]
     IpcBench(String),
@@ -222,6 +228,16 @@ impl From<ServeError> for CliError {
             ServeError::Csv { source, .. } => IoFailure::Csv(source).into(),
             e @ ServeError::TicksLost { .. } => IoFailure::Incomplete(e).into(),
             e => BadInput::Serve(e).into(),
+        }
+    }
+}
+
+impl From<hil_study::StudyError> for CliError {
+    fn from(e: hil_study::StudyError) -> Self {
+        if e.is_bad_input() {
+            BadInput::Study(e).into()
+        } else {
+            IoFailure::Study(e).into()
         }
     }
 }

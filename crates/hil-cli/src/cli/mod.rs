@@ -14,5 +14,6 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod sim;
+pub mod study;
 
 pub use error::CliError;
