@@ -46,8 +46,8 @@ enum Command {
     /// What a platform must do for a gait: `platform check` sets the legs' strokes, speeds,
     /// accelerations and forces per phase beside the platform's limits.
     Platform(cli::platform::PlatformArgs),
-    /// The HiL with several feet in parallel: each gait metric's mean and std over the strides
-    /// after the first two, differences beyond three std marked.
+    /// The feet compared: a study with the foot as its one factor (`--seeds` repeats), run
+    /// into `--out` and reported there (a thin front to `study`).
     Compare(cli::compare::CompareArgs),
     /// Studies: feet and parameters over many strides and seeds (`study run`, `task`,
     /// `report`, `status`), on this machine or a Slurm cluster.

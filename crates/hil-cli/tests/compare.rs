@@ -1,44 +1,75 @@
-//! `hil-cli compare`: the HiL with several feet in parallel, their outputs.
+//! `hil-cli compare`: a thin front to the study (the feet as its one factor).
 
 use std::process::Command;
 
-/// Three feet, three strides each: the table, the JSON (every foot with how its run ended) and
-/// the CSV (a row per metric and foot). No foot walks past its second stride with the default
-/// platform (README, "The HiL beyond one stride"), so no statistics and no differences yet.
+/// Three feet, three strides each on the platform that walks: a study folder with one run per
+/// foot (result and recording), its report, the table; the rigid foot's safety stop is its
+/// result, not a failure of the command.
 #[test]
-fn compare_runs_every_foot_and_writes_the_table() {
+fn compare_is_a_study_of_the_feet() {
     let dir = tempfile::tempdir().unwrap();
-    let json = dir.path().join("compare.json");
-    let csv = dir.path().join("compare.csv");
+    let out = dir.path().join("feet");
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/run-walk.toml");
     let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
         .current_dir(env!("CARGO_TARGET_TMPDIR"))
-        .args(["compare", "--feet", "c-walk,soft,rigid", "--strides", "3"])
-        .arg("--summary-json")
-        .arg(&json)
-        .arg("--csv")
-        .arg(&csv)
+        .args([
+            "compare",
+            "--feet",
+            "c-walk,soft,rigid",
+            "--strides",
+            "3",
+            "--config",
+            config,
+        ])
+        .arg("--out")
+        .arg(&out)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    eprintln!("{stdout}");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(stdout.contains("gait cycle [s]"), "{stdout}");
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let feet = v["feet"].as_array().unwrap();
-    let names: Vec<&str> = feet.iter().map(|f| f["foot"].as_str().unwrap()).collect();
-    assert_eq!(names, ["c-walk-like", "soft", "rigid"]);
-    for f in feet {
-        assert!(!f["end"].as_str().unwrap().is_empty());
-        assert!(f["strides"].as_u64().unwrap() <= 3);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("ran 3, skipped 0"), "{stdout}");
+    assert!(stdout.contains("gait_cycle [s]"), "{stdout}");
+    assert!(stdout.contains("seed 1): done, SafetyStop"), "{stdout}");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let names: Vec<&str> = index["conditions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["c-walk", "soft", "rigid"]);
+    assert_eq!(index["skip_strides"], 2);
+    for run in index["runs"].as_array().unwrap() {
+        let hash = run["hash"].as_str().unwrap();
+        let mcap = out.join("runs").join(format!("{hash}.mcap"));
+        let r = hil_record::read::Recording::read(&mcap).unwrap();
+        assert_eq!(r.cut, None, "{}", mcap.display());
     }
-    // The rigid foot stops safely at heel strike (README, "hil-cli run").
-    assert_eq!(feet[2]["safety_stop"], true);
-    assert_eq!(v["skipped"], 2);
-    let text = std::fs::read_to_string(&csv).unwrap();
-    let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("metric,foot,n,mean,std,differs_from"));
-    assert_eq!(lines.count(), 3 * hil_report::compare::METRICS.len());
+    for f in ["compare.toml", "report/conditions.csv", "report/index.html"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // Again: everything is there, nothing runs.
+    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
+        .current_dir(env!("CARGO_TARGET_TMPDIR"))
+        .args([
+            "compare",
+            "--feet",
+            "c-walk,soft,rigid",
+            "--strides",
+            "3",
+            "--config",
+            config,
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("ran 0, skipped 3"));
 }
 
 /// `--foot` is refused: compare takes a list.
@@ -46,78 +77,32 @@ fn compare_runs_every_foot_and_writes_the_table() {
 fn compare_refuses_foot() {
     let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
         .current_dir(env!("CARGO_TARGET_TMPDIR"))
-        .args(["compare", "--feet", "c-walk", "--foot", "soft"])
+        .args([
+            "compare", "--feet", "c-walk", "--foot", "soft", "--out", "x",
+        ])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--feet"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--foot"));
 }
 
-/// `--record-dir`: one recording per foot, and `report` draws them on the same axes (each
-/// figure with a series per foot, named by the foot).
+/// An unknown foot is refused before anything runs (exit 2, no folder).
 #[test]
-fn compare_records_each_foot_for_report_to_draw_together() {
+fn compare_refuses_an_unknown_foot() {
     let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("feet");
+    let out = dir.path().join("out");
     let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
         .current_dir(env!("CARGO_TARGET_TMPDIR"))
-        .args([
-            "compare",
-            "--feet",
-            "c-walk,soft",
-            "--strides",
-            "1",
-            "--record-dir",
-        ])
-        .arg(&rec)
+        .args(["compare", "--feet", "c-walk,wooden"])
+        .arg("--out")
+        .arg(&out)
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let files: Vec<_> = ["c-walk-like", "soft"]
-        .iter()
-        .map(|f| rec.join(format!("{f}.mcap")))
-        .collect();
-    for f in &files {
-        let r = hil_record::read::Recording::read(f).unwrap();
-        assert_eq!(r.cut, None, "{}", f.display());
-        assert!(stdout.contains(&f.display().to_string()), "{stdout}");
-    }
-    let plots = dir.path().join("plots");
-    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
-        .arg("report")
-        .args(&files)
-        .arg("--plots")
-        .arg(&plots)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let svg = std::fs::read_to_string(plots.join("fig9a_grf_y.svg")).unwrap();
-    for foot in ["c-walk-like", "soft"] {
-        assert!(svg.contains(foot), "no series of {foot} in the GRF figure");
-    }
-}
-
-/// `--record-dir` where no folder can be made: the command fails naming the foot.
-#[test]
-fn compare_fails_when_a_foot_cannot_be_recorded() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("a-file");
-    std::fs::write(&file, "not a folder").unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_hil-cli"))
-        .current_dir(env!("CARGO_TARGET_TMPDIR"))
-        .args([
-            "compare",
-            "--feet",
-            "soft",
-            "--strides",
-            "1",
-            "--record-dir",
-        ])
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("foot soft") && e.contains("a-file"), "{e}");
+    assert!(
+        e.contains("wooden") && e.contains("c-walk, soft, rigid"),
+        "{e}"
+    );
+    assert!(!out.exists());
 }

@@ -1,14 +1,12 @@
 //! # hil-report
 //!
 //! What a recording says: `report` (the metrics of each file side by side, CSVs, the replay
-//! that reproduces a recording bit for bit), `plots` (the paper's Figures 7-10) and `compare`
-//! (the feet side by side, one run each), `study` and `study_page` (a study's statistics,
-//! figures and HTML page, from the folder `hil-study` wrote). Reads recordings through `hil-record`, runs through
-//! `hil-run`.
+//! that reproduces a recording bit for bit), `plots` (the paper's Figures 7-10), `study` and
+//! `study_page` (a study's statistics, figures and HTML page, from the folder `hil-study`
+//! wrote). Reads recordings through `hil-record`, runs through `hil-run`.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod compare;
 pub mod plots;
 pub mod report;
 pub mod study;

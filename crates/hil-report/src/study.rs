@@ -432,6 +432,57 @@ pub fn write_report(d: &StudyData, out: &Path) -> Result<Vec<PathBuf>, ReportErr
     Ok(files)
 }
 
+/// What `study report` prints: the runs reported, the files, the differences that count.
+pub fn summary_text(d: &StudyData, files: usize, out: &Path) -> String {
+    let missing = d.results.iter().filter(|r| r.is_none()).count();
+    let diffs = differences_text(d, &d.comparisons());
+    format!(
+        "study {}: {} of {} runs reported{}\nwrote {files} files in {} (index.html)\n\
+         differences with p < 0.05 (Welch's t on the per-run means unless marked strides):\n{}",
+        d.index.name,
+        d.results.len() - missing,
+        d.results.len(),
+        if missing > 0 {
+            " (the others are missing: `study status`)"
+        } else {
+            ""
+        },
+        out.display(),
+        if diffs.is_empty() { "  none\n" } else { &diffs }
+    )
+}
+
+/// The conditions side by side: per metric, each condition's mean +- sd over the strides
+/// (n strides) and the 95 % CI of its mean.
+pub fn conditions_table(d: &StudyData) -> String {
+    let mut s = format!("{:<26}", "metric");
+    for c in &d.index.conditions {
+        let _ = write!(s, " {:>34}", c.name);
+    }
+    s.push('\n');
+    for (m, def) in METRICS.iter().enumerate() {
+        let _ = write!(s, "{:<26}", def.column);
+        for c in 0..d.index.conditions.len() {
+            let st = d.condition_stat(c, m);
+            let cell = if st.strides.n == 0 {
+                "-".to_string()
+            } else {
+                format!(
+                    "{} +- {} (n={}) [{}, {}]",
+                    sig(st.strides.mean),
+                    sig(st.strides.sd),
+                    st.strides.n,
+                    sig(st.ci95.0),
+                    sig(st.ci95.1)
+                )
+            };
+            let _ = write!(s, " {cell:>34}");
+        }
+        s.push('\n');
+    }
+    s
+}
+
 /// The differences that count (p < 0.05 on the per-run means), as lines of text.
 pub fn differences_text(d: &StudyData, comps: &[Comparison]) -> String {
     let mut s = String::new();

@@ -49,6 +49,38 @@ pub struct LocalSummary {
     pub failed: Vec<TaskFailure>,
 }
 
+impl LocalSummary {
+    /// What ran, as a line.
+    pub fn text(&self, dir: &Path) -> String {
+        format!(
+            "ran {}, skipped {} (done before), failed {}; results in {}\n",
+            self.ran,
+            self.skipped,
+            self.failed.len(),
+            dir.display()
+        )
+    }
+
+    /// The runs whose process ended without a result, with their logs' last lines.
+    pub fn failures_text(&self) -> Option<String> {
+        if self.failed.is_empty() {
+            return None;
+        }
+        let mut text = String::from(
+            "runs whose process ended without a result (run the study again to retry them):",
+        );
+        for f in &self.failed {
+            text.push_str(&format!(
+                "\nrun {} ({}):\n    {}",
+                f.index,
+                f.what,
+                f.log_tail.replace('\n', "\n    ")
+            ));
+        }
+        Some(text)
+    }
+}
+
 /// The end line of a task's log: the executor appends it when the process ended.
 pub const EXIT_LINE: &str = "hil-study task exit status";
 

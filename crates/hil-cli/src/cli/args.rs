@@ -47,11 +47,6 @@ pub struct RunSetup {
 }
 
 impl RunSetup {
-    /// Whether `--foot` was given.
-    pub fn foot_given(&self) -> bool {
-        self.foot.is_some()
-    }
-
     /// The run config with the `--foot` and `--fidelity` overrides.
     pub fn load(&self) -> Result<RunConfig, CliError> {
         let mut config = RunConfig::load(self.config.as_deref())?;

@@ -160,14 +160,6 @@ pub enum IoFailure {
     /// The recording could not be made.
     #[error(transparent)]
     Record(#[from] RecordError),
-    /// `compare --record-dir`: a foot's run could not be recorded (or not run).
-    #[error("cannot record the run with foot {foot}: {why}")]
-    CompareRecording {
-        /// The foot.
-        foot: String,
-        /// Why.
-        why: String,
-    },
     /// A report's CSV or figures could not be written.
     #[error(transparent)]
     Report(ReportError),

@@ -106,35 +106,17 @@ pub fn study(args: StudyArgs) -> Result<(), CliError> {
                 a.index, study.conditions[spec.condition].name, spec.seed, spec.hash
             ))
         }
-        StudyCommand::Report(a) => {
-            let data = hil_report::study::load(&a.dir)?;
-            let out = a.out.unwrap_or_else(|| a.dir.join("report"));
-            let files = hil_report::study::write_report(&data, &out)?;
-            let comps = data.comparisons();
-            let missing = data.results.iter().filter(|r| r.is_none()).count();
-            let mut text = format!(
-                "study {}: {} of {} runs reported{}\nwrote {} files in {} (index.html)\n",
-                data.index.name,
-                data.results.len() - missing,
-                data.results.len(),
-                if missing > 0 {
-                    " (the others are missing: `study status`)"
-                } else {
-                    ""
-                },
-                files.len(),
-                out.display()
-            );
-            let diffs = hil_report::study::differences_text(&data, &comps);
-            let _ = write!(
-                text,
-                "differences with p < 0.05 (Welch's t on the per-run means unless marked strides):\n{}",
-                if diffs.is_empty() { "  none\n" } else { &diffs }
-            );
-            print_stdout(&text)
-        }
+        StudyCommand::Report(a) => print_stdout(&report(&a.dir, a.out)?),
         StudyCommand::Status(a) => print_stdout(&hil_study::status::status_text(&a.dir)?),
     }
+}
+
+/// Writes the report of the study in `dir` (into `out`, default `dir/report`); what to print.
+pub fn report(dir: &std::path::Path, out: Option<PathBuf>) -> Result<String, CliError> {
+    let data = hil_report::study::load(dir)?;
+    let out = out.unwrap_or_else(|| dir.join("report"));
+    let files = hil_report::study::write_report(&data, &out)?;
+    Ok(hil_report::study::summary_text(&data, files.len(), &out))
 }
 
 fn run(a: RunArgs) -> Result<(), CliError> {
@@ -162,30 +144,7 @@ fn run(a: RunArgs) -> Result<(), CliError> {
                 progress: std::io::stderr().is_terminal(),
             };
             print_stdout(&head)?;
-            let s = run_local(&study, &a.out, &opts)?;
-            print_stdout(&format!(
-                "ran {}, skipped {} (done before), failed {}; results in {}\n",
-                s.ran,
-                s.skipped,
-                s.failed.len(),
-                a.out.display()
-            ))?;
-            if s.failed.is_empty() {
-                return Ok(());
-            }
-            let mut text = String::from(
-                "runs whose process ended without a result (run the study again to retry them):",
-            );
-            for f in &s.failed {
-                let _ = write!(
-                    text,
-                    "\nrun {} ({}):\n    {}",
-                    f.index,
-                    f.what,
-                    f.log_tail.replace('\n', "\n    ")
-                );
-            }
-            Err(IoFailure::Study(StudyError::TasksFailed(text)).into())
+            run_local_front(&study, &a.out, &opts)
         }
         Executor::Slurm => {
             let opts = SlurmOptions {
@@ -213,5 +172,20 @@ fn run(a: RunArgs) -> Result<(), CliError> {
             }
             print_stdout(&text)
         }
+    }
+}
+
+/// Runs what is missing of `study` in `dir` on this machine, prints what ran; the runs whose
+/// process ended without a result are the error.
+pub fn run_local_front(
+    study: &Study,
+    dir: &std::path::Path,
+    opts: &LocalOptions,
+) -> Result<(), CliError> {
+    let s = run_local(study, dir, opts)?;
+    print_stdout(&s.text(dir))?;
+    match s.failures_text() {
+        None => Ok(()),
+        Some(text) => Err(IoFailure::Study(StudyError::TasksFailed(text)).into()),
     }
 }
