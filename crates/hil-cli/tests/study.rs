@@ -257,12 +257,29 @@ fn report_statistics_recomputed_from_strides_csv() {
     }
     assert!(figures.contains(&"cycle_trunk_pitch.png".to_string()));
     assert!(figures.contains(&"cycle_interface_force.png".to_string()));
-    assert_eq!(figures.len(), 6 + metrics.len());
+    assert_eq!(figures.len(), 2 * 6 + metrics.len());
+    // Each band figure holds a series per condition: a band (polygon), a mean line and a
+    // legend entry per foot.
+    for signal in [
+        "grf_y",
+        "grf_x",
+        "hip_torque",
+        "com_height",
+        "trunk_pitch",
+        "interface_force",
+    ] {
+        let svg =
+            std::fs::read_to_string(report.join(format!("figures/cycle_{signal}.svg"))).unwrap();
+        assert_eq!(svg.matches("<polygon").count(), 2, "{signal}");
+        for foot in ["c-walk (mean +- 1 sd, ", "soft (mean +- 1 sd, "] {
+            assert!(svg.contains(foot), "{signal}: no series `{foot}`");
+        }
+        assert!(svg.contains("gait cycle, prosthetic touch-down to touch-down [%]"));
+    }
     let html = std::fs::read_to_string(report.join("index.html")).unwrap();
-    assert_eq!(
-        html.matches("data:image/png;base64,").count(),
-        figures.len()
-    );
+    let pngs = figures.iter().filter(|f| f.ends_with(".png")).count();
+    assert_eq!(pngs, 6 + metrics.len());
+    assert_eq!(html.matches("data:image/png;base64,").count(), pngs);
     assert!(html.contains("<th>c-walk</th><th>soft</th>"));
     // Each band figure holds a series per condition: both feet's colours are in the PNG.
     let png = std::fs::read(report.join("figures/cycle_grf_y.png")).unwrap();

@@ -6,8 +6,9 @@
 //! - `conditions.csv`: per condition and metric: the strides' n, mean and sd (the
 //!   stride-to-stride variation), the runs' n, the mean and sd of the per-run means, and the
 //!   95 % CI of the condition's mean from the per-run means (Student t, n_runs - 1 degrees of
-//!   freedom; `ci_basis = runs`). With one run per condition the CI falls back to the strides
-//!   (`ci_basis = strides`), which treats them as independent and is too narrow.
+//!   freedom; `ci_basis = runs`). With one run per condition, or runs that do not vary (the
+//!   twin's repeats: no sensor noise), the CI falls back to the strides (`ci_basis = strides`),
+//!   which treats them as independent and is too narrow.
 //! - `comparisons.csv`: per factor, per pair of conditions that differ in that factor only,
 //!   per metric: the difference of the means (a - b), its 95 % CI and the p-value of Welch's t
 //!   on the per-run means (`basis = runs`), and Hedges' g on the strides.
@@ -152,7 +153,9 @@ impl StudyData {
         let strides = Moments::of(&all);
         let means: Vec<f64> = per_run.iter().map(|v| Moments::of(v).mean).collect();
         let runs = Moments::of(&means);
-        let (centre, sd, n, basis) = if runs.n >= 2 {
+        // The runs are the observations when there are two or more that vary (the twin's
+        // repeats do not: it has no sensor noise).
+        let (centre, sd, n, basis) = if runs.n >= 2 && runs.sd > 0.0 {
             (runs.mean, runs.sd, runs.n, "runs")
         } else {
             (strides.mean, strides.sd, strides.n, "strides")
@@ -197,7 +200,8 @@ impl StudyData {
     fn compare(&self, factor: &str, a: usize, b: usize, at: String, m: usize) -> Comparison {
         let sa = self.condition_stat(a, m);
         let sb = self.condition_stat(b, m);
-        let (ma, mb, basis) = if sa.runs.n >= 2 && sb.runs.n >= 2 {
+        let runs_vary = sa.runs.sd > 0.0 || sb.runs.sd > 0.0;
+        let (ma, mb, basis) = if sa.runs.n >= 2 && sb.runs.n >= 2 && runs_vary {
             (sa.runs, sb.runs, "runs")
         } else {
             (sa.strides, sb.strides, "strides")

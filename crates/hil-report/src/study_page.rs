@@ -3,7 +3,8 @@
 //!
 //! - `cycle_<signal>.png`: GRF_y, GRF_x, hip torque, CoM height, trunk pitch and the interface
 //!   force over the prosthetic gait cycle (touch-down to touch-down, 0-100 %), mean +- 1 sd
-//!   over every cycle the statistics use (all seeds), one colour per condition.
+//!   over every cycle the statistics use (all seeds), one colour per condition; also as
+//!   `cycle_<signal>.svg`.
 //! - `metric_<metric>.png`: the metric per condition: each run's mean (dots) and the
 //!   condition's mean with its 95 % CI (bar).
 
@@ -70,8 +71,15 @@ fn plot_err(path: &Path) -> impl Fn(String) -> ReportError + '_ {
     }
 }
 
-fn draw_bands(path: &Path, title: &str, y_label: &str, bands: &[Band]) -> Result<(), String> {
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+fn draw_bands<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    y_label: &str,
+    bands: &[Band],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for b in bands {
@@ -252,8 +260,24 @@ pub fn write_figures(d: &StudyData, dir: &Path) -> Result<Vec<PathBuf>, ReportEr
     for (k, c) in CURVES.iter().enumerate() {
         let path = dir.join(format!("cycle_{}.png", c.key));
         let title = c.label.split(" [").next().unwrap_or(c.label);
-        draw_bands(&path, title, c.label, &bands(d, k)).map_err(plot_err(&path))?;
+        let b = bands(d, k);
+        draw_bands(
+            BitMapBackend::new(&path, SIZE).into_drawing_area(),
+            title,
+            c.label,
+            &b,
+        )
+        .map_err(plot_err(&path))?;
         files.push(path);
+        // The same figure as SVG (its series and legend readable as text).
+        let svg = dir.join(format!("cycle_{}.svg", c.key));
+        draw_bands(
+            SVGBackend::new(&svg, SIZE).into_drawing_area(),
+            title,
+            c.label,
+            &b,
+        )
+        .map_err(plot_err(&svg))?;
     }
     for (m, def) in METRICS.iter().enumerate() {
         let path = dir.join(format!("metric_{}.png", def.key));
