@@ -472,3 +472,66 @@ fn bad_input_is_refused_before_any_run() {
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(before, tree(&out));
 }
+
+/// A run whose process ends without a result (here its result cannot be renamed into place: a
+/// folder stands there) is reported with its log's last lines (exit 1), `study status` says
+/// FAILED with them, and the next `study run` runs it, and only it.
+#[test]
+fn a_failed_task_is_reported_with_its_log_and_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = dir.path().join("twin.toml");
+    std::fs::write(
+        &study,
+        "name = \"twin\"\nbase = \"default\"\nmode = \"sim\"\nstrides = 2\nskip_strides = 0\n\
+         seeds = 1\ndesign = \"full\"\nrecord = false\n[factors]\n\
+         \"model.body.mass_kg\" = [29.0, 30.0, 31.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    assert!(study_run(&study, &out, 2).contains("ran 3, skipped 0"));
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let hash = index["runs"][1]["hash"].as_str().unwrap().to_string();
+    let result = out.join("runs").join(format!("{hash}.json"));
+    std::fs::remove_file(&result).unwrap();
+    std::fs::create_dir(&result).unwrap();
+    let o = hil_cli()
+        .args(["study", "run"])
+        .arg(&study)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert_eq!(o.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("ran 0, skipped 2 (done before), failed 1"),
+        "{stdout}"
+    );
+    assert!(stderr.contains("run 1 (mass_kg=30 seed 1)"), "{stderr}");
+    assert!(
+        stderr.contains("cannot write") && stderr.contains("exit status 1"),
+        "{stderr}"
+    );
+    let status = ok(&hil_cli()
+        .args(["study", "status"])
+        .arg(&out)
+        .output()
+        .unwrap());
+    assert!(status.contains("failed 1, missing 0"), "{status}");
+    assert!(
+        status.contains("run 1 (mass_kg=30 seed 1): FAILED") && status.contains("cannot write"),
+        "{status}"
+    );
+    std::fs::remove_dir(&result).unwrap();
+    assert!(study_run(&study, &out, 2).contains("ran 1, skipped 2"));
+    let status = ok(&hil_cli()
+        .args(["study", "status"])
+        .arg(&out)
+        .output()
+        .unwrap());
+    assert!(status.contains("done 3 (of which completed 3)"), "{status}");
+}
