@@ -93,6 +93,9 @@ pub fn status_text(dir: &Path) -> Result<String, StudyError> {
                     let _ = writeln!(s, "    {l}");
                 }
             }
+            RunState::Missing if dir.join("slurm").join("array.sh").exists() => {
+                let _ = writeln!(s, "{what}: missing (or still queued in the Slurm array)");
+            }
             RunState::Missing => {
                 let _ = writeln!(s, "{what}: missing");
             }
