@@ -530,3 +530,32 @@ pub fn sig(v: f64) -> String {
     let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 8) as usize;
     format!("{v:.digits$}")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_and_t_quantiles_match_hand_values() {
+        let m = Moments::of(&[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(m.n, 4);
+        assert!((m.mean - 2.5).abs() < 1e-15);
+        assert!((m.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert!(Moments::of(&[2.0]).sd.is_nan());
+        // Student t, two-sided 95 %: tables give 12.7062, 4.3027, 2.2622 (df 1, 2, 9).
+        assert!((t975(1.0) - 12.706_204_736).abs() < 1e-6);
+        assert!((t975(2.0) - 4.302_652_730).abs() < 1e-6);
+        assert!((t975(9.0) - 2.262_157_163).abs() < 1e-6);
+    }
+
+    #[test]
+    fn csv_fields_and_numbers() {
+        assert_eq!(field("c-walk"), "c-walk");
+        assert_eq!(field("a,b"), "\"a,b\"");
+        assert_eq!(field("say \"x\", y"), "\"say \"\"x\"\", y\"");
+        assert_eq!(num(0.1 + 0.2), "0.30000000000000004");
+        assert_eq!(num(f64::NAN), "");
+        assert_eq!(sig(0.012345), "0.01235");
+        assert_eq!(sig(1234.5), "1234");
+    }
+}

@@ -737,3 +737,56 @@ impl Study {
         Ok(study)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_are_evenly_spaced_and_malformed_ones_refused() {
+        let v: Value = toml::from_str::<toml::Table>("r = { from = 28.0, to = 32, steps = 3 }")
+            .unwrap()["r"]
+            .clone();
+        let values = factor_values("k", &v).unwrap();
+        assert_eq!(
+            values,
+            vec![Value::Float(28.0), Value::Float(30.0), Value::Float(32.0)]
+        );
+        for bad in [
+            "r = { from = 1.0, to = 2.0 }",
+            "r = { from = 1.0, to = 2.0, steps = 1 }",
+            "r = { from = 1.0, to = 2.0, steps = 2.5 }",
+            "r = { from = 1.0, to = 2.0, steps = 3, by = 1 }",
+            "r = []",
+            "r = 3.0",
+        ] {
+            let v = toml::from_str::<toml::Table>(bad).unwrap()["r"].clone();
+            let e = factor_values("k", &v).unwrap_err().to_string();
+            assert!(
+                e.starts_with("factor `k`: ") && e.contains("valid: "),
+                "{bad}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn set_keeps_the_type_and_names_valid_keys() {
+        let mut t: toml::Table =
+            toml::from_str("[a]\nx_m = 1.0\nn = 2\nname = \"s\"\n[a.b]\ny = true\n").unwrap();
+        set(&mut t, "a.x_m", &Value::Integer(3)).unwrap();
+        assert_eq!(t["a"]["x_m"], Value::Float(3.0));
+        set(&mut t, "a.n", &Value::Float(4.0)).unwrap();
+        assert_eq!(t["a"]["n"], Value::Integer(4));
+        assert!(set(&mut t, "a.n", &Value::Float(4.5))
+            .unwrap_err()
+            .contains("wrong type"));
+        assert!(set(&mut t, "a.name", &Value::Integer(1))
+            .unwrap_err()
+            .contains("wrong type"));
+        let e = set(&mut t, "a.z", &Value::Integer(1)).unwrap_err();
+        assert!(e.contains("a.b, a.n, a.name, a.x_m"), "{e}");
+        assert!(set(&mut t, "a.b", &Value::Integer(1))
+            .unwrap_err()
+            .contains("a.b.y"));
+    }
+}
