@@ -28,7 +28,7 @@ use hil_study::metrics::METRICS;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::fmt::Write as _;
 use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The study folder read back: its index and each run's result (`None`: not there).
 #[derive(Debug, Clone)]
@@ -405,35 +405,6 @@ pub fn write_text(path: &Path, text: &[u8]) -> Result<(), ReportError> {
             path: path.to_path_buf(),
             source,
         })
-}
-
-/// Writes the report of the study in `dir` into `out` (CSVs, figures, `index.html`); the
-/// files written.
-pub fn write_report(d: &StudyData, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
-    std::fs::create_dir_all(out).map_err(|source| ReportError::Write {
-        path: out.to_path_buf(),
-        source,
-    })?;
-    let comps = d.comparisons();
-    let mut files = Vec::new();
-    for (name, text) in [
-        ("strides.csv", strides_csv(d)),
-        ("conditions.csv", conditions_csv(d)),
-        ("comparisons.csv", comparisons_csv(d, &comps)),
-    ] {
-        let p = out.join(name);
-        write_text(&p, text.as_bytes())?;
-        files.push(p);
-    }
-    let figures = crate::study_page::write_figures(d, &out.join("figures"))?;
-    files.extend(figures.iter().cloned());
-    let html = out.join("index.html");
-    write_text(
-        &html,
-        crate::study_page::html(d, &comps, &figures)?.as_bytes(),
-    )?;
-    files.push(html);
-    Ok(files)
 }
 
 /// What `study report` prints: the runs reported, the files, the differences that count.

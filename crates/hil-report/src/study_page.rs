@@ -8,9 +8,11 @@
 //! - `metric_<metric>.png`: the metric per condition: each run's mean (dots) and the
 //!   condition's mean with its 95 % CI (bar).
 
-use crate::plots::{register_font, PALETTE};
+use crate::draw::{register_font, DrawError, PALETTE};
 use crate::report::ReportError;
-use crate::study::{sig, Comparison, Moments, StudyData};
+use crate::study::{
+    comparisons_csv, conditions_csv, sig, strides_csv, write_text, Comparison, Moments, StudyData,
+};
 use base64::Engine as _;
 use hil_study::metrics::{CURVES, CYCLE_POINTS, METRICS};
 use plotters::prelude::*;
@@ -64,10 +66,10 @@ pub fn bands(d: &StudyData, k: usize) -> Vec<Band> {
         .collect()
 }
 
-fn plot_err(path: &Path) -> impl Fn(String) -> ReportError + '_ {
-    move |message| ReportError::Plot {
+fn plot_err(path: &Path) -> impl Fn(DrawError) -> ReportError + '_ {
+    move |source| ReportError::Plot {
         path: path.to_path_buf(),
-        message,
+        source,
     }
 }
 
@@ -76,11 +78,11 @@ fn draw_bands<DB: DrawingBackend>(
     title: &str,
     y_label: &str,
     bands: &[Band],
-) -> Result<(), String>
+) -> Result<(), DrawError>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(DrawError::of)?;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for b in bands {
         for (m, s) in b.mean.iter().zip(&b.sd) {
@@ -98,7 +100,7 @@ where
         .x_label_area_size(48)
         .y_label_area_size(80)
         .build_cartesian_2d(0.0..100.0, (lo - pad)..(hi + pad))
-        .map_err(|e| e.to_string())?;
+        .map_err(DrawError::of)?;
     chart
         .configure_mesh()
         .x_desc("gait cycle, prosthetic touch-down to touch-down [%]")
@@ -106,7 +108,7 @@ where
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()
-        .map_err(|e| e.to_string())?;
+        .map_err(DrawError::of)?;
     let x = |p: usize| 100.0 * p as f64 / (CYCLE_POINTS - 1) as f64;
     for (i, b) in bands.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
@@ -116,13 +118,13 @@ where
         poly.extend((0..CYCLE_POINTS).rev().map(|p| (x(p), b.mean[p] - b.sd[p])));
         chart
             .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.22).filled())))
-            .map_err(|e| e.to_string())?;
+            .map_err(DrawError::of)?;
         chart
             .draw_series(LineSeries::new(
                 (0..CYCLE_POINTS).map(|p| (x(p), b.mean[p])),
                 c.stroke_width(2),
             ))
-            .map_err(|e| e.to_string())?
+            .map_err(DrawError::of)?
             .label(format!("{} (mean +- 1 sd, {} cycles)", b.name, b.cycles))
             .legend(move |(x, y)| {
                 Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.mix(0.6).filled())
@@ -135,11 +137,11 @@ where
         .label_font(("sans-serif", 14))
         .position(SeriesLabelPosition::UpperRight)
         .draw()
-        .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())
+        .map_err(DrawError::of)?;
+    root.present().map_err(DrawError::of)
 }
 
-fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
+fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), DrawError> {
     let n = d.index.conditions.len();
     let stats: Vec<_> = (0..n).map(|c| d.condition_stat(c, m)).collect();
     let dots: Vec<Vec<f64>> = (0..n)
@@ -164,7 +166,7 @@ fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
     }
     let pad = ((hi - lo) * 0.1).max(1e-9 + hi.abs() * 1e-6);
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(DrawError::of)?;
     let names: Vec<String> = d.index.conditions.iter().map(|c| c.name.clone()).collect();
     let column = METRICS[m].column;
     let mut chart = ChartBuilder::on(&root)
@@ -173,7 +175,7 @@ fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
         .x_label_area_size(48)
         .y_label_area_size(80)
         .build_cartesian_2d(-0.5..(n as f64 - 0.5), (lo - pad)..(hi + pad))
-        .map_err(|e| e.to_string())?;
+        .map_err(DrawError::of)?;
     chart
         .configure_mesh()
         .x_labels(n.max(1))
@@ -191,7 +193,7 @@ fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()
-        .map_err(|e| e.to_string())?;
+        .map_err(DrawError::of)?;
     for (c, (s, ds)) in stats.iter().zip(&dots).enumerate() {
         let col = PALETTE[c % PALETTE.len()];
         let x = c as f64;
@@ -200,7 +202,7 @@ fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
                 let dx = 0.12 * (k as f64 - (ds.len() as f64 - 1.0) / 2.0) / ds.len().max(1) as f64;
                 Circle::new((x - 0.2 + dx, *v), 4, col.filled())
             }))
-            .map_err(|e| e.to_string())?;
+            .map_err(DrawError::of)?;
         if s.ci95.0.is_finite() {
             chart
                 .draw_series(std::iter::once(ErrorBar::new_vertical(
@@ -215,7 +217,7 @@ fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
                     col.stroke_width(2),
                     14,
                 )))
-                .map_err(|e| e.to_string())?;
+                .map_err(DrawError::of)?;
         } else if s.strides.mean.is_finite() {
             chart
                 .draw_series(std::iter::once(Circle::new(
@@ -223,17 +225,17 @@ fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
                     6,
                     col.stroke_width(2),
                 )))
-                .map_err(|e| e.to_string())?;
+                .map_err(DrawError::of)?;
         }
     }
     chart
         .draw_series(Vec::<Circle<(f64, f64), i32>>::new())
-        .map_err(|e| e.to_string())?
+        .map_err(DrawError::of)?
         .label("a run's mean")
         .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
     chart
         .draw_series(Vec::<PathElement<(f64, f64)>>::new())
-        .map_err(|e| e.to_string())?
+        .map_err(DrawError::of)?
         .label("condition mean, 95 % CI")
         .legend(|(x, y)| {
             PathElement::new([(x + 10, y - 7), (x + 10, y + 7)], BLACK.stroke_width(2))
@@ -245,8 +247,8 @@ fn draw_metric(path: &Path, d: &StudyData, m: usize) -> Result<(), String> {
         .label_font(("sans-serif", 14))
         .position(SeriesLabelPosition::UpperRight)
         .draw()
-        .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())
+        .map_err(DrawError::of)?;
+    root.present().map_err(DrawError::of)
 }
 
 /// Draws the figures into `dir`; the files, in page order.
@@ -402,4 +404,30 @@ pub fn html(
     }
     s.push_str("</body></html>\n");
     Ok(s)
+}
+
+/// Writes the report of the study in `dir` into `out` (CSVs, figures, `index.html`); the
+/// files written.
+pub fn write_report(d: &StudyData, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    std::fs::create_dir_all(out).map_err(|source| ReportError::Write {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let comps = d.comparisons();
+    let mut files = Vec::new();
+    for (name, text) in [
+        ("strides.csv", strides_csv(d)),
+        ("conditions.csv", conditions_csv(d)),
+        ("comparisons.csv", comparisons_csv(d, &comps)),
+    ] {
+        let p = out.join(name);
+        write_text(&p, text.as_bytes())?;
+        files.push(p);
+    }
+    let figures = write_figures(d, &out.join("figures"))?;
+    files.extend(figures.iter().cloned());
+    let page = out.join("index.html");
+    write_text(&page, html(d, &comps, &figures)?.as_bytes())?;
+    files.push(page);
+    Ok(files)
 }

@@ -12,70 +12,11 @@
 //! Nothing in `study.json` or `runs/` depends on the machine, the time, the executor or
 //! the folder's path: the same study gives the same bytes.
 
-use crate::study::{Condition, Mode, Study, StudyError};
+pub use crate::index::{RunEntry, StudyIndex};
+use crate::study::{Study, StudyError};
 use hil_run::output::json_file;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-/// One run in the index.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunEntry {
-    /// Position (the Slurm array index).
-    pub index: usize,
-    /// Index into the conditions.
-    pub condition: usize,
-    /// Its seed.
-    pub seed: u64,
-    /// Its content hash: the name of its files.
-    pub hash: String,
-}
-
-/// `study.json`: what the report needs to know of the study, and its hash.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StudyIndex {
-    /// The study's name.
-    pub name: String,
-    /// HiL or twin.
-    pub mode: Mode,
-    /// Gait cycles per run.
-    pub strides: u32,
-    /// Strides left out of the statistics at the start of each run.
-    pub skip_strides: u32,
-    /// Factor keys.
-    pub factors: Vec<String>,
-    /// The conditions.
-    pub conditions: Vec<Condition>,
-    /// The runs.
-    pub runs: Vec<RunEntry>,
-    /// The study's content hash (empty while it is computed).
-    #[serde(default)]
-    pub hash: String,
-}
-
-impl StudyIndex {
-    /// The index of `study` (with `hash` empty until the study has it).
-    pub fn of(study: &Study) -> StudyIndex {
-        StudyIndex {
-            name: study.name.clone(),
-            mode: study.mode,
-            strides: study.strides,
-            skip_strides: study.skip_strides,
-            factors: study.factors.clone(),
-            conditions: study.conditions.clone(),
-            runs: study
-                .runs
-                .iter()
-                .map(|r| RunEntry {
-                    index: r.index,
-                    condition: r.condition,
-                    seed: r.seed,
-                    hash: r.hash.clone(),
-                })
-                .collect(),
-            hash: study.hash.clone(),
-        }
-    }
-}
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -194,7 +135,7 @@ pub fn open(study: &Study, dir: &Path, create: bool) -> Result<(), StudyError> {
             std::fs::create_dir_all(&d).map_err(|source| StudyError::Write { path: d, source })?;
         }
         if !index_path.exists() {
-            json_file(&index_path, &StudyIndex::of(study))
+            json_file(&index_path, &study.index())
                 .and_then(|f| f.commit())
                 .map_err(|source| StudyError::Write {
                     path: index_path,
@@ -217,4 +158,15 @@ pub fn remove_partial(dir: &Path) {
             let _ = std::fs::remove_file(e.path());
         }
     }
+}
+
+/// The end line of a task's log: the executor (local, or the Slurm array's script) appends it
+/// when the run's process ended.
+pub const EXIT_LINE: &str = "hil-study task exit status";
+
+/// The last `n` lines of a file (empty if it cannot be read).
+pub fn last_lines(path: &Path, n: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(n)..].join("\n")
 }

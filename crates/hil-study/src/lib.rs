@@ -7,6 +7,7 @@
 //! - [`metrics`]: the gait metrics and the gait-cycle curves a run keeps, with their units.
 //! - [`task`]: one run of a study (`hil-cli study task`): the HiL in this process or the twin,
 //!   its recording and its result, written atomically.
+//! - [`index`]: what a study is as its folder keeps it (mode, conditions, runs).
 //! - [`folder`]: the study folder (`study.json`, `runs/`, `logs/`): which study it holds,
 //!   which results are there.
 //! - [`local`], [`slurm`]: the executors; [`status`]: what is done, running, failed, missing.
@@ -15,6 +16,7 @@
 #![forbid(unsafe_code)]
 
 pub mod folder;
+pub mod index;
 pub mod local;
 pub mod metrics;
 pub mod slurm;

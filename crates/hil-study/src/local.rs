@@ -3,8 +3,7 @@
 //! a process that ends without a result is reported with its log's last lines and is missing
 //! again on the next `study run`.
 
-use crate::folder;
-use crate::status::last_lines;
+use crate::folder::{self, last_lines, EXIT_LINE};
 use crate::study::{Study, StudyError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::Write;
@@ -80,9 +79,6 @@ impl LocalSummary {
         Some(text)
     }
 }
-
-/// The end line of a task's log: the executor appends it when the process ended.
-pub const EXIT_LINE: &str = "hil-study task exit status";
 
 /// The runs of `study` whose result is not in `dir`.
 pub fn missing(study: &Study, dir: &Path) -> Vec<usize> {

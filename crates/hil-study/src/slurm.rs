@@ -2,8 +2,8 @@
 //! `PROGRAM study task STUDY --index $SLURM_ARRAY_TASK_ID --out DIR` on a folder all nodes
 //! share, its output in `DIR/logs/<index>.log` ending in the same exit line as a local run's.
 
-use crate::folder;
-use crate::local::{missing, EXIT_LINE};
+use crate::folder::{self, EXIT_LINE};
+use crate::local::missing;
 use crate::study::{Study, StudyError};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

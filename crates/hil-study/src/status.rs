@@ -2,8 +2,7 @@
 //! without a result; its log's last lines) or missing, for either executor: both write the
 //! same files (the result, `logs/<index>.log` ending in the exit line when the process ended).
 
-use crate::folder::{self, Outcome, StudyIndex};
-use crate::local::EXIT_LINE;
+use crate::folder::{self, last_lines, Outcome, StudyIndex, EXIT_LINE};
 use crate::study::StudyError;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -19,13 +18,6 @@ pub enum RunState {
     Failed(String),
     /// Not started.
     Missing,
-}
-
-/// The last `n` lines of a file (empty if it cannot be read).
-pub fn last_lines(path: &Path, n: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(n)..].join("\n")
 }
 
 /// Each run's state, in index order.

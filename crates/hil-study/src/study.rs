@@ -23,8 +23,10 @@
 //! factor is empty, ranges are well formed. A refusal names the factor, the value and what
 //! is valid.
 
+pub use crate::index::{Condition, Level, Mode};
+use crate::index::{RunEntry, StudyIndex};
 use hil_run::run_config::{foot_from_arg, RunConfig};
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use toml::Value;
@@ -119,16 +121,6 @@ impl StudyError {
     }
 }
 
-/// What runs a condition: the HiL or the twin.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Mode {
-    /// The HiL on the virtual bench, in one process (`hil_run::run::run_hil`).
-    Hil,
-    /// The numerical twin: the amputee model with the analytic foot (`hil-cli sim`).
-    Sim,
-}
-
 /// The repeats: a count (seeds 1..=n) or the seeds themselves.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
@@ -165,25 +157,6 @@ fn default_skip() -> i64 {
 }
 fn default_record() -> bool {
     true
-}
-
-/// One level of a factor in a condition.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Level {
-    /// The factor's key (`foot`, `model.body.mass_kg`).
-    pub factor: String,
-    /// The value as the study file gives it, as text (`c-walk`, `28`); `base` where a listed
-    /// condition leaves the factor out.
-    pub text: String,
-}
-
-/// A condition: one level of every factor.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Condition {
-    /// Its name: the list design's `name`, or the levels joined (`c-walk`, `soft mass_kg=28`).
-    pub name: String,
-    /// Its levels, in the order of [`Study::factors`].
-    pub levels: Vec<Level>,
 }
 
 /// One run: a condition with a seed.
@@ -730,11 +703,32 @@ impl Study {
             runs,
             hash: String::new(),
         };
-        study.hash = short_hash(
-            &serde_json::to_string(&crate::folder::StudyIndex::of(&study))
-                .expect("the index serialises"),
-        );
+        study.hash =
+            short_hash(&serde_json::to_string(&study.index()).expect("the index serialises"));
         Ok(study)
+    }
+
+    /// The study's index (`study.json`; with `hash` empty until the study has it).
+    pub fn index(&self) -> StudyIndex {
+        StudyIndex {
+            name: self.name.clone(),
+            mode: self.mode,
+            strides: self.strides,
+            skip_strides: self.skip_strides,
+            factors: self.factors.clone(),
+            conditions: self.conditions.clone(),
+            runs: self
+                .runs
+                .iter()
+                .map(|r| RunEntry {
+                    index: r.index,
+                    condition: r.condition,
+                    seed: r.seed,
+                    hash: r.hash.clone(),
+                })
+                .collect(),
+            hash: self.hash.clone(),
+        }
     }
 }
 

@@ -115,7 +115,7 @@ pub fn study(args: StudyArgs) -> Result<(), CliError> {
 pub fn report(dir: &std::path::Path, out: Option<PathBuf>) -> Result<String, CliError> {
     let data = hil_report::study::load(dir)?;
     let out = out.unwrap_or_else(|| dir.join("report"));
-    let files = hil_report::study::write_report(&data, &out)?;
+    let files = hil_report::study_page::write_report(&data, &out)?;
     Ok(hil_report::study::summary_text(&data, files.len(), &out))
 }
 
