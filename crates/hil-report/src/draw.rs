@@ -1,4 +1,4 @@
-//! What the figures share: the font, the palette, the drawing error.
+//! What the figures share: the font and the palette (their error is `report::DrawError`).
 
 use plotters::prelude::*;
 
@@ -22,15 +22,4 @@ pub(crate) fn register_font() {
     ONCE.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
-}
-/// Why a figure could not be drawn: the drawing backend's error (the PNG encoder, the SVG
-/// writer, the font), whichever backend it was.
-#[derive(Debug, thiserror::Error)]
-#[error(transparent)]
-pub struct DrawError(Box<dyn std::error::Error + Send + Sync>);
-
-impl DrawError {
-    pub(crate) fn of<E: std::error::Error + Send + Sync + 'static>(e: E) -> Self {
-        DrawError(Box::new(e))
-    }
 }

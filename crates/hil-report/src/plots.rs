@@ -7,9 +7,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-pub use crate::draw::DrawError;
 use crate::draw::{register_font, PALETTE};
-use crate::report::{Loaded, ReportError};
+use crate::report::{DrawError, Loaded, ReportError};
 
 struct Figure {
     stem: &'static str,

@@ -8,8 +8,8 @@
 //! - `metric_<metric>.png`: the metric per condition: each run's mean (dots) and the
 //!   condition's mean with its 95 % CI (bar).
 
-use crate::draw::{register_font, DrawError, PALETTE};
-use crate::report::ReportError;
+use crate::draw::{register_font, PALETTE};
+use crate::report::{DrawError, ReportError};
 use crate::study::{
     comparisons_csv, conditions_csv, sig, strides_csv, write_text, Comparison, Moments, StudyData,
 };
