@@ -46,9 +46,12 @@ enum Command {
     /// What a platform must do for a gait: `platform check` sets the legs' strokes, speeds,
     /// accelerations and forces per phase beside the platform's limits.
     Platform(cli::platform::PlatformArgs),
-    /// The HiL with several feet in parallel: each gait metric's mean and std over the strides
-    /// after the first two, differences beyond three std marked.
+    /// The feet compared: a study with the foot as its one factor (`--seeds` repeats), run
+    /// into `--out` and reported there (a thin front to `study`).
     Compare(cli::compare::CompareArgs),
+    /// Studies: feet and parameters over many strides and seeds (`study run`, `task`,
+    /// `report`, `status`), on this machine or a Slurm cluster.
+    Study(cli::study::StudyArgs),
     /// A process of a multi-process run: the numerical model.
     Model(cli::process::ModelArgs),
     /// A process of a multi-process run: the transfer system (drives the run).
@@ -95,5 +98,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Compare(args) => cli::compare::compare_command(args),
         Command::Platform(args) => cli::platform::platform(args),
         Command::Doctor(args) => cli::doctor::doctor(args),
+        Command::Study(args) => cli::study::study(args),
     }
 }

@@ -7,20 +7,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
+use crate::draw::{register_font, PALETTE};
 use crate::report::{DrawError, Loaded, ReportError};
-
-/// DejaVu Sans (Bitstream Vera licence, `assets/DejaVuSans-LICENSE.txt`), so figures have
-/// text on a machine without fonts.
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-
-const PALETTE: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-];
 
 struct Figure {
     stem: &'static str,
@@ -29,13 +17,6 @@ struct Figure {
     y_label: &'static str,
     series: Vec<(String, Vec<(f64, f64)>)>,
     hline: Option<(f64, String)>,
-}
-
-fn register_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
 }
 
 fn range(

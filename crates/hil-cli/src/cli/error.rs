@@ -115,6 +115,9 @@ pub enum BadInput {
     /// A config a process of the run refuses.
     #[error(transparent)]
     Serve(ServeError),
+    /// A study file, one of its values, or a folder of another study.
+    #[error(transparent)]
+    Study(hil_study::StudyError),
     /// A recording that ends early (what could be read was reported).
     #[error("{} was cut: {reason}", path.display())]
     Cut {
@@ -157,14 +160,6 @@ pub enum IoFailure {
     /// The recording could not be made.
     #[error(transparent)]
     Record(#[from] RecordError),
-    /// `compare --record-dir`: a foot's run could not be recorded (or not run).
-    #[error("cannot record the run with foot {foot}: {why}")]
-    CompareRecording {
-        /// The foot.
-        foot: String,
-        /// Why.
-        why: String,
-    },
     /// A report's CSV or figures could not be written.
     #[error(transparent)]
     Report(ReportError),
@@ -183,6 +178,9 @@ pub enum IoFailure {
     /// A process of the run could not be started.
     #[error(transparent)]
     Launch(LaunchError),
+    /// A study's files, processes or scheduler.
+    #[error(transparent)]
+    Study(hil_study::StudyError),
     /// The coupling benchmark failed.
     #[error("bench ipc: {0}")]
     IpcBench(String),
@@ -222,6 +220,16 @@ impl From<ServeError> for CliError {
             ServeError::Csv { source, .. } => IoFailure::Csv(source).into(),
             e @ ServeError::TicksLost { .. } => IoFailure::Incomplete(e).into(),
             e => BadInput::Serve(e).into(),
+        }
+    }
+}
+
+impl From<hil_study::StudyError> for CliError {
+    fn from(e: hil_study::StudyError) -> Self {
+        if e.is_bad_input() {
+            BadInput::Study(e).into()
+        } else {
+            IoFailure::Study(e).into()
         }
     }
 }

@@ -15,5 +15,6 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod sim;
+pub mod study;
 
 pub use error::CliError;
