@@ -69,9 +69,16 @@ fn doctor_on_this_machine_measures_its_floor_and_gives_verdicts_that_follow_from
     // cyclictest ran beside it if installed, and is plainly missing if not.
     let installed = std::env::split_paths(&std::env::var_os("PATH").unwrap())
         .any(|p| p.join("cyclictest").is_file());
-    if installed {
+    // cyclictest needs SCHED_FIFO: where this process may not take it (a CPU-limited cgroup,
+    // as test-under-load's half-core run), cyclictest fails for the same reason, and says so.
+    let fifo_allowed = d["privileges"]["sched_fifo"].get("Ok").is_some();
+    if installed && fifo_allowed {
         assert_eq!(d["cyclictest"]["status"], "ran", "{}", d["cyclictest"]);
         assert_eq!(d["cyclictest"]["figures"]["latency"]["samples"], 2500);
+    } else if installed {
+        assert_eq!(d["cyclictest"]["status"], "failed", "{}", d["cyclictest"]);
+        let why = d["cyclictest"]["why"].as_str().unwrap();
+        assert!(why.contains("scheduling policy"), "{why}");
     } else {
         assert_eq!(d["cyclictest"]["status"], "not-installed");
         assert!(
