@@ -157,11 +157,10 @@ fn limiter_holding_too_long_stops_the_run() {
     let config = default_config();
     let mut hil = hil_loop(&config, |b| b);
     hil.start().unwrap();
-    // No solver iterations: every limited tick fails and the limiter holds.
-    hil.platform_mut()
-        .controller_mut()
-        .limiter_mut()
-        .set_max_iterations(0);
+    // No solver iterations (and clarabel alone): every limited tick fails and the limiter holds.
+    let limiter = hil.platform_mut().controller_mut().limiter_mut();
+    limiter.set_max_iterations(0);
+    limiter.set_qp_solver(stewart::QpSolver::Clarabel);
     let out = hil.run(StopRule::Strides(1), 20_000, |_| {});
     let reason = hil.supervisor().stop_reason();
     assert_eq!(

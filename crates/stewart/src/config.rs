@@ -211,6 +211,27 @@ pub struct LimiterConfig {
     /// Clarabel `time_limit`, s; `0` disables it (deterministic). A solve that
     /// runs longer counts as failed (hold).
     pub time_limit_s: f64,
+    /// How each QP is solved: `"active_set_first"` (default) or `"clarabel"`
+    /// ([`QpSolver`]). Both give the same commands bit for bit; the first is faster.
+    #[serde(default)]
+    pub qp_solver: QpSolver,
+}
+
+/// How the limiter solves its QP (`limiter.qp_solver`). clarabel stays the solver of
+/// record: the active-set step answers only where its answer is, by construction, the one
+/// clarabel's polished solution would give bit for bit, and hands every other QP to clarabel
+/// (`stewart::qp` module docs; `transfer`'s `limiter_solvers` test holds the two equal over
+/// recorded HiL strides, `tests/limiter_solvers.rs` over random inputs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QpSolver {
+    /// A warm-started active-set step on the 6-variable QP first, certified by the KKT test
+    /// of clarabel's polish with a strict-complementarity margin; clarabel where it cannot
+    /// certify.
+    #[default]
+    ActiveSetFirst,
+    /// clarabel (interior point, then the active-set polish) on every QP.
+    Clarabel,
 }
 
 /// Default platform inertia about the top-plate origin, kg m^2: a uniform disk of
@@ -276,6 +297,7 @@ impl Default for LimiterConfig {
             margin_m: 1e-9,
             max_iterations: 50,
             time_limit_s: 0.0,
+            qp_solver: QpSolver::ActiveSetFirst,
         }
     }
 }

@@ -68,7 +68,8 @@ pub mod platform;
 mod qp;
 
 pub use config::{
-    ConfigError, GeometryConfig, LegControllerConfig, LegLimitsConfig, LimiterConfig, StewartConfig,
+    ConfigError, GeometryConfig, LegControllerConfig, LegLimitsConfig, LimiterConfig, QpSolver,
+    StewartConfig,
 };
 pub use controller::{
     ControllerError, LegCommand, LegController, LegDemand, LegMeasurement, LegSetpoint,

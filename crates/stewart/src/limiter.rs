@@ -9,12 +9,13 @@
 //!    ([`WorkspaceLimiter::increment_bounds_toward_m`]);
 //! 2. a desired pose that meets them is passed on unchanged, bit for bit,
 //!    without a solve;
-//! 3. else the nearest pose within them, as a clarabel QP in the increment from
+//! 3. else the nearest pose within them, as a QP in the increment from
 //!    the last command, `min 1/2 (x - d)^T W (x - d)` with the leg lengths
 //!    linearised (exact Jacobian) and re-linearised while that is too coarse;
 //!    each solution polished on its active set and checked with the exact
-//!    inverse kinematics. The solver is built once and updated in place
-//!    (`DefaultSolver::update_q/A/b`, fixed sparsity);
+//!    inverse kinematics. Each QP is solved by a warm-started active-set step where that
+//!    gives clarabel's answer bit for bit, else by clarabel ([`QpSolver`]), built once and
+//!    updated in place (`DefaultSolver::update_q/A/b`, fixed sparsity);
 //! 4. if that fails, the limiter **holds**: it brakes to a stop at the
 //!    acceleration limit along the last motion, then holds, and says why
 //!    ([`LimiterStatus::Held`] with a [`HoldReason`]).
@@ -35,7 +36,7 @@ mod projection;
 
 pub use self::bounds::{ActiveLimit, LegBounds};
 pub use self::hold::HoldReason;
-pub use crate::qp::{QpFailure, QpSetupError};
+pub use crate::qp::{QpFailure, QpSetupError, QpSolver};
 
 use self::bounds::{first_violation, violation_m, BoundRules, Bounds, TargetMemory};
 use self::hold::{Command, Recent};
@@ -75,7 +76,7 @@ pub enum LimiterStatus {
     Limited {
         /// The constraints were re-linearised once about the first solution.
         relinearised: bool,
-        /// Total clarabel iterations.
+        /// Total clarabel iterations (0 where the active-set step answered every QP).
         iterations: u32,
     },
     /// The limiter holds: the command brakes to a stop at the acceleration limit
@@ -113,6 +114,31 @@ impl LimiterOutput {
     /// holds); see [`LimiterStatus::Held`].
     pub fn is_held(&self) -> bool {
         matches!(self.status, LimiterStatus::Held(_))
+    }
+
+    /// True if `other` is the same command, bit for bit: the same pose, leg lengths, speeds,
+    /// accelerations, active limits, violation and status, whichever solver found it (the
+    /// clarabel iteration count of [`LimiterStatus::Limited`] is not compared: it is 0 where
+    /// the active-set step answered, [`QpSolver`]).
+    pub fn same_command(&self, other: &Self) -> bool {
+        let status = match (self.status, other.status) {
+            (
+                LimiterStatus::Limited {
+                    relinearised: a, ..
+                },
+                LimiterStatus::Limited {
+                    relinearised: b, ..
+                },
+            ) => a == b,
+            (a, b) => a == b,
+        };
+        status
+            && self.pose == other.pose
+            && self.leg_lengths_m == other.leg_lengths_m
+            && self.leg_speeds_mps == other.leg_speeds_mps
+            && self.leg_accels_mps2 == other.leg_accels_mps2
+            && self.active == other.active
+            && self.limit_violation_m.to_bits() == other.limit_violation_m.to_bits()
     }
 
     /// True if the command meets every bound exactly (`limit_violation_m == 0`).
@@ -300,6 +326,7 @@ impl WorkspaceLimiter {
             settings.scale_m,
             config.max_iterations,
             settings.time_limit_s,
+            config.qp_solver,
         )
         .map_err(LimiterError::Setup)?;
         let mut limiter = Self {
@@ -349,11 +376,24 @@ impl WorkspaceLimiter {
         Ok(())
     }
 
-    /// Number of clarabel solves run since construction (1 per QP-limited tick
+    /// Number of QP solves run since construction (1 per QP-limited tick
     /// plus 1 per re-linearisation, failed solves included; none for an
-    /// unchanged tick). For tests and monitoring.
+    /// unchanged tick), by either solver ([`QpSolver`]). For tests and monitoring.
     pub fn solve_count(&self) -> u64 {
         self.projector.solves()
+    }
+
+    /// Of [`Self::solve_count`], the solves clarabel ran (all of them with
+    /// [`QpSolver::Clarabel`]; with [`QpSolver::ActiveSetFirst`] the ones the active-set step
+    /// handed on).
+    pub fn clarabel_solve_count(&self) -> u64 {
+        self.projector.clarabel_solves()
+    }
+
+    /// Which solver answers the QP first from the next tick on ([`QpSolver`]; e.g.
+    /// clarabel alone in a test that forces clarabel to fail). Allocation-free.
+    pub fn set_qp_solver(&mut self, qp_solver: QpSolver) {
+        self.projector.set_qp_solver(qp_solver);
     }
 
     /// The last command passed on.

@@ -11,6 +11,18 @@
 //! Built once; each solve overwrites `q`, `A` and `b` in place through clarabel's
 //! data-update API (no re-factorisation of the sparsity pattern, no new solver).
 //!
+//! Two ways to an answer ([`QpSolver`], `limiter.qp_solver`):
+//! - **clarabel** (the solver of record): its interior-point solution, then the active-set
+//!   polish on the rows it marks active (dual > slack), kept where it passes the KKT test;
+//! - **active set first** (the default): a warm-started primal-dual active-set step on the
+//!   same KKT system ([`BoxQp::active_set`]), answering only where its solution passes the
+//!   same KKT test with every row at least [`STRICT_MARGIN`] from changing side. There
+//!   clarabel's polish marks the same rows active and solves the same system with the same
+//!   arithmetic, so the answer is clarabel's, bit for bit; every other QP (a row near the edge
+//!   of being active, `lo == hi`, no convergence in [`MAX_ACTIVE_SET_STEPS`]) goes to
+//!   clarabel. A QP that clarabel would fail on (iteration limit) but the step certifies gets
+//!   the step's exact answer.
+//!
 //! Allocation: everything here is preallocated; clarabel 0.11's `solve()` itself
 //! makes about one small heap allocation per call (its HashMap-based timers),
 //! which cannot be switched off from outside. `tests/no_alloc.rs` asserts at
@@ -21,6 +33,8 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
+
+pub use crate::config::QpSolver;
 
 /// Clarabel's status when it did not solve the QP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,8 +61,14 @@ pub(crate) struct BoxQp {
     a_values: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    /// Which solver answers first.
+    qp_solver: QpSolver,
+    /// The sides of the last answer: the active-set step's warm start.
+    warm_sides: Sides,
     /// Solves since construction, failed ones included.
     solves: u64,
+    /// Of those, the ones clarabel ran.
+    clarabel_solves: u64,
 }
 
 pub(crate) struct QpSolution {
@@ -56,32 +76,23 @@ pub(crate) struct QpSolution {
     pub iterations: u32,
 }
 
-/// Active-set polish of an interior-point solution (as in OSQP's "polish"):
-/// take the constraints the IPM marks active (dual > slack), solve the
-/// equality-constrained QP exactly from its 12x12 KKT system (stack-allocated),
-/// and accept the result only if it is primal feasible and every multiplier has
-/// the right sign, i.e. it verifiably satisfies the KKT conditions. Otherwise
-/// the IPM solution is kept. This turns the IPM's ~tolerance accuracy on active
-/// bounds into machine precision.
-#[allow(clippy::too_many_arguments)]
-fn polish(
+/// Which bound of each row the KKT system holds as an equality: `1` the upper, `-1` the
+/// lower, `0` neither (the row is free).
+type Sides = [i8; 6];
+
+/// The equality-constrained QP on `side`, solved exactly from its 12x12 KKT system
+/// (stack-allocated): `z` and the multipliers `lambda` of the stationarity condition
+/// `P z + q + G_A^T lambda = 0` (`lambda_i = 0` on free rows). `None` if the system is
+/// singular. Both the polish and the active-set step solve through here, so the same sides
+/// give the same `z`, bit for bit.
+fn kkt_solve(
     p_diag: &Vector6<f64>,
     q: &Vector6<f64>,
     g: &Matrix6<f64>,
     lo: &Vector6<f64>,
     hi: &Vector6<f64>,
-    dual: &[f64],
-    slack: &[f64],
-) -> Option<Vector6<f64>> {
-    // side[i]: +1 upper active, -1 lower active, 0 inactive
-    let mut side = [0i8; 6];
-    for i in 0..6 {
-        if dual[i] > slack[i] {
-            side[i] = 1;
-        } else if dual[6 + i] > slack[6 + i] {
-            side[i] = -1;
-        }
-    }
+    side: &Sides,
+) -> Option<(Vector6<f64>, Vector6<f64>)> {
     let mut kkt = SMatrix::<f64, 12, 12>::zeros();
     let mut rhs = SVector::<f64, 12>::zeros();
     for i in 0..6 {
@@ -101,23 +112,82 @@ fn polish(
     }
     let sol = kkt.lu().solve(&rhs)?;
     let z = Vector6::from_iterator(sol.iter().take(6).copied());
-    let gz = g * z;
+    let lambda = Vector6::from_iterator(sol.iter().skip(6).copied());
+    Some((z, lambda))
+}
+
+/// The KKT test of a solution of [`kkt_solve`]: every row within its bounds (to `1e-12 (1 +
+/// |z|)`), every multiplier finite and of the right sign for its side (stationarity with
+/// `lambda = mu_up - mu_lo`, `mu >= 0`: an active upper bound needs `lambda >= 0`, a lower one
+/// `lambda <= 0`). `gz` is `G z`.
+fn kkt_holds(
+    lo: &Vector6<f64>,
+    hi: &Vector6<f64>,
+    side: &Sides,
+    z: &Vector6<f64>,
+    lambda: &Vector6<f64>,
+    gz: &Vector6<f64>,
+) -> bool {
     let tol = 1e-12 * (1.0 + z.amax());
-    for i in 0..6 {
-        let lambda = sol[6 + i];
-        // stationarity P z + q + G_A^T lambda = 0 with lambda = mu_up - mu_lo,
-        // mu >= 0: an active upper bound needs lambda >= 0, a lower one <= 0
+    (0..6).all(|i| {
         let dual_ok = match side[i] {
-            1 => lambda >= -tol,
-            -1 => lambda <= tol,
+            1 => lambda[i] >= -tol,
+            -1 => lambda[i] <= tol,
             _ => true,
         };
-        if !dual_ok || !lambda.is_finite() || gz[i] < lo[i] - tol || gz[i] > hi[i] + tol {
-            return None;
+        dual_ok && lambda[i].is_finite() && gz[i] >= lo[i] - tol && gz[i] <= hi[i] + tol
+    })
+}
+
+/// The sides an interior-point solution marks active: a row whose dual exceeds its slack.
+fn ipm_sides(dual: &[f64], slack: &[f64]) -> Sides {
+    let mut side = [0i8; 6];
+    for i in 0..6 {
+        if dual[i] > slack[i] {
+            side[i] = 1;
+        } else if dual[6 + i] > slack[6 + i] {
+            side[i] = -1;
         }
     }
-    Some(z)
+    side
 }
+
+/// Active-set polish of an interior-point solution (as in OSQP's "polish"):
+/// take the constraints the IPM marks active (dual > slack), solve the
+/// equality-constrained QP exactly from its KKT system ([`kkt_solve`]), and accept the
+/// result only if it verifiably satisfies the KKT conditions ([`kkt_holds`]). Otherwise
+/// the IPM solution is kept. This turns the IPM's ~tolerance accuracy on active
+/// bounds into machine precision.
+fn polish(
+    p_diag: &Vector6<f64>,
+    q: &Vector6<f64>,
+    g: &Matrix6<f64>,
+    lo: &Vector6<f64>,
+    hi: &Vector6<f64>,
+    side: &Sides,
+) -> Option<Vector6<f64>> {
+    let (z, lambda) = kkt_solve(p_diag, q, g, lo, hi, side)?;
+    kkt_holds(lo, hi, side, &z, &lambda, &(g * z)).then_some(z)
+}
+
+/// Most steps of the active-set method before clarabel takes the QP.
+const MAX_ACTIVE_SET_STEPS: usize = 10;
+
+/// The strict-complementarity margin of the active-set step's answer, in the QP's scaled
+/// units (leg increments in `v_max dT`): every active row's multiplier, every active row's
+/// bound interval `hi - lo` and every free row's distance to its nearer bound at least this.
+///
+/// clarabel stops with a complementarity `dual x slack` of at most about 1e-8 per row, and its
+/// polish marks a row active where its dual exceeds its slack, the upper bound first. So a
+/// row whose multiplier or slack is well above `sqrt(1e-8) = 1e-4` is marked as the
+/// active-set step has it, and the polish solves the same system with the same arithmetic
+/// ([`kkt_solve`]): the same `z`, bit for bit. Rows nearer than this to changing side go to
+/// clarabel; so do rows with a narrow interval (there the upper row's slack `hi - lo` is
+/// itself small and the polish may mark the upper bound where the lower one is active, fail
+/// its check and keep the interior-point point). Measured over recorded HiL strides (4 222
+/// QPs where both ran): every QP whose polish chose other rows had a margin below 5.5e-5, the
+/// largest per-row complementarity was 8e-9; 1e-3 is 18x that margin.
+const STRICT_MARGIN: f64 = 1e-3;
 
 /// Clarabel refused the QP at setup (its own error, as text: clarabel's error types are
 /// neither `Clone` nor `PartialEq`).
@@ -137,6 +207,7 @@ impl BoxQp {
         p_diag: &Vector6<f64>,
         max_iter: u32,
         time_limit_s: f64,
+        qp_solver: QpSolver,
     ) -> Result<Self, QpSetupError> {
         let n = 6;
         let m = 12;
@@ -182,13 +253,81 @@ impl BoxQp {
             a_values,
             q,
             b,
+            qp_solver,
+            warm_sides: [0; 6],
             solves: 0,
+            clarabel_solves: 0,
         })
     }
 
     /// Solves since construction, failed ones included.
     pub fn solves(&self) -> u64 {
         self.solves
+    }
+
+    /// clarabel's solves since construction, failed ones included.
+    pub fn clarabel_solves(&self) -> u64 {
+        self.clarabel_solves
+    }
+
+    /// Which solver answers first from the next solve on.
+    pub fn set_qp_solver(&mut self, qp_solver: QpSolver) {
+        self.qp_solver = qp_solver;
+    }
+
+    /// The warm-started active-set step (primal-dual active set on the KKT system of
+    /// [`kkt_solve`]): from the last answer's sides, each step solves the QP with the rows on
+    /// their sides held as equalities, then moves each row to the side where it would go if
+    /// released (`G z + lambda (G P^-1 G^T)_ii` against its bounds), until the sides repeat.
+    /// The answer is returned only when it passes [`kkt_holds`] with every row at least
+    /// [`STRICT_MARGIN`] from changing side; `None` hands the QP to clarabel (also for a row
+    /// with `lo == hi`, and after [`MAX_ACTIVE_SET_STEPS`]).
+    fn active_set(
+        &mut self,
+        q: &Vector6<f64>,
+        g: &Matrix6<f64>,
+        lo: &Vector6<f64>,
+        hi: &Vector6<f64>,
+    ) -> Option<Vector6<f64>> {
+        if (0..6).any(|i| !(lo[i] < hi[i])) {
+            return None;
+        }
+        // how far row i's value moves per unit of its own multiplier
+        let reach = Vector6::<f64>::from_fn(|i, _| {
+            (0..6)
+                .map(|k| g[(i, k)].powi(2) / self.p_diag[k])
+                .sum::<f64>()
+        });
+        let mut side = self.warm_sides;
+        for _ in 0..MAX_ACTIVE_SET_STEPS {
+            let (z, lambda) = kkt_solve(&self.p_diag, q, g, lo, hi, &side)?;
+            let gz = g * z;
+            let mut next = [0i8; 6];
+            for i in 0..6 {
+                let released = gz[i] + lambda[i] * reach[i];
+                next[i] = if released > hi[i] {
+                    1
+                } else if released < lo[i] {
+                    -1
+                } else {
+                    0
+                };
+            }
+            if next != side {
+                side = next;
+                continue;
+            }
+            let strict = (0..6).all(|i| match side[i] {
+                0 => (gz[i] - lo[i]).min(hi[i] - gz[i]) >= STRICT_MARGIN,
+                _ => lambda[i].abs() >= STRICT_MARGIN && hi[i] - lo[i] >= STRICT_MARGIN,
+            });
+            if strict && kkt_holds(lo, hi, &side, &z, &lambda, &gz) {
+                self.warm_sides = side;
+                return Some(z);
+            }
+            return None;
+        }
+        None
     }
 
     pub fn set_max_iter(&mut self, max_iter: u32) {
@@ -207,6 +346,12 @@ impl BoxQp {
         hi: &Vector6<f64>,
     ) -> Result<QpSolution, QpFailure> {
         self.solves += 1;
+        if self.qp_solver == QpSolver::ActiveSetFirst {
+            if let Some(z) = self.active_set(q, g, lo, hi) {
+                return Ok(QpSolution { z, iterations: 0 });
+            }
+        }
+        self.clarabel_solves += 1;
         for c in 0..6 {
             for r in 0..6 {
                 self.a_values[c * 12 + r] = g[(r, c)];
@@ -226,9 +371,10 @@ impl BoxQp {
         }
         self.solver.solve();
         let sol = &self.solver.solution;
+        self.warm_sides = ipm_sides(&sol.z, &sol.s);
         let z = match sol.status {
             SolverStatus::Solved => {
-                let z = polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s)
+                let z = polish(&self.p_diag, q, g, lo, hi, &self.warm_sides)
                     .unwrap_or_else(|| Vector6::from_column_slice(&sol.x));
                 if !z.iter().all(|v| v.is_finite()) {
                     return Err(QpFailure::Numerical);
@@ -267,7 +413,7 @@ impl BoxQp {
         hi: &Vector6<f64>,
     ) -> Result<Vector6<f64>, QpFailure> {
         let sol = &self.solver.solution;
-        if let Some(z) = polish(&self.p_diag, q, g, lo, hi, &sol.z, &sol.s) {
+        if let Some(z) = polish(&self.p_diag, q, g, lo, hi, &self.warm_sides) {
             return Ok(z);
         }
         let z = Vector6::from_column_slice(&sol.x);

@@ -21,6 +21,23 @@ fn unknown_key_is_refused() {
     assert!(err.contains("max_sped_mps"), "{err}");
 }
 
+#[test]
+fn qp_solver_names_the_valid_solvers_and_defaults_to_the_active_set_step() {
+    let text = DEFAULT_TOML.replace("\"active_set_first\"", "\"fast\"");
+    let err = StewartConfig::from_toml_str(&text).unwrap_err().to_string();
+    for word in ["qp_solver", "fast", "active_set_first", "clarabel"] {
+        assert!(err.contains(word), "`{word}` missing in: {err}");
+    }
+    let omitted: String = DEFAULT_TOML
+        .lines()
+        .filter(|l| !l.starts_with("qp_solver"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(omitted, DEFAULT_TOML);
+    let parsed = StewartConfig::from_toml_str(&omitted).unwrap();
+    assert_eq!(parsed.limiter.qp_solver, stewart::QpSolver::ActiveSetFirst);
+}
+
 fn check(mutate: impl FnOnce(&mut StewartConfig), key: &str) -> GeometryError {
     let mut c = StewartConfig::default();
     mutate(&mut c);

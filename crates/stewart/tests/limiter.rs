@@ -6,7 +6,7 @@
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3, Vector6};
 use proptest::prelude::*;
 use stewart::{
-    ActiveLimit, Geometry, HoldReason, LimiterStatus, Pose, QpFailure, StewartConfig,
+    ActiveLimit, Geometry, HoldReason, LimiterStatus, Pose, QpFailure, QpSolver, StewartConfig,
     WorkspaceLimiter, LEGS,
 };
 
@@ -184,7 +184,9 @@ proptest! {
         let mut prev_inc = [0.0; 6];
         for (target, ticks, solver_fails) in targets {
             // segments with a failing solver: the limiter holds (brakes)
+            // (clarabel alone: the active-set step would answer where clarabel is made to fail)
             lim.set_max_iterations(if solver_fails { 1 } else { 50 });
+            lim.set_qp_solver(if solver_fails { QpSolver::Clarabel } else { QpSolver::ActiveSetFirst });
             for _ in 0..ticks {
                 let bounds = lim.increment_bounds_m();
                 let out = lim.limit(&target);
@@ -410,6 +412,7 @@ fn forced_solver_failure_while_moving_brakes_within_the_limits() {
     );
 
     lim.set_max_iterations(1);
+    lim.set_qp_solver(QpSolver::Clarabel);
     let solves = lim.solve_count();
     let (rest, _) = check_braking(
         &g,
@@ -439,6 +442,7 @@ fn qp_time_limit_brakes_and_reports_max_time() {
     // first check already sees the timer past it), so every solve returns MaxTime.
     let mut c = StewartConfig::default();
     c.limiter.time_limit_s = 1e-9;
+    c.limiter.qp_solver = QpSolver::Clarabel;
     let g = Geometry::new(&c.geometry, &c.legs).unwrap();
     let home = g.neutral_pose();
     let mut lim = WorkspaceLimiter::new(&g, &c.limiter, DT, &home).unwrap();
@@ -485,6 +489,7 @@ fn platform_feedforward_stays_within_limits_through_a_hold() {
     for k in 0..200 {
         if k == 80 {
             ctl.limiter_mut().set_max_iterations(1);
+            ctl.limiter_mut().set_qp_solver(QpSolver::Clarabel);
         }
         let last = ctl.limiter().last_output().leg_lengths_m;
         let measured = last.map(|l| stewart::LegMeasurement {
@@ -540,6 +545,7 @@ fn platform_feedforward_stays_within_limits_through_a_hold() {
 fn forced_failure_through_config_max_iterations() {
     let mut c = StewartConfig::default();
     c.limiter.max_iterations = 1;
+    c.limiter.qp_solver = QpSolver::Clarabel;
     let g = Geometry::new(&c.geometry, &c.legs).unwrap();
     let mut lim = WorkspaceLimiter::new(&g, &c.limiter, DT, &g.neutral_pose()).unwrap();
     let out = lim.limit(&Pose::from_translation_m(Vector3::new(0.0, 0.0, 0.9)));
@@ -611,6 +617,7 @@ fn hold_while_a_slow_leg_brakes_for_its_end_stop_stays_in_stroke() {
     let (prev, prev_inc) = run_along(&mut lim, |_| target, k_fail);
     assert!(lim.last_output().active.iter().any(stroke));
     lim.set_max_iterations(1);
+    lim.set_qp_solver(QpSolver::Clarabel);
     let (_, outputs) = check_braking(
         &g,
         c.limiter.margin_m,

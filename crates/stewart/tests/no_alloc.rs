@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use nalgebra::Vector3;
 use stewart::{
     FkSettings, Geometry, LegController, LegMeasurement, LegSetpoint, LimiterStatus,
-    PlatformController, Pose, StewartConfig,
+    PlatformController, Pose, QpSolver, StewartConfig,
 };
 
 struct Counting;
@@ -93,33 +93,46 @@ fn control_path_does_not_allocate() {
     assert_eq!(n, 0, "pass-through tick allocates");
 
     let far = Pose::from_translation_m(home.translation_m + Vector3::new(0.0, 0.0, 0.1));
-    ctl.tick(&far, &measured); // warm-up
-    let solves_before = ctl.limiter().solve_count();
-    let (out, n) = count(|| {
-        let mut last = None;
-        for _ in 0..100 {
-            last = Some(ctl.tick(&far, &measured));
-        }
-        last.unwrap()
-    });
-    let solves = ctl.limiter().solve_count() - solves_before;
-    assert!(matches!(out.limited.status, LimiterStatus::Limited { .. }));
-    assert!(solves >= 100, "every tick is QP-limited: {solves} solves");
-    // Our code allocates nothing; clarabel 0.11's `solve()` makes one small heap
-    // allocation per call (its HashMap-based timers, reset at every solve). A
-    // QP-limited tick runs 1 + (re-linearisations) solves; any allocation of our
-    // own would push the count above the number of solves.
-    assert!(
-        n as u64 <= solves,
-        "QP-limited ticks allocate more than clarabel's timers: {n} allocations for {solves} solves"
-    );
-    eprintln!(
-        "QP-limited ticks: {n} allocations for {solves} solves in 100 ticks (clarabel timers)"
-    );
+    for qp_solver in [QpSolver::ActiveSetFirst, QpSolver::Clarabel] {
+        let mut ctl = PlatformController::new(&cfg, &home).unwrap();
+        ctl.limiter_mut().set_qp_solver(qp_solver);
+        ctl.tick(&far, &measured); // warm-up
+        let solves_before = ctl.limiter().solve_count();
+        let clarabel_before = ctl.limiter().clarabel_solve_count();
+        let (out, n) = count(|| {
+            let mut last = None;
+            for _ in 0..100 {
+                last = Some(ctl.tick(&far, &measured));
+            }
+            last.unwrap()
+        });
+        let solves = ctl.limiter().solve_count() - solves_before;
+        let clarabel = ctl.limiter().clarabel_solve_count() - clarabel_before;
+        assert!(matches!(out.limited.status, LimiterStatus::Limited { .. }));
+        assert!(solves >= 100, "every tick is QP-limited: {solves} solves");
+        // Our code allocates nothing (the active-set step works on the stack); clarabel
+        // 0.11's `solve()` makes one small heap allocation per call (its HashMap-based
+        // timers, reset at every solve). A QP-limited tick runs 1 + (re-linearisations)
+        // solves; any allocation of our own would push the count above clarabel's solves.
+        assert!(
+            n as u64 <= clarabel,
+            "{qp_solver:?}: QP-limited ticks allocate more than clarabel's timers: {n} \
+             allocations for {clarabel} clarabel solves ({solves} in all)"
+        );
+        eprintln!(
+            "{qp_solver:?}: QP-limited ticks: {n} allocations for {solves} solves ({clarabel} by \
+             clarabel) in 100 ticks"
+        );
+    }
 
     // A braking hold (solver failing while moving) runs the forward kinematics:
     // also no allocation beyond the failed solves.
+    for _ in 0..100 {
+        ctl.tick(&far, &measured); // moving toward `far`
+    }
     ctl.limiter_mut().set_max_iterations(1);
+    ctl.limiter_mut().set_qp_solver(QpSolver::Clarabel);
+    ctl.tick(&far, &measured); // clarabel's first solve here (the active-set step had answered)
     let solves_before = ctl.limiter().solve_count();
     let ((out, braked), n) = count(|| {
         let mut last = None;

@@ -24,7 +24,7 @@ use super::bounds::{first_violation, Bounds};
 use super::hold::{HoldReason, Recent};
 use crate::geometry::Geometry;
 use crate::kinematics::{Pose, LEGS};
-use crate::qp::{BoxQp, QpSetupError};
+use crate::qp::{BoxQp, QpSetupError, QpSolver};
 
 /// Most re-linearisations per tick (normally one suffices).
 const MAX_RELINEARISATIONS: usize = 3;
@@ -48,7 +48,7 @@ pub(crate) struct Projected {
     pub pose: Pose,
     /// The constraints were re-linearised about the first solution.
     pub relinearised: bool,
-    /// Total clarabel iterations.
+    /// Total clarabel iterations (none for a QP the active-set step answered).
     pub iterations: u32,
 }
 
@@ -89,9 +89,10 @@ impl Projector {
         scale_m: f64,
         max_iterations: u32,
         time_limit_s: f64,
+        qp_solver: QpSolver,
     ) -> Result<Self, QpSetupError> {
         Ok(Self {
-            qp: BoxQp::new(&weights, max_iterations, time_limit_s)?,
+            qp: BoxQp::new(&weights, max_iterations, time_limit_s, qp_solver)?,
             weights,
             margin_m,
             scale_m,
@@ -102,9 +103,18 @@ impl Projector {
         self.qp.set_max_iter(max_iterations.max(1));
     }
 
-    /// clarabel solves since construction, failed ones included.
+    /// QP solves since construction, failed ones included.
     pub(crate) fn solves(&self) -> u64 {
         self.qp.solves()
+    }
+
+    /// Of those, the ones clarabel ran.
+    pub(crate) fn clarabel_solves(&self) -> u64 {
+        self.qp.clarabel_solves()
+    }
+
+    pub(crate) fn set_qp_solver(&mut self, qp_solver: QpSolver) {
+        self.qp.set_qp_solver(qp_solver);
     }
 
     pub(crate) fn weights(&self) -> &Vector6<f64> {
