@@ -4,9 +4,10 @@
 //! first (the default). Every control tick's command must be the same
 //! ([`stewart::LimiterOutput::same_command`]) and the whole trace (every model tick's CSV row:
 //! model state, forces, the four foot poses) the same text. The active-set step must have
-//! answered a third of the limited ticks or more on its own, or the test would compare clarabel with
-//! itself (it answers about half of them alone: the others have a row near the edge of being
-//! active or a narrow bound interval, `stewart::qp`'s `STRICT_MARGIN`). Random inputs: stewart's `tests/limiter_solvers.rs`.
+//! answered more than half of the limited ticks on its own, or the test would compare
+//! clarabel with itself (it answers 84-86 % of them alone; the others have a row near the
+//! edge of being active or a narrow bound interval, `stewart::qp`'s `STRICT_RATIO`). Random
+//! inputs: stewart's `tests/limiter_solvers.rs`.
 
 use std::path::Path;
 
@@ -67,7 +68,7 @@ fn check(name: &str, config: &RunConfig, strides: u32) {
     );
     assert!(by_step + by_clarabel > 500, "{name}: few limited ticks");
     assert!(
-        3 * by_step > by_step + by_clarabel,
+        by_step > by_clarabel,
         "{name}: the active-set step answered only {by_step} of the limited ticks alone"
     );
 }

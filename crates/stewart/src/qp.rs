@@ -13,10 +13,11 @@
 //!
 //! Two ways to an answer ([`QpSolver`], `limiter.qp_solver`):
 //! - **clarabel** (the solver of record): its interior-point solution, then the active-set
-//!   polish on the rows it marks active (dual > slack), kept where it passes the KKT test;
+//!   polish on the rows it marks active (dual > slack, the upper bound first), kept where it
+//!   passes the KKT test;
 //! - **active set first** (the default): a warm-started primal-dual active-set step on the
 //!   same KKT system ([`BoxQp::active_set`]), answering only where its solution passes the
-//!   same KKT test with every row at least [`STRICT_MARGIN`] from changing side. There
+//!   same KKT test with every row at least the strict margin ([`STRICT_RATIO`]) from changing side. There
 //!   clarabel's polish marks the same rows active and solves the same system with the same
 //!   arithmetic, so the answer is clarabel's, bit for bit; every other QP (a row near the edge
 //!   of being active, `lo == hi`, no convergence in [`MAX_ACTIVE_SET_STEPS`]) goes to
@@ -139,7 +140,8 @@ fn kkt_holds(
     })
 }
 
-/// The sides an interior-point solution marks active: a row whose dual exceeds its slack.
+/// The sides an interior-point solution marks active: a bound whose dual exceeds its slack,
+/// the upper bound first.
 fn ipm_sides(dual: &[f64], slack: &[f64]) -> Sides {
     let mut side = [0i8; 6];
     for i in 0..6 {
@@ -173,21 +175,30 @@ fn polish(
 /// Most steps of the active-set method before clarabel takes the QP.
 const MAX_ACTIVE_SET_STEPS: usize = 10;
 
-/// The strict-complementarity margin of the active-set step's answer, in the QP's scaled
-/// units (leg increments in `v_max dT`): every active row's multiplier, every active row's
-/// bound interval `hi - lo` and every free row's distance to its nearer bound at least this.
+/// clarabel's duality-gap tolerance (its default `tol_gap_abs` and `tol_gap_rel`, which the
+/// limiter keeps): it stops when the complementarity `dual x slack`, summed over the rows, is
+/// below about this times `1 + |objective|`.
+const CLARABEL_GAP_TOLERANCE: f64 = 1e-8;
+
+/// The strict-complementarity margin of the active-set step's answer, as a multiple of
+/// clarabel's stopping complementarity: every active row's multiplier and every free row's
+/// distance to its nearer bound (the QP's scaled units) must be at least
+/// `sqrt(STRICT_RATIO x CLARABEL_GAP_TOLERANCE x (1 + |objective|))`.
 ///
-/// clarabel stops with a complementarity `dual x slack` of at most about 1e-8 per row, and its
-/// polish marks a row active where its dual exceeds its slack, the upper bound first. So a
-/// row whose multiplier or slack is well above `sqrt(1e-8) = 1e-4` is marked as the
-/// active-set step has it, and the polish solves the same system with the same arithmetic
-/// ([`kkt_solve`]): the same `z`, bit for bit. Rows nearer than this to changing side go to
-/// clarabel; so do rows with a narrow interval (there the upper row's slack `hi - lo` is
-/// itself small and the polish may mark the upper bound where the lower one is active, fail
-/// its check and keep the interior-point point). Measured over recorded HiL strides (4 222
-/// QPs where both ran): every QP whose polish chose other rows had a margin below 5.5e-5, the
-/// largest per-row complementarity was 8e-9; 1e-3 is 18x that margin.
-const STRICT_MARGIN: f64 = 1e-3;
+/// clarabel's polish marks a bound active where its dual exceeds its slack, the upper bound
+/// first ([`ipm_sides`]); on the central path `dual x slack` is at most the stopping
+/// complementarity `mu`. So a row whose multiplier `m` (its dual) has `m^2` well above `mu`
+/// has a slack `mu / m` below it and is marked active, and a free row whose slack `s` has
+/// `s^2` well above `mu` a dual below it and is marked free: the polish takes the active-set
+/// step's rows and solves the same system with the same arithmetic ([`kkt_solve`]), the
+/// same `z`, bit for bit. A row held at its lower bound also needs the upper bound's slack,
+/// `hi - lo`, that large: otherwise the polish marks the upper bound, fails its check and
+/// keeps the interior-point point, which no other method reproduces. Every other QP goes to
+/// clarabel. Measured (both solvers on every QP of the default stride, three strides of
+/// run-walk and the 12 000 random ticks of `tests/limiter_solvers.rs`): where the polish
+/// chose other rows than the step, the squared margin was at most 0.40 times
+/// `CLARABEL_GAP_TOLERANCE x (1 + |objective|)`; 10 is 25x that.
+const STRICT_RATIO: f64 = 10.0;
 
 /// Clarabel refused the QP at setup (its own error, as text: clarabel's error types are
 /// neither `Clone` nor `PartialEq`).
@@ -277,11 +288,13 @@ impl BoxQp {
 
     /// The warm-started active-set step (primal-dual active set on the KKT system of
     /// [`kkt_solve`]): from the last answer's sides, each step solves the QP with the rows on
-    /// their sides held as equalities, then moves each row to the side where it would go if
-    /// released (`G z + lambda (G P^-1 G^T)_ii` against its bounds), until the sides repeat.
-    /// The answer is returned only when it passes [`kkt_holds`] with every row at least
-    /// [`STRICT_MARGIN`] from changing side; `None` hands the QP to clarabel (also for a row
-    /// with `lo == hi`, and after [`MAX_ACTIVE_SET_STEPS`]).
+    /// their sides held as equalities, then lets go of every bound whose multiplier has the
+    /// wrong sign and holds every free row that went beyond a bound at that bound, until the
+    /// sides repeat. (A row is never moved from one bound straight to the other: with the
+    /// other rows coupled, such jumps cycled on narrow intervals.) The answer is returned only
+    /// when it passes [`kkt_holds`] with every row at least the strict margin ([`STRICT_RATIO`]) from changing
+    /// side; `None` hands the QP to clarabel (also for a row with `lo == hi`, and after
+    /// [`MAX_ACTIVE_SET_STEPS`]).
     fn active_set(
         &mut self,
         q: &Vector6<f64>,
@@ -292,34 +305,33 @@ impl BoxQp {
         if (0..6).any(|i| !(lo[i] < hi[i])) {
             return None;
         }
-        // how far row i's value moves per unit of its own multiplier
-        let reach = Vector6::<f64>::from_fn(|i, _| {
-            (0..6)
-                .map(|k| g[(i, k)].powi(2) / self.p_diag[k])
-                .sum::<f64>()
-        });
         let mut side = self.warm_sides;
         for _ in 0..MAX_ACTIVE_SET_STEPS {
             let (z, lambda) = kkt_solve(&self.p_diag, q, g, lo, hi, &side)?;
             let gz = g * z;
-            let mut next = [0i8; 6];
+            let mut next = side;
             for i in 0..6 {
-                let released = gz[i] + lambda[i] * reach[i];
-                next[i] = if released > hi[i] {
-                    1
-                } else if released < lo[i] {
-                    -1
-                } else {
-                    0
+                next[i] = match side[i] {
+                    // a bound whose multiplier has the wrong sign is let go
+                    1 if lambda[i] < 0.0 => 0,
+                    -1 if lambda[i] > 0.0 => 0,
+                    // a free row beyond a bound is held at it
+                    0 if gz[i] > hi[i] => 1,
+                    0 if gz[i] < lo[i] => -1,
+                    s => s,
                 };
             }
             if next != side {
                 side = next;
                 continue;
             }
+            let objective = 0.5 * z.dot(&self.p_diag.component_mul(&z)) + q.dot(&z);
+            let margin = (STRICT_RATIO * CLARABEL_GAP_TOLERANCE * (1.0 + objective.abs())).sqrt();
             let strict = (0..6).all(|i| match side[i] {
-                0 => (gz[i] - lo[i]).min(hi[i] - gz[i]) >= STRICT_MARGIN,
-                _ => lambda[i].abs() >= STRICT_MARGIN && hi[i] - lo[i] >= STRICT_MARGIN,
+                0 => (gz[i] - lo[i]).min(hi[i] - gz[i]) >= margin,
+                // (the polish tests the upper bound first: its slack `hi - lo` must be large)
+                -1 => lambda[i].abs() >= margin && hi[i] - lo[i] >= margin,
+                _ => lambda[i].abs() >= margin,
             });
             if strict && kkt_holds(lo, hi, &side, &z, &lambda, &gz) {
                 self.warm_sides = side;
