@@ -1,6 +1,7 @@
 //! `hil-cli bench`: the HiL stride's wall time against the simulated time, and the share of each
 //! part per tick (model, controller with the QP limiter, bench, the rest), with each fidelity
-//! of the bench side by side in one run.
+//! of the bench and the limiter's QP solver as configured and clarabel alone (the cost before
+//! the active-set step) side by side in one run.
 
 use serde::Serialize;
 use transfer::PartTimes;
@@ -8,6 +9,7 @@ use vpp_model::sim::StopRule;
 
 use hil_run::run::{run_hil_profiled, RunError};
 use hil_run::run_config::RunConfig;
+use stewart::QpSolver;
 use virtual_bench::config::Fidelity;
 
 /// What one benchmark run measured.
@@ -15,6 +17,8 @@ use virtual_bench::config::Fidelity;
 pub struct BenchReport {
     /// The bench's fidelity (`physics.fidelity`).
     pub fidelity: Fidelity,
+    /// The limiter's QP solver (`limiter.qp_solver`).
+    pub qp_solver: QpSolver,
     /// The foot.
     pub foot: String,
     /// Base ticks of the run phase.
@@ -34,9 +38,12 @@ pub struct BenchReport {
 pub struct StrideBench {
     /// The config's own fidelity (what `hil-cli run` uses).
     pub configured: Fidelity,
-    /// Runs of each fidelity, alternating; the fastest of each is kept.
+    /// The config's own QP solver.
+    pub configured_qp_solver: QpSolver,
+    /// Runs of each variant, alternating; the fastest of each is kept.
     pub repeats: u32,
-    /// Full, then lean.
+    /// Full, then lean; each with the configured solver, then (if that is not clarabel)
+    /// with clarabel alone.
     pub runs: Vec<BenchReport>,
 }
 
@@ -45,19 +52,22 @@ fn rest_s(t: &PartTimes) -> f64 {
 }
 
 /// Runs `strides` HiL strides of `config` with the loop profiled, with the bench's fidelity
-/// set to `fidelity`.
-pub fn bench_fidelity(
+/// set to `fidelity` and the limiter's solver to `qp_solver`.
+pub fn bench_variant(
     config: &RunConfig,
     strides: u32,
     fidelity: Fidelity,
+    qp_solver: QpSolver,
 ) -> Result<BenchReport, RunError> {
     let mut config = config.clone();
     config.bench.physics.fidelity = fidelity;
+    config.platform.limiter.qp_solver = qp_solver;
     let (report, times) = run_hil_profiled(&config, StopRule::Strides(strides), true, |_| {})?;
     let ticks = report.sim.outcome.ticks;
     let simulated_s = ticks as f64 * report.sim.outcome.time_step_s;
     Ok(BenchReport {
         fidelity,
+        qp_solver,
         foot: report.foot,
         ticks,
         simulated_s,
@@ -67,14 +77,21 @@ pub fn bench_fidelity(
     })
 }
 
-/// Runs `strides` strides of `config` with each fidelity, alternating, `repeats` times; keeps
-/// the fastest run of each.
+/// Runs `strides` strides of `config` with each fidelity and solver, alternating, `repeats`
+/// times; keeps the fastest run of each.
 pub fn bench(config: &RunConfig, strides: u32, repeats: u32) -> Result<StrideBench, RunError> {
-    let fidelities = [Fidelity::Full, Fidelity::Lean];
-    let mut best: Vec<Option<BenchReport>> = vec![None, None];
+    let solver = config.platform.limiter.qp_solver;
+    let mut variants = Vec::new();
+    for fidelity in [Fidelity::Full, Fidelity::Lean] {
+        variants.push((fidelity, solver));
+        if solver != QpSolver::Clarabel {
+            variants.push((fidelity, QpSolver::Clarabel));
+        }
+    }
+    let mut best: Vec<Option<BenchReport>> = vec![None; variants.len()];
     for _ in 0..repeats.max(1) {
-        for (b, f) in best.iter_mut().zip(fidelities) {
-            let r = bench_fidelity(config, strides, f)?;
+        for (b, &(f, q)) in best.iter_mut().zip(&variants) {
+            let r = bench_variant(config, strides, f, q)?;
             if b.as_ref().is_none_or(|b| r.times.total_s < b.times.total_s) {
                 *b = Some(r);
             }
@@ -82,6 +99,7 @@ pub fn bench(config: &RunConfig, strides: u32, repeats: u32) -> Result<StrideBen
     }
     Ok(StrideBench {
         configured: config.bench.physics.fidelity,
+        configured_qp_solver: solver,
         repeats: repeats.max(1),
         runs: best.into_iter().flatten().collect(),
     })
@@ -94,6 +112,13 @@ fn fidelity_name(f: Fidelity) -> &'static str {
     }
 }
 
+fn solver_name(q: QpSolver) -> &'static str {
+    match q {
+        QpSolver::ActiveSetFirst => "active set",
+        QpSolver::Clarabel => "clarabel",
+    }
+}
+
 impl StrideBench {
     /// The table printed by `hil-cli bench`.
     pub fn table(&self) -> String {
@@ -102,12 +127,14 @@ impl StrideBench {
         };
         let mut out = format!(
             "HiL stride, foot {}: {:.3} s simulated ({} ticks); per tick, us, fastest of {} runs \
-             each (the config's fidelity: {})\n",
+             each (the config's fidelity: {}, QP solver: {}; clarabel alone is the limiter \
+             before the active-set step)\n",
             first.foot,
             first.simulated_s,
             first.ticks,
             self.repeats,
-            fidelity_name(self.configured)
+            fidelity_name(self.configured),
+            solver_name(self.configured_qp_solver)
         );
         let cell = |r: &BenchReport, s: f64| {
             format!(
@@ -116,11 +143,19 @@ impl StrideBench {
                 100.0 * s / r.times.total_s
             )
         };
-        out.push_str(&format!("{:<38}", "part"));
-        for r in &self.runs {
-            out.push_str(&format!(" {:>16}", fidelity_name(r.fidelity)));
+        for (title, name) in [
+            (
+                "bench fidelity",
+                (|r| fidelity_name(r.fidelity)) as fn(&BenchReport) -> _,
+            ),
+            ("QP solver", |r| solver_name(r.qp_solver)),
+        ] {
+            out.push_str(&format!("{title:<38}"));
+            for r in &self.runs {
+                out.push_str(&format!(" {:>16}", name(r)));
+            }
+            out.push('\n');
         }
-        out.push('\n');
         type Part = fn(&PartTimes) -> f64;
         let parts: [(&str, Part); 5] = [
             ("model (vpp-model step)", |t| t.model_s),

@@ -1,5 +1,5 @@
-//! `hil-cli bench`: the stride's time part by part with both fidelities of the bench, side by
-//! side in one run. What is checked is the bookkeeping (the same stride, the parts adding up,
+//! `hil-cli bench`: the stride's time part by part with both fidelities of the bench and the
+//! limiter's QP solver as configured and clarabel alone, side by side in one run. What is checked is the bookkeeping (the same stride, the parts adding up,
 //! the ratios as defined); the speeds themselves are figures, not assertions.
 
 use std::process::Command;
@@ -27,14 +27,30 @@ fn bench_gives_each_part_per_tick_for_both_fidelities_and_the_ratios_from_them()
         .iter()
         .map(|r| r["fidelity"].as_str().unwrap())
         .collect();
-    assert_eq!(fidelities, ["full", "lean"]);
+    assert_eq!(fidelities, ["full", "full", "lean", "lean"]);
+    assert_eq!(b["configured_qp_solver"], "active_set_first");
+    let solvers: Vec<&str> = runs
+        .iter()
+        .map(|r| r["qp_solver"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        solvers,
+        [
+            "active_set_first",
+            "clarabel",
+            "active_set_first",
+            "clarabel"
+        ]
+    );
     // The same stride both ways (it ends at the gait event, which lean's physics may move by
     // a tick or so: the figures are per tick).
     let ticks: Vec<i64> = runs.iter().map(|r| r["ticks"].as_i64().unwrap()).collect();
+    // With either solver the stride is the same, tick for tick (the commands are the same).
     assert!(
-        ticks[0] > 1000 && (ticks[0] - ticks[1]).abs() <= 10,
+        ticks[0] > 1000 && (ticks[0] - ticks[2]).abs() <= 10,
         "{ticks:?}"
     );
+    assert_eq!((ticks[0], ticks[2]), (ticks[1], ticks[3]), "{ticks:?}");
     for r in runs {
         let t = &r["times"];
         let s = |k: &str| t[k].as_f64().unwrap();
@@ -57,6 +73,7 @@ fn bench_gives_each_part_per_tick_for_both_fidelities_and_the_ratios_from_them()
         "control (QP limiter, IK, leg loops)",
         "bench (rapier tick)",
         "rest (frames, adaptation, supervisor)",
+        "QP solver",
         "real-time factor (goal >= 10)",
         "(control + rest) / bench (goal <= 0.5)",
     ] {

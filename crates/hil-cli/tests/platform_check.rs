@@ -193,3 +193,70 @@ fn the_check_holds_against_a_run() {
         "{run_swing} vs {check_swing}"
     );
 }
+
+/// `--find-limits` on the walk, the speed only, over 2 strides to 10 %: the found speed walks,
+/// the largest one tried below it does not, and both are confirmed by runs of their own (the
+/// library's runs, not the search's). A bad tolerance exits 2.
+#[test]
+fn find_limits_gives_a_speed_that_walks_and_one_just_below_that_does_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("limits.json");
+    let cfg = configs().join("run-walk.toml");
+    let out = hil_cli(&[
+        "platform",
+        "check",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--find-limits",
+        "--limits",
+        "speed",
+        "--find-strides",
+        "2",
+        "--find-tolerance",
+        "0.1",
+        "--summary-json",
+        json.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("the gait fits"), "{stdout}");
+    assert!(stdout.contains("legs.max_speed_mps"), "{stdout}");
+    assert!(stdout.contains("wall time"), "{stdout}");
+    assert!(stderr.contains("walks"), "progress: {stderr}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["fits"], true, "the check itself is in the summary");
+    let found = &v["found_limits"]["limits"][0];
+    assert_eq!(found["limit"], "speed");
+    let configured = found["configured"].as_f64().unwrap();
+    assert_eq!(configured, 2.0, "the swing's bound of run-walk.toml");
+    let walks_at = found["walks_at"].as_f64().unwrap();
+    let fails_at = found["fails_at"]["value"].as_f64().unwrap();
+    assert!(fails_at < walks_at && walks_at <= configured, "{found}");
+    assert!(walks_at - fails_at <= 0.1 * walks_at, "{found}");
+    let trials = found["trials"].as_array().unwrap();
+    assert!(trials.len() >= 4, "a bisection: {found}");
+
+    let config = load("run-walk.toml");
+    let walks = |value: f64| {
+        let c = hil_cli::platform_limits::Limit::Speed.apply(&config, value);
+        assert_eq!(c.platform.legs.max_speed_mps, value);
+        let p = c.transfer.phase_limits.unwrap();
+        assert!(p.swing_max_speed_mps <= value && p.stance_max_speed_mps <= value);
+        let r = hil_run::run::run_hil(&c, vpp_model::sim::StopRule::Strides(2), |_| {}).unwrap();
+        r.sim.outcome.completed && !r.sim.outcome.fell && !r.safety_stop()
+    };
+    assert!(walks(walks_at), "{walks_at} m/s");
+    assert!(!walks(fails_at), "{fails_at} m/s");
+
+    let out = hil_cli(&[
+        "platform",
+        "check",
+        "--find-limits",
+        "--find-tolerance",
+        "0",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("(0, 0.5]"));
+}

@@ -139,36 +139,42 @@ pub fn hop(
                 })(),
             )
         });
-        let timing = fail_on_err(
-            &failed,
-            (|| -> Result<(Vec<f64>, f64), IpcError> {
-                let _ = crate::realtime::pin_to(core_1);
-                let publisher = a2b
-                    .publisher_builder()
-                    .initial_max_slice_len(payload_bytes)
-                    .create()
-                    .map_err(ice("publisher"))?;
-                let subscriber = b2a
-                    .subscriber_builder()
-                    .create()
-                    .map_err(ice("subscriber"))?;
-                let mut times = Vec::with_capacity(round_trips);
-                start.wait();
-                let all = Instant::now();
-                for _ in 0..round_trips {
-                    let t = Instant::now();
-                    publisher
-                        .loan_slice_uninit(payload_bytes)
-                        .map_err(ice("loan"))?
-                        .write_from_fn(|_| 0u8)
-                        .send()
-                        .map_err(ice("send"))?;
-                    spin_receive(&subscriber, &failed, read_payload)?;
-                    times.push(t.elapsed().as_secs_f64() / 2.0);
-                }
-                Ok((times, all.elapsed().as_secs_f64()))
-            })(),
-        );
+        // On a thread of its own too: a pin on the calling thread would stay there, and every
+        // process `bench ipc` starts afterwards (the echoes, the HiL's four processes) would
+        // inherit it and share one core with all the others.
+        let timing = s.spawn(|| {
+            fail_on_err(
+                &failed,
+                (|| -> Result<(Vec<f64>, f64), IpcError> {
+                    let _ = crate::realtime::pin_to(core_1);
+                    let publisher = a2b
+                        .publisher_builder()
+                        .initial_max_slice_len(payload_bytes)
+                        .create()
+                        .map_err(ice("publisher"))?;
+                    let subscriber = b2a
+                        .subscriber_builder()
+                        .create()
+                        .map_err(ice("subscriber"))?;
+                    let mut times = Vec::with_capacity(round_trips);
+                    start.wait();
+                    let all = Instant::now();
+                    for _ in 0..round_trips {
+                        let t = Instant::now();
+                        publisher
+                            .loan_slice_uninit(payload_bytes)
+                            .map_err(ice("loan"))?
+                            .write_from_fn(|_| 0u8)
+                            .send()
+                            .map_err(ice("send"))?;
+                        spin_receive(&subscriber, &failed, read_payload)?;
+                        times.push(t.elapsed().as_secs_f64() / 2.0);
+                    }
+                    Ok((times, all.elapsed().as_secs_f64()))
+                })(),
+            )
+        });
+        let timing = timing.join().expect("the timing thread does not panic");
         let echoed = echo.join().expect("the echo thread does not panic");
         // The first failure is the one to report (the other side's is only its echo).
         match (timing, echoed) {

@@ -22,3 +22,15 @@ fn the_reference_times_every_round_trip_and_its_mean_agrees_with_them() {
         assert!(r.mean_us >= 0.5 * l.p50_us, "{r:?}");
     }
 }
+
+/// The benchmark pins its two threads, never the caller: `bench ipc` starts the echo processes
+/// and the HiL's four processes after it, and they inherit the caller's CPU affinity (pinned
+/// to one core, every later hop and the real-time runs shared that core: the cache line took
+/// 4 ms, a scheduler tick, and 42 % of the control ticks missed their deadline).
+#[test]
+fn the_reference_leaves_the_caller_s_cpus_as_they_were() {
+    let before = std::thread::available_parallelism().unwrap();
+    hop(100, 280, false).unwrap();
+    let after = std::thread::available_parallelism().unwrap();
+    assert_eq!(before, after, "the caller's CPU affinity changed");
+}
