@@ -81,63 +81,83 @@ pub(crate) struct QpSolution {
 /// lower, `0` neither (the row is free).
 type Sides = [i8; 6];
 
-/// The equality-constrained QP on `side`, solved exactly from its 12x12 KKT system
-/// (stack-allocated): `z` and the multipliers `lambda` of the stationarity condition
-/// `P z + q + G_A^T lambda = 0` (`lambda_i = 0` on free rows). `None` if the system is
-/// singular. Both the polish and the active-set step solve through here, so the same sides
-/// give the same `z`, bit for bit.
-fn kkt_solve(
-    p_diag: &Vector6<f64>,
-    q: &Vector6<f64>,
-    g: &Matrix6<f64>,
-    lo: &Vector6<f64>,
-    hi: &Vector6<f64>,
-    side: &Sides,
-) -> Option<(Vector6<f64>, Vector6<f64>)> {
-    let mut kkt = SMatrix::<f64, 12, 12>::zeros();
-    let mut rhs = SVector::<f64, 12>::zeros();
-    for i in 0..6 {
-        kkt[(i, i)] = p_diag[i];
-        rhs[i] = -q[i];
-    }
-    for i in 0..6 {
-        if side[i] == 0 {
-            kkt[(6 + i, 6 + i)] = 1.0;
-        } else {
-            for k in 0..6 {
-                kkt[(6 + i, k)] = g[(i, k)];
-                kkt[(k, 6 + i)] = g[(i, k)];
-            }
-            rhs[6 + i] = if side[i] > 0 { hi[i] } else { lo[i] };
-        }
-    }
-    let sol = kkt.lu().solve(&rhs)?;
-    let z = Vector6::from_iterator(sol.iter().take(6).copied());
-    let lambda = Vector6::from_iterator(sol.iter().skip(6).copied());
-    Some((z, lambda))
+/// One QP's data, in the scaled variables: `min 1/2 z^T diag(p) z + q^T z` subject to
+/// `lo <= G z <= hi`.
+#[derive(Clone, Copy)]
+struct Qp<'a> {
+    p_diag: &'a Vector6<f64>,
+    q: &'a Vector6<f64>,
+    g: &'a Matrix6<f64>,
+    lo: &'a Vector6<f64>,
+    hi: &'a Vector6<f64>,
 }
 
-/// The KKT test of a solution of [`kkt_solve`]: every row within its bounds (to `1e-12 (1 +
-/// |z|)`), every multiplier finite and of the right sign for its side (stationarity with
-/// `lambda = mu_up - mu_lo`, `mu >= 0`: an active upper bound needs `lambda >= 0`, a lower one
-/// `lambda <= 0`). `gz` is `G z`.
-fn kkt_holds(
-    lo: &Vector6<f64>,
-    hi: &Vector6<f64>,
-    side: &Sides,
-    z: &Vector6<f64>,
-    lambda: &Vector6<f64>,
-    gz: &Vector6<f64>,
-) -> bool {
-    let tol = 1e-12 * (1.0 + z.amax());
-    (0..6).all(|i| {
-        let dual_ok = match side[i] {
-            1 => lambda[i] >= -tol,
-            -1 => lambda[i] <= tol,
-            _ => true,
-        };
-        dual_ok && lambda[i].is_finite() && gz[i] >= lo[i] - tol && gz[i] <= hi[i] + tol
-    })
+impl Qp<'_> {
+    /// The equality-constrained QP on `side`, solved exactly from its 12x12 KKT system
+    /// (stack-allocated): `z` and the multipliers `lambda` of the stationarity condition
+    /// `P z + q + G_A^T lambda = 0` (`lambda_i = 0` on free rows). `None` if the system is
+    /// singular. Both the polish and the active-set step solve through here, so the same
+    /// sides give the same `z`, bit for bit.
+    fn kkt_solve(&self, side: &Sides) -> Option<(Vector6<f64>, Vector6<f64>)> {
+        let mut kkt = SMatrix::<f64, 12, 12>::zeros();
+        let mut rhs = SVector::<f64, 12>::zeros();
+        for i in 0..6 {
+            kkt[(i, i)] = self.p_diag[i];
+            rhs[i] = -self.q[i];
+        }
+        for i in 0..6 {
+            if side[i] == 0 {
+                kkt[(6 + i, 6 + i)] = 1.0;
+            } else {
+                for k in 0..6 {
+                    kkt[(6 + i, k)] = self.g[(i, k)];
+                    kkt[(k, 6 + i)] = self.g[(i, k)];
+                }
+                rhs[6 + i] = if side[i] > 0 { self.hi[i] } else { self.lo[i] };
+            }
+        }
+        let sol = kkt.lu().solve(&rhs)?;
+        let z = Vector6::from_iterator(sol.iter().take(6).copied());
+        let lambda = Vector6::from_iterator(sol.iter().skip(6).copied());
+        Some((z, lambda))
+    }
+
+    /// The KKT test of a solution of [`Qp::kkt_solve`]: every row within its bounds (to
+    /// `1e-12 (1 + |z|)`), every multiplier finite and of the right sign for its side
+    /// (stationarity with `lambda = mu_up - mu_lo`, `mu >= 0`: an active upper bound needs
+    /// `lambda >= 0`, a lower one `lambda <= 0`). `gz` is `G z`.
+    fn kkt_holds(
+        &self,
+        side: &Sides,
+        z: &Vector6<f64>,
+        lambda: &Vector6<f64>,
+        gz: &Vector6<f64>,
+    ) -> bool {
+        let tol = 1e-12 * (1.0 + z.amax());
+        (0..6).all(|i| {
+            let dual_ok = match side[i] {
+                1 => lambda[i] >= -tol,
+                -1 => lambda[i] <= tol,
+                _ => true,
+            };
+            dual_ok
+                && lambda[i].is_finite()
+                && gz[i] >= self.lo[i] - tol
+                && gz[i] <= self.hi[i] + tol
+        })
+    }
+
+    /// Active-set polish of an interior-point solution (as in OSQP's "polish"): take the
+    /// constraints the IPM marks active ([`ipm_sides`]), solve the equality-constrained QP
+    /// exactly from its KKT system ([`Qp::kkt_solve`]), and accept the result only if it
+    /// verifiably satisfies the KKT conditions ([`Qp::kkt_holds`]). Otherwise the IPM
+    /// solution is kept. This turns the IPM's ~tolerance accuracy on active bounds into
+    /// machine precision.
+    fn polish(&self, side: &Sides) -> Option<Vector6<f64>> {
+        let (z, lambda) = self.kkt_solve(side)?;
+        self.kkt_holds(side, &z, &lambda, &(self.g * z))
+            .then_some(z)
+    }
 }
 
 /// The sides an interior-point solution marks active: a bound whose dual exceeds its slack,
@@ -152,24 +172,6 @@ fn ipm_sides(dual: &[f64], slack: &[f64]) -> Sides {
         }
     }
     side
-}
-
-/// Active-set polish of an interior-point solution (as in OSQP's "polish"):
-/// take the constraints the IPM marks active (dual > slack), solve the
-/// equality-constrained QP exactly from its KKT system ([`kkt_solve`]), and accept the
-/// result only if it verifiably satisfies the KKT conditions ([`kkt_holds`]). Otherwise
-/// the IPM solution is kept. This turns the IPM's ~tolerance accuracy on active
-/// bounds into machine precision.
-fn polish(
-    p_diag: &Vector6<f64>,
-    q: &Vector6<f64>,
-    g: &Matrix6<f64>,
-    lo: &Vector6<f64>,
-    hi: &Vector6<f64>,
-    side: &Sides,
-) -> Option<Vector6<f64>> {
-    let (z, lambda) = kkt_solve(p_diag, q, g, lo, hi, side)?;
-    kkt_holds(lo, hi, side, &z, &lambda, &(g * z)).then_some(z)
 }
 
 /// Most steps of the active-set method before clarabel takes the QP.
@@ -190,7 +192,7 @@ const CLARABEL_GAP_TOLERANCE: f64 = 1e-8;
 /// complementarity `mu`. So a row whose multiplier `m` (its dual) has `m^2` well above `mu`
 /// has a slack `mu / m` below it and is marked active, and a free row whose slack `s` has
 /// `s^2` well above `mu` a dual below it and is marked free: the polish takes the active-set
-/// step's rows and solves the same system with the same arithmetic ([`kkt_solve`]), the
+/// step's rows and solves the same system with the same arithmetic ([`Qp::kkt_solve`]), the
 /// same `z`, bit for bit. A row held at its lower bound also needs the upper bound's slack,
 /// `hi - lo`, that large: otherwise the polish marks the upper bound, fails its check and
 /// keeps the interior-point point, which no other method reproduces. Every other QP goes to
@@ -281,18 +283,35 @@ impl BoxQp {
         self.clarabel_solves
     }
 
+    /// The QP of `q`, `G`, `lo`, `hi` with this solver's `P`.
+    fn qp<'a>(
+        &'a self,
+        q: &'a Vector6<f64>,
+        g: &'a Matrix6<f64>,
+        lo: &'a Vector6<f64>,
+        hi: &'a Vector6<f64>,
+    ) -> Qp<'a> {
+        Qp {
+            p_diag: &self.p_diag,
+            q,
+            g,
+            lo,
+            hi,
+        }
+    }
+
     /// Which solver answers first from the next solve on.
     pub fn set_qp_solver(&mut self, qp_solver: QpSolver) {
         self.qp_solver = qp_solver;
     }
 
     /// The warm-started active-set step (primal-dual active set on the KKT system of
-    /// [`kkt_solve`]): from the last answer's sides, each step solves the QP with the rows on
+    /// [`Qp::kkt_solve`]): from the last answer's sides, each step solves the QP with the rows on
     /// their sides held as equalities, then lets go of every bound whose multiplier has the
     /// wrong sign and holds every free row that went beyond a bound at that bound, until the
     /// sides repeat. (A row is never moved from one bound straight to the other: with the
     /// other rows coupled, such jumps cycled on narrow intervals.) The answer is returned only
-    /// when it passes [`kkt_holds`] with every row at least the strict margin ([`STRICT_RATIO`]) from changing
+    /// when it passes [`Qp::kkt_holds`] with every row at least the strict margin ([`STRICT_RATIO`]) from changing
     /// side; `None` hands the QP to clarabel (also for a row with `lo == hi`, and after
     /// [`MAX_ACTIVE_SET_STEPS`]).
     fn active_set(
@@ -305,9 +324,17 @@ impl BoxQp {
         if (0..6).any(|i| !(lo[i] < hi[i])) {
             return None;
         }
+        let p_diag = self.p_diag;
+        let qp = Qp {
+            p_diag: &p_diag,
+            q,
+            g,
+            lo,
+            hi,
+        };
         let mut side = self.warm_sides;
         for _ in 0..MAX_ACTIVE_SET_STEPS {
-            let (z, lambda) = kkt_solve(&self.p_diag, q, g, lo, hi, &side)?;
+            let (z, lambda) = qp.kkt_solve(&side)?;
             let gz = g * z;
             let mut next = side;
             for i in 0..6 {
@@ -333,7 +360,7 @@ impl BoxQp {
                 -1 => lambda[i].abs() >= margin && hi[i] - lo[i] >= margin,
                 _ => lambda[i].abs() >= margin,
             });
-            if strict && kkt_holds(lo, hi, &side, &z, &lambda, &gz) {
+            if strict && qp.kkt_holds(&side, &z, &lambda, &gz) {
                 self.warm_sides = side;
                 return Some(z);
             }
@@ -386,7 +413,9 @@ impl BoxQp {
         self.warm_sides = ipm_sides(&sol.z, &sol.s);
         let z = match sol.status {
             SolverStatus::Solved => {
-                let z = polish(&self.p_diag, q, g, lo, hi, &self.warm_sides)
+                let z = self
+                    .qp(q, g, lo, hi)
+                    .polish(&self.warm_sides)
                     .unwrap_or_else(|| Vector6::from_column_slice(&sol.x));
                 if !z.iter().all(|v| v.is_finite()) {
                     return Err(QpFailure::Numerical);
@@ -425,7 +454,7 @@ impl BoxQp {
         hi: &Vector6<f64>,
     ) -> Result<Vector6<f64>, QpFailure> {
         let sol = &self.solver.solution;
-        if let Some(z) = polish(&self.p_diag, q, g, lo, hi, &self.warm_sides) {
+        if let Some(z) = self.qp(q, g, lo, hi).polish(&self.warm_sides) {
             return Ok(z);
         }
         let z = Vector6::from_column_slice(&sol.x);
