@@ -17,12 +17,13 @@
 //!   passes the KKT test;
 //! - **active set first** (the default): a warm-started primal-dual active-set step on the
 //!   same KKT system ([`BoxQp::active_set`]), answering only where its solution passes the
-//!   same KKT test with every row at least the strict margin ([`STRICT_RATIO`]) from changing side. There
-//!   clarabel's polish marks the same rows active and solves the same system with the same
-//!   arithmetic, so the answer is clarabel's, bit for bit; every other QP (a row near the edge
-//!   of being active, `lo == hi`, no convergence in [`MAX_ACTIVE_SET_STEPS`]) goes to
-//!   clarabel. A QP that clarabel would fail on (iteration limit) but the step certifies gets
-//!   the step's exact answer.
+//!   same KKT test with every row at least the strict margin ([`STRICT_RATIO`]) from
+//!   changing side. There clarabel's polish marks the same rows active and solves the same
+//!   system with the same arithmetic, so the answer is clarabel's, bit for bit; every other
+//!   QP (a row near the edge of being active, `lo == hi`, no convergence in
+//!   [`MAX_ACTIVE_SET_STEPS`]) goes to clarabel. A QP that clarabel would fail on (its
+//!   iteration or time limit) but the step certifies gets the step's exact answer: there the
+//!   two differ (the limiter holds with clarabel alone); not seen in the tests.
 //!
 //! Allocation: everything here is preallocated; clarabel 0.11's `solve()` itself
 //! makes about one small heap allocation per call (its HashMap-based timers),
