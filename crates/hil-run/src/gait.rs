@@ -42,6 +42,57 @@ piece), restarted along the solution set until one converges inside its piece: a
 periodic orbit of the discrete model, the residual leg's state included. Eigenvalues: of the \
 fitted Jacobian in the section state.";
 
+/// How a gait was found on the HiL (`gait find --bench`), for its config's header and the
+/// report.
+pub const BENCH_METHOD: &str = "\
+Levenberg-Marquardt on the HiL's own left-midstance return map, the virtual bench in the loop \
+(lockstep, in one process): each evaluation one HiL run of the run config with the model's \
+start state and parameters set; the map taken between the run's last two left midstances \
+(the first stride, from the bench's start, is the lead-in), the section interpolated to \
+x = x_FP,L; a Jacobian fitted by least squares over +-1e-2 (Froude units) in each unknown \
+(five points, wider than the twin's: the HiL's map scatters by ~1e-3 from run to run). \
+The unknowns are the start state (the lead-in) and the freed parameters, the residual the \
+last stride's section state minus the one before: the config walks on the HiL's cycle from \
+its first left midstance on. The tick-locked stage does not apply to the HiL (the bench is \
+not a discrete map with its events on fixed ticks): the averaged stage's residual is the \
+result. Eigenvalues: of J_end J_begin^-1 in the section state (the cycle's own map).";
+
+/// Which return map a gait was found on.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GaitMap {
+    /// The numerical twin's: the model and its analytic foot.
+    Twin,
+    /// The HiL's, the virtual bench in the loop (`gait find --bench`).
+    Bench {
+        /// The foot on the bench.
+        foot: String,
+        /// HiL strides per evaluation (the map between the last two left midstances).
+        strides: u32,
+    },
+}
+
+impl GaitMap {
+    fn method(&self) -> &'static str {
+        match self {
+            GaitMap::Twin => METHOD,
+            GaitMap::Bench { .. } => BENCH_METHOD,
+        }
+    }
+}
+
+/// What a search on the HiL adds to the summary.
+#[derive(Debug, Serialize)]
+pub struct BenchSummary {
+    /// The foot on the bench.
+    pub foot: String,
+    /// HiL strides per evaluation.
+    pub strides_per_run: u32,
+    /// HiL runs made (each `strides_per_run` strides).
+    pub hil_runs: usize,
+    /// The config's start state: the lead-in whose first stride lands on the cycle.
+    pub start_state: Vec<(&'static str, f64)>,
+}
+
 /// A complex number for the summary.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Eigenvalue {
@@ -101,10 +152,13 @@ pub struct GaitSummary {
     pub wall_time_s: f64,
     /// How it was found.
     pub method: &'static str,
+    /// The HiL's map (`--bench`); absent for the twin's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bench: Option<BenchSummary>,
 }
 
-/// The summary of `fp`.
-pub fn summary(fp: &FixedPoint, wall_time_s: f64) -> GaitSummary {
+/// The summary of `fp`, found on `map`.
+pub fn summary(fp: &FixedPoint, wall_time_s: f64, map: &GaitMap) -> GaitSummary {
     GaitSummary {
         model: fp.kind,
         state: SECTION_NAMES.iter().copied().zip(fp.state).collect(),
@@ -122,7 +176,16 @@ pub fn summary(fp: &FixedPoint, wall_time_s: f64) -> GaitSummary {
         strides_simulated: fp.strides,
         iterations: fp.iterations,
         wall_time_s,
-        method: METHOD,
+        method: map.method(),
+        bench: match map {
+            GaitMap::Twin => None,
+            GaitMap::Bench { foot, strides } => Some(BenchSummary {
+                foot: foot.clone(),
+                strides_per_run: *strides,
+                hil_runs: fp.strides,
+                start_state: SECTION_NAMES.iter().copied().zip(fp.start).collect(),
+            }),
+        },
     }
 }
 
@@ -139,25 +202,46 @@ fn eig_text(ev: &[nalgebra::Complex<f64>]) -> String {
         .join(", ")
 }
 
-/// The report printed after a search.
-pub fn report_text(fp: &FixedPoint, wall_time_s: f64) -> String {
+/// The report printed after a search on `map`.
+pub fn report_text(fp: &FixedPoint, wall_time_s: f64, map: &GaitMap) -> String {
     let mut s = String::new();
     let dt = fp.config.integration.time_step_s;
-    let _ = writeln!(
-        s,
-        "fixed point of the {} model's return map on the left-midstance section ({}):",
-        match fp.kind {
-            ModelKind::Vpp => "VPP",
-            ModelKind::Amputee => "amputee (analytic foot)",
-        },
-        if fp.tick_exact {
-            "an exact periodic orbit of the discrete model"
-        } else {
-            "of the averaged map only, residual at the level of the tick jumps"
+    if let GaitMap::Bench { foot, strides } = map {
+        let _ = writeln!(
+            s,
+            "fixed point of the HiL's return map on the left-midstance section (the virtual \
+             bench in the loop, lockstep, foot {foot}; the map between left midstances {} and \
+             {strides} of each run; of the averaged map: the tick-locked stage does not apply \
+             to the HiL):",
+            strides - 1
+        );
+        for (name, v) in SECTION_NAMES.iter().zip(fp.state) {
+            let _ = writeln!(s, "  {name:<18} {v:.9}");
         }
-    );
-    for (name, v) in SECTION_NAMES.iter().zip(fp.state) {
-        let _ = writeln!(s, "  {name:<18} {v:.9}");
+        let _ = writeln!(
+            s,
+            "start (model.initial), the lead-in whose first HiL stride lands on the cycle:"
+        );
+        for (name, v) in SECTION_NAMES.iter().zip(fp.start) {
+            let _ = writeln!(s, "  {name:<18} {v:.9}");
+        }
+    } else {
+        let _ = writeln!(
+            s,
+            "fixed point of the {} model's return map on the left-midstance section ({}):",
+            match fp.kind {
+                ModelKind::Vpp => "VPP",
+                ModelKind::Amputee => "amputee (analytic foot)",
+            },
+            if fp.tick_exact {
+                "an exact periodic orbit of the discrete model"
+            } else {
+                "of the averaged map only, residual at the level of the tick jumps"
+            }
+        );
+        for (name, v) in SECTION_NAMES.iter().zip(fp.state) {
+            let _ = writeln!(s, "  {name:<18} {v:.9}");
+        }
     }
     let _ = writeln!(
         s,
@@ -200,24 +284,39 @@ pub fn report_text(fp: &FixedPoint, wall_time_s: f64) -> String {
             st.spectral_radius
         );
     }
-    let _ = writeln!(
-        s,
-        "{} strides simulated, iterations {} + {}, wall time {:.2} s",
-        fp.strides, fp.iterations.0, fp.iterations.1, wall_time_s
-    );
+    match map {
+        GaitMap::Twin => {
+            let _ = writeln!(
+                s,
+                "{} strides simulated, iterations {} + {}, wall time {:.2} s",
+                fp.strides, fp.iterations.0, fp.iterations.1, wall_time_s
+            );
+        }
+        GaitMap::Bench { strides, .. } => {
+            let _ = writeln!(
+                s,
+                "{} HiL runs of {strides} strides ({} HiL strides), {} Levenberg-Marquardt \
+                 iterations, wall time {:.1} s",
+                fp.strides,
+                fp.strides * *strides as usize,
+                fp.iterations.0,
+                wall_time_s
+            );
+        }
+    }
     s
 }
 
 /// The found config as TOML: a header saying how it was found, and a comment with the old value
 /// on every line the search changed. It parses back with [`SimConfig::from_toml_str`] to
 /// exactly `fp.config`.
-pub fn config_toml(original: &SimConfig, fp: &FixedPoint, origin: &str) -> String {
+pub fn config_toml(original: &SimConfig, fp: &FixedPoint, origin: &str, map: &GaitMap) -> String {
     let found = SimConfig {
         model: fp.config.clone(),
     };
     let body = toml::to_string(&found).expect("a model config serialises");
     let old = old_values(original, fp);
-    let mut out = config_header(fp, origin);
+    let mut out = config_header(fp, origin, map);
     let mut section = String::new();
     for line in body.lines() {
         let t = line.trim();
@@ -298,17 +397,28 @@ fn old_values(original: &SimConfig, fp: &FixedPoint) -> Vec<(String, String)> {
 
 /// The comment lines at the head of [`config_toml`]: the model and where the search started
 /// (`origin`), the method, the result and its eigenvalues.
-fn config_header(fp: &FixedPoint, origin: &str) -> String {
+fn config_header(fp: &FixedPoint, origin: &str, map: &GaitMap) -> String {
     let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "# A periodic gait of the {} model, found by `hil-cli gait find` from {origin}.",
-        match fp.kind {
-            ModelKind::Vpp => "VPP",
-            ModelKind::Amputee => "amputee",
+    match map {
+        GaitMap::Twin => {
+            let _ = writeln!(
+                out,
+                "# A periodic gait of the {} model, found by `hil-cli gait find` from {origin}.",
+                match fp.kind {
+                    ModelKind::Vpp => "VPP",
+                    ModelKind::Amputee => "amputee",
+                }
+            );
         }
-    );
-    for line in wrap(METHOD, 96) {
+        GaitMap::Bench { foot, strides } => {
+            let _ = writeln!(
+                out,
+                "# A periodic gait of the HiL (the amputee model with the virtual bench in the loop, \
+                 foot {foot}), found by `hil-cli gait find --bench --strides {strides}` from {origin}."
+            );
+        }
+    }
+    for line in wrap(map.method(), 96) {
         let _ = writeln!(out, "# {line}");
     }
     let _ = writeln!(
@@ -316,6 +426,8 @@ fn config_header(fp: &FixedPoint, origin: &str) -> String {
         "# Result: {}; residual {:.2e} (Froude units); stride {} ticks = {:.4} s.",
         if fp.tick_exact {
             "an exact periodic orbit"
+        } else if matches!(map, GaitMap::Bench { .. }) {
+            "a fixed point of the HiL's map (the averaged stage)"
         } else {
             "a fixed point of the averaged map (not tick-exact)"
         },
@@ -323,6 +435,23 @@ fn config_header(fp: &FixedPoint, origin: &str) -> String {
         fp.ticks,
         fp.ticks as f64 * fp.config.integration.time_step_s
     );
+    if matches!(map, GaitMap::Bench { .. }) {
+        let cycle: Vec<String> = SECTION_NAMES
+            .iter()
+            .zip(fp.state)
+            .map(|(n, v)| format!("{n} = {v:.6}"))
+            .collect();
+        for line in wrap(
+            &format!(
+                "The cycle's left-midstance section state: {}; the start below is the lead-in \
+                 to it.",
+                cycle.join(", ")
+            ),
+            96,
+        ) {
+            let _ = writeln!(out, "# {line}");
+        }
+    }
     let mut eig = format!(
         "Eigenvalues of the return map: {} (spectral radius {:.4}).",
         eig_text(&fp.eigenvalues),

@@ -4,7 +4,8 @@
 //! config (`run_config`: model, platform, bench, foot and transfer, resolved and validated;
 //! `config`: the model-only config of `sim`), the simulation of the model alone (`sim`), the
 //! HiL loop assembled on the virtual bench and its report (`run`), the periodic gait written
-//! as a config (`gait`), the CSV trace (`trace`) and atomic output files (`output`).
+//! as a config (`gait`) and found on the HiL's own map (`gait_bench`), the CSV trace
+//! (`trace`) and atomic output files (`output`).
 //!
 //! The recording (`hil-record`), the processes (`hil-ipc`), the reports (`hil-report`) and the
 //! binary (`hil-cli`) build on it; it imports none of them.
@@ -13,6 +14,7 @@
 
 pub mod config;
 pub mod gait;
+pub mod gait_bench;
 pub mod output;
 pub mod run;
 pub mod run_config;

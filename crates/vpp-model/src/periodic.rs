@@ -2,12 +2,14 @@
 //! points (README, "Periodic gaits").
 
 mod find;
+mod map;
 mod parameters;
 mod problem;
 mod settings;
 mod stride;
 
-pub use find::{find, stability};
+pub use find::{find, find_on, stability, stability_on};
+pub use map::{MapStart, MapStride, ReturnMap, TwinMap};
 pub use parameters::{canonical_key, get as parameter, parameter_keys, STABILISER_GAIN_KEY};
 pub use settings::{
     FindError, FinderSettings, FixedPoint, FreeParameter, MovedParameter, Progress, Stabilised,

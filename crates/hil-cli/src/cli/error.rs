@@ -103,6 +103,9 @@ pub enum BadInput {
     /// A gait search that found no fixed point or was given bad bounds.
     #[error("gait find: {0}")]
     Gait(vpp_model::periodic::FindError),
+    /// Arguments `gait find --bench` cannot take.
+    #[error("gait find --bench: {0}")]
+    GaitBench(String),
     /// A run config the bench or the HiL loop refuses.
     #[error(transparent)]
     Run(RunError),

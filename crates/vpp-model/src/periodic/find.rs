@@ -25,14 +25,24 @@
 //!
 //! The eigenvalues are those of the averaged map's Jacobian in the section state (parameters
 //! held), the stride-to-stride stability of the gait.
+//!
+//! [`find_on`] solves on any [`ReturnMap`]. On a map taken later in a run (its strides report
+//! where they began, [`MapStride::from`]: e.g. the HiL between its first and second left
+//! midstance, past the bench's start) the unknowns are the config's start state and
+//! parameters, the residual is the stride's end minus its beginning (the start is the lead-in
+//! to the cycle), the map's Jacobian is `J_end J_begin^-1` (both fitted on the same points),
+//! stage 2 does not apply (the averaged stage's residual is the result), and after the
+//! stabiliser's gain is chosen stage 1 runs again with it on, since its law moves the lead-in
+//! (not the cycle: its references are the cycle's own speeds).
 
 use nalgebra::{Complex, DMatrix, DVector};
 
+use super::map::{MapStride, ReturnMap, TwinMap};
 use super::parameters::{self};
 use super::problem::{bounded_step, lcg, max_abs, max_ticks, moved_parameters};
 use super::problem::{Checked, Problem, Unknowns};
 use super::settings::{FindError, FinderSettings, FixedPoint, FreeParameter, Progress, Stabilised};
-use super::stride::{section_scale, start_of, state_at_tick, stride, SectionState, StrideError};
+use super::stride::{section_scale, start_of, state_at_tick, SectionState, StrideError};
 use crate::model::ModelKind;
 use crate::params::{ModelConfig, StabiliserConfig};
 
@@ -44,7 +54,21 @@ pub fn stability(
     z: &SectionState,
     settings: &FinderSettings,
 ) -> Result<(Vec<Complex<f64>>, f64, usize), StrideError> {
+    stability_on(&mut TwinMap::new(kind, config), config, kind, z, settings)
+}
+
+/// [`stability`] on the return map `map`, started from `z`: on a map taken later in a run,
+/// the eigenvalues of `J_end J_begin^-1`, the Jacobians of the stride's end and beginning in
+/// the start state (the cycle's own map, the lead-in factored out).
+pub fn stability_on(
+    map: &mut dyn ReturnMap,
+    config: &ModelConfig,
+    kind: ModelKind,
+    z: &SectionState,
+    settings: &FinderSettings,
+) -> Result<(Vec<Complex<f64>>, f64, usize), StrideError> {
     let mut p = Problem {
+        map,
         base: config.clone(),
         kind,
         free: &[],
@@ -55,14 +79,41 @@ pub fn stability(
         strides: 0,
     };
     let u: Vec<f64> = (0..5).map(|i| z[i] / p.scale[i]).collect();
-    let (r0, _) = p.averaged(&u)?;
+    let s0 = p.eval(&u)?;
     let cols: Vec<usize> = (0..5).collect();
-    let (jac, _) = p.slope_jacobian(&u, &r0, &cols, settings.slope_step, settings.slope_points);
-    let jac = jac + DMatrix::identity(5, 5);
+    let (h, m) = (settings.slope_step, settings.slope_points);
+    let jac = if s0.from.is_none() {
+        let r0 = p.residual(&u, &s0);
+        let (jac, _) = p.slope_jacobian(&u, &r0, &cols, h, m);
+        jac + DMatrix::identity(5, 5)
+    } else {
+        let y0 = section_ends(&p, &u, &s0);
+        let (jac, _) = p.slope_fit(&u, &y0, &cols, h, m, section_ends);
+        let begin = jac.rows(0, 5).into_owned();
+        let end = jac.rows(5, 5).into_owned();
+        let inverse = begin
+            .pseudo_inverse(1e-12)
+            .map_err(|why| StrideError::Ended {
+                why: format!("the map's Jacobian cannot be formed: {why}"),
+            })?;
+        end * inverse
+    };
     let mut ev: Vec<Complex<f64>> = jac.complex_eigenvalues().iter().copied().collect();
     ev.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
     let rho = ev.first().map_or(0.0, |e| e.norm());
     Ok((ev, rho, p.strides))
+}
+
+/// The section states where the stride `s` began and ended, scaled: `[begin; end]`.
+fn section_ends(p: &Problem, _: &[f64], s: &MapStride) -> DVector<f64> {
+    let from = s.from.map_or([f64::NAN; 5], |f| f.section);
+    DVector::from_fn(10, |i, _| {
+        if i < 5 {
+            from[i] / p.scale[i]
+        } else {
+            s.stride.section[i - 5] / p.scale[i - 5]
+        }
+    })
 }
 
 /// Finds a fixed point of the left-midstance return map of `config`'s model, free in the
@@ -74,10 +125,31 @@ pub fn find(
     kind: ModelKind,
     free: &[FreeParameter],
     settings: &FinderSettings,
+    progress: impl FnMut(&Progress),
+) -> Result<FixedPoint, FindError> {
+    find_on(
+        &mut TwinMap::new(kind, config),
+        config,
+        kind,
+        free,
+        settings,
+        progress,
+    )
+}
+
+/// [`find`] on the return map `map` (the model `kind`'s; see the module's notes for a map
+/// taken later in a run).
+pub fn find_on(
+    map: &mut dyn ReturnMap,
+    config: &ModelConfig,
+    kind: ModelKind,
+    free: &[FreeParameter],
+    settings: &FinderSettings,
     mut progress: impl FnMut(&Progress),
 ) -> Result<FixedPoint, FindError> {
     let unknowns = Unknowns::new(config, free)?;
     let mut p = Problem {
+        map,
         scale: unknowns.scale,
         state_bounds: unknowns.state_bounds,
         held: unknowns.held,
@@ -89,8 +161,13 @@ pub fn find(
     };
     let u = p.start_point(config);
     let cols = p.columns();
-    let (mut u, jac, it1) = p.averaged_stage(u, &cols, settings, &mut progress)?;
-    let (locked, it2) = p.tick_locked_stage(&u, &jac, &cols, settings, &mut progress);
+    let (mut u, jac, mut it1) = p.averaged_stage(u, &cols, settings, &mut progress)?;
+    let own_map = p.map.tick_locked();
+    let (locked, it2) = if own_map {
+        p.tick_locked_stage(&u, &jac, &cols, settings, &mut progress)
+    } else {
+        (None, 0)
+    };
     let mut tick_exact = false;
     let mut locked_ticks = 0;
     if let Some((v, ticks)) = locked {
@@ -102,19 +179,21 @@ pub fn find(
         tick_exact = p.carry_upper_leg(&mut u, locked_ticks, settings, &mut progress)?;
     }
 
-    let checked = p.check(&u, tick_exact, locked_ticks, settings)?;
-    let found = checked.config;
+    let mut checked = p.check(&u, tick_exact, locked_ticks, settings)?;
+    let found = checked.config.clone();
     let z = checked.state;
-    let s = checked.stride;
-    let right_mid = s.right_midstance_speed_mps.unwrap_or(f64::NAN);
+    // The cycle's section state: the start itself on the model's own map.
+    let cycle = checked.from.map_or(z, |f| f.section);
+    let right_mid = checked.stride.right_midstance_speed_mps.unwrap_or(f64::NAN);
     let (eigenvalues, spectral_radius, n) =
-        stability(&found, kind, &z, settings).map_err(FindError::StartFails)?;
+        stability_on(&mut *p.map, &found, kind, &z, settings).map_err(FindError::StartFails)?;
     p.strides += n;
 
     let (stabilised, n) = stabilise(
+        &mut *p.map,
         &found,
         kind,
-        &z,
+        (&z, &cycle),
         unknowns.gain_range,
         right_mid,
         settings,
@@ -124,12 +203,29 @@ pub fn find(
     let mut result_config = found.clone();
     if let Some(st) = &stabilised {
         result_config.stabiliser = stabiliser_config(st, settings);
+        if !own_map {
+            // The law moves the lead-in stride (its first angle of attack is set from the
+            // start's speed): the start solved again with the stabiliser on.
+            // If that search stalls, the start stays where it was (the residual checked
+            // with the stabiliser on says how far its lead-in lands from the cycle).
+            p.base.stabiliser = result_config.stabiliser.clone();
+            if let Ok((v, _, it)) = p.averaged_stage(u.clone(), &cols, settings, &mut progress) {
+                it1 += it;
+                u = v;
+            }
+            checked = p.check(&u, false, 0, settings)?;
+            result_config = checked.config.clone();
+        }
     }
+    let s = checked.stride;
+    let z = checked.state;
+    let cycle = checked.from.map_or(z, |f| f.section);
     Ok(FixedPoint {
         kind,
         config: result_config,
-        state: z,
-        parameters: moved_parameters(config, &found, &unknowns.params, free),
+        state: cycle,
+        start: z,
+        parameters: moved_parameters(config, &checked.config, &unknowns.params, free),
         residual: checked.residual,
         upper_leg_residual: checked.upper_leg_residual,
         residual_scaled: checked.residual_scaled,
@@ -147,10 +243,12 @@ pub fn find(
 /// The stabiliser of the gait at `z` (config `found`) if its gain is free (in `gain_range`):
 /// the gain with the smallest spectral radius, the references at the gait's own midstance
 /// speeds (`right_mid_mps` at right midstance); with the strides it simulated.
+#[allow(clippy::too_many_arguments)]
 fn stabilise(
+    map: &mut dyn ReturnMap,
     found: &ModelConfig,
     kind: ModelKind,
-    z: &SectionState,
+    (z, cycle): (&SectionState, &SectionState),
     gain_range: Option<(f64, f64)>,
     right_mid_mps: f64,
     settings: &FinderSettings,
@@ -159,10 +257,20 @@ fn stabilise(
     let Some((lo, hi)) = gain_range else {
         return Ok((None, 0));
     };
-    // At tick 0 the model takes the start speed as the left-midstance speed.
-    let reference_mps = [z[1], right_mid_mps];
-    let (st, n) = choose_gain(found, kind, z, (lo, hi), reference_mps, settings, progress)
-        .map_err(FindError::StartFails)?;
+    // On the model's own map the cycle is the start (at tick 0 the model takes the start
+    // speed as the left-midstance speed).
+    let reference_mps = [cycle[1], right_mid_mps];
+    let (st, n) = choose_gain(
+        map,
+        found,
+        kind,
+        z,
+        (lo, hi),
+        reference_mps,
+        settings,
+        progress,
+    )
+    .map_err(FindError::StartFails)?;
     Ok((Some(st), n))
 }
 
@@ -345,7 +453,7 @@ impl Problem<'_> {
     /// else that of the averaged map (and the point is not tick-exact); for the amputee the
     /// residual leg's state after the stride against its start.
     fn check(
-        &self,
+        &mut self,
         u: &[f64],
         tick_exact: bool,
         locked_ticks: u64,
@@ -354,7 +462,16 @@ impl Problem<'_> {
         let eps = settings.end_offset_m;
         let found = self.config(u).map_err(FindError::StartFails)?;
         let z = self.state(u);
-        let s = stride(&found, self.kind, self.max_ticks).map_err(FindError::StartFails)?;
+        // Not counted in `strides` (the check's stride as before).
+        let ms = self
+            .map
+            .strides(std::slice::from_ref(&found))
+            .pop()
+            .expect("one stride per config")
+            .map_err(FindError::StartFails)?;
+        let s = ms.stride;
+        let from = ms.from;
+        let begin = from.map_or(z, |f| f.section);
         let l0 = found.leg.rest_length_m;
         let tick_exact = tick_exact && s.ticks == locked_ticks;
         let (residual, residual_scaled) = if tick_exact {
@@ -371,7 +488,7 @@ impl Problem<'_> {
             (res, scaled)
         } else {
             let res: [f64; 6] =
-                core::array::from_fn(|i| if i < 5 { s.section[i] - z[i] } else { 0.0 });
+                core::array::from_fn(|i| if i < 5 { s.section[i] - begin[i] } else { 0.0 });
             let scaled = (0..5)
                 .map(|i| (res[i] / self.scale[i]).abs())
                 .fold(0.0, f64::max);
@@ -380,6 +497,10 @@ impl Problem<'_> {
         let amputee = self.kind == ModelKind::Amputee;
         let upper_leg_residual = match (found.initial.upper_length_m, found.initial.upper_rate_mps)
         {
+            _ if amputee && from.is_some() => {
+                let b = from.map_or((f64::NAN, f64::NAN), |f| f.upper_leg);
+                [s.upper_leg.0 - b.0, s.upper_leg.1 - b.1]
+            }
             (Some(l), Some(v)) if amputee => [s.upper_leg.0 - l, s.upper_leg.1 - v],
             _ if amputee => [
                 s.upper_leg.0 - found.amputated_leg.upper_rest_length_m,
@@ -393,6 +514,7 @@ impl Problem<'_> {
         Ok(Checked {
             config: found,
             state: z,
+            from,
             stride: s,
             residual,
             upper_leg_residual,
@@ -433,9 +555,12 @@ fn stabiliser_config(st: &Stabilised, settings: &FinderSettings) -> StabiliserCo
     }
 }
 
-/// The gain in `[lo, hi]` with the smallest spectral radius: a scan of 21 gains, then a
-/// golden-section search around the best.
+/// The gain in `[lo, hi]` with the smallest spectral radius: a scan of
+/// `settings.gain_points + 1` gains (21), then a golden-section search around the best
+/// (`settings.gain_refinements` steps at most, 12).
+#[allow(clippy::too_many_arguments)]
 fn choose_gain(
+    map: &mut dyn ReturnMap,
     config: &ModelConfig,
     kind: ModelKind,
     z: &SectionState,
@@ -454,7 +579,7 @@ fn choose_gain(
             spectral_radius: f64::INFINITY,
         };
         c.stabiliser = stabiliser_config(&st, settings);
-        let r = stability(&c, kind, z, settings);
+        let r = stability_on(&mut *map, &c, kind, z, settings);
         let (ev, rho, n) = match r {
             Ok(v) => v,
             Err(StrideError::Config(e)) => return Err(StrideError::Config(e)),
@@ -471,7 +596,7 @@ fn choose_gain(
             ..st
         })
     };
-    let n = 20;
+    let n = settings.gain_points.max(1);
     let mut best: Option<Stabilised> = None;
     for k in 0..=n {
         let g = lo + (hi - lo) * k as f64 / n as f64;
@@ -490,7 +615,7 @@ fn choose_gain(
         (best.gain_deg_per_mps + step).min(hi),
     );
     let phi = 0.5 * (5f64.sqrt() - 1.0);
-    for _ in 0..12 {
+    for _ in 0..settings.gain_refinements {
         if b - a < 1e-3 * (hi - lo).max(1e-9) {
             break;
         }

@@ -4,6 +4,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::map::{MapStride, ReturnMap};
 use super::parameters::{self, STABILISER_GAIN_KEY};
 use super::settings::{FindError, FinderSettings, FreeParameter, MovedParameter, Progress};
 use super::stride::{
@@ -16,6 +17,8 @@ use crate::params::{ModelConfig, StabiliserConfig};
 /// The unknowns: the section state (Froude units) and the free parameters (fractions of their
 /// ranges), with the map evaluations.
 pub(super) struct Problem<'a> {
+    /// The return map solved on.
+    pub(super) map: &'a mut dyn ReturnMap,
     pub(super) base: ModelConfig,
     pub(super) kind: ModelKind,
     pub(super) free: &'a [(String, f64, f64)],
@@ -66,15 +69,47 @@ impl Problem<'_> {
         }
     }
 
-    /// Stage 1's residual: `(P(z) - z) / scale`.
+    /// The map's strides from the points `us`, in order (one batch for the map).
+    pub(super) fn eval_many(&mut self, us: &[Vec<f64>]) -> Vec<Result<MapStride, StrideError>> {
+        let configs: Vec<Result<ModelConfig, StrideError>> =
+            us.iter().map(|u| self.config(u)).collect();
+        let valid: Vec<ModelConfig> = configs
+            .iter()
+            .filter_map(|c| c.as_ref().ok().cloned())
+            .collect();
+        self.strides += valid.len();
+        let mut out = self.map.strides(&valid).into_iter();
+        configs
+            .into_iter()
+            .map(|c| {
+                c?;
+                out.next().expect("one stride per config")
+            })
+            .collect()
+    }
+
+    /// The map's stride from `u`.
+    pub(super) fn eval(&mut self, u: &[f64]) -> Result<MapStride, StrideError> {
+        self.eval_many(&[u.to_vec()])
+            .pop()
+            .expect("one stride per point")
+    }
+
+    /// Stage 1's residual of the stride `s` from `u`: `(P(z) - z) / scale` (the model's own
+    /// map), or the stride's end minus its beginning over `scale` (a map taken later in a run).
+    pub(super) fn residual(&self, u: &[f64], s: &MapStride) -> DVector<f64> {
+        match &s.from {
+            None => DVector::from_fn(5, |i, _| s.stride.section[i] / self.scale[i] - u[i]),
+            Some(from) => DVector::from_fn(5, |i, _| {
+                (s.stride.section[i] - from.section[i]) / self.scale[i]
+            }),
+        }
+    }
+
+    /// Stage 1's residual at `u` and the stride's ticks.
     pub(super) fn averaged(&mut self, u: &[f64]) -> Result<(DVector<f64>, u64), StrideError> {
-        let c = self.config(u)?;
-        self.strides += 1;
-        let s = stride(&c, self.kind, self.max_ticks)?;
-        Ok((
-            DVector::from_fn(5, |i, _| s.section[i] / self.scale[i] - u[i]),
-            s.ticks,
-        ))
+        let s = self.eval(u)?;
+        Ok((self.residual(u, &s), s.stride.ticks))
     }
 
     /// Stage 2's residual after exactly `ticks`: `(z_N - z) / scale` and
@@ -109,15 +144,26 @@ impl Problem<'_> {
         h: f64,
         m: usize,
     ) -> (DMatrix<f64>, DVector<f64>) {
-        let mut jac = DMatrix::zeros(r0.len(), cols.len());
-        let mut mean = r0.clone();
-        let mut fits = 1.0;
+        self.slope_fit(u, r0, cols, h, m, Problem::residual)
+    }
+
+    /// [`Problem::slope_jacobian`] of any function `y` of the stride (`y0` at `u`): the
+    /// points of every unknown evaluated in one batch, then a line fitted per unknown.
+    pub(super) fn slope_fit(
+        &mut self,
+        u: &[f64],
+        y0: &DVector<f64>,
+        cols: &[usize],
+        h: f64,
+        m: usize,
+        y: impl Fn(&Self, &[f64], &MapStride) -> DVector<f64>,
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let r0 = y0;
+        let mut points: Vec<(usize, f64, Vec<f64>)> = Vec::new();
         for (c, &j) in cols.iter().enumerate() {
             let (lo, hi) = self.bounds(j);
             // Stencil [a, a + 2h] containing 0, shifted inside the bounds.
             let a = (-h).max(lo - u[j]).min(hi - u[j] - 2.0 * h).min(0.0);
-            let mut ts = vec![0.0];
-            let mut ys = vec![r0.clone()];
             for k in 0..=2 * m {
                 let t = a + 2.0 * h * k as f64 / (2 * m) as f64;
                 if t.abs() < 1e-15 {
@@ -125,9 +171,21 @@ impl Problem<'_> {
                 }
                 let mut v = u.to_vec();
                 v[j] += t;
-                if let Ok((r, _)) = self.averaged(&v) {
-                    ts.push(t);
-                    ys.push(r);
+                points.push((c, t, v));
+            }
+        }
+        let us: Vec<Vec<f64>> = points.iter().map(|(_, _, v)| v.clone()).collect();
+        let strides = self.eval_many(&us);
+        let mut jac = DMatrix::zeros(r0.len(), cols.len());
+        let mut mean = r0.clone();
+        let mut fits = 1.0;
+        for c in 0..cols.len() {
+            let mut ts = vec![0.0];
+            let mut ys = vec![r0.clone()];
+            for ((pc, t, v), s) in points.iter().zip(&strides) {
+                if let (true, Ok(s)) = (*pc == c, s) {
+                    ts.push(*t);
+                    ys.push(y(self, v.as_slice(), s));
                 }
             }
             if ts.len() < 2 {
@@ -371,6 +429,8 @@ pub(super) struct Checked {
     pub(super) config: ModelConfig,
     /// Its section state, SI.
     pub(super) state: SectionState,
+    /// Where the map's stride began (`None`: at `state`).
+    pub(super) from: Option<super::map::MapStart>,
     /// The stride walked from it.
     pub(super) stride: Stride,
     /// See [`FixedPoint::residual`].

@@ -42,6 +42,10 @@ pub struct FinderSettings {
     pub end_offset_m: f64,
     /// The stabiliser's largest change of the angle of attack, deg.
     pub max_angle_change_deg: f64,
+    /// The stabiliser's gain: intervals of the scan over its range (`+ 1` gains tried).
+    pub gain_points: usize,
+    /// The stabiliser's gain: golden-section steps after the scan at most.
+    pub gain_refinements: usize,
 }
 
 impl Default for FinderSettings {
@@ -56,6 +60,8 @@ impl Default for FinderSettings {
             tolerance: 1e-11,
             end_offset_m: 1e-10,
             max_angle_change_deg: 10.0,
+            gain_points: 20,
+            gain_refinements: 12,
         }
     }
 }
@@ -126,8 +132,11 @@ pub struct FixedPoint {
     /// The config walking the periodic gait: the start at the fixed point, the moved parameters,
     /// the stabiliser when chosen.
     pub config: ModelConfig,
-    /// The section state `[y, vx, vy, pitch, pitch rate]`.
+    /// The section state `[y, vx, vy, pitch, pitch rate]` of the periodic gait.
     pub state: SectionState,
+    /// The config's start state: `state` on the model's own map; on a map taken later in a
+    /// run, the lead-in whose strides up to the map's land on the gait.
+    pub start: SectionState,
     /// The moved parameters with their old and new values.
     pub parameters: Vec<MovedParameter>,
     /// `z_N - z` (SI) and the offset of the next midstance tick minus eps (m).

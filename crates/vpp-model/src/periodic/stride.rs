@@ -100,6 +100,13 @@ pub enum StrideError {
         /// The limit.
         ticks: u64,
     },
+    /// A map's run ended before the strides it needs (e.g. the HiL's safety supervisor
+    /// stopped it); why, as the run tells it.
+    #[error("{why}")]
+    Ended {
+        /// What ended the run.
+        why: String,
+    },
 }
 
 /// The model of `config` with its foot (the analytic one for the amputee).
