@@ -96,7 +96,9 @@ fn a_short_bench_search_lowers_the_residual_and_reports_it() {
     assert!(!fp.tick_exact);
     assert_eq!(fp.eigenvalues.len(), 5);
     assert!(fp.spectral_radius.is_finite() && fp.spectral_radius > 0.0);
-    assert_eq!(runs, fp.strides);
+    // Every HiL run is counted: the search's, and its final check (which `strides` leaves
+    // out, as the twin's finder does).
+    assert_eq!(runs, fp.strides + 1);
     let map = GaitMap::Bench {
         foot: config.foot.name.clone(),
         strides: 2,

@@ -115,12 +115,12 @@ fn a_map_later_in_a_run_finds_the_lead_in_and_the_cycle() {
     // Stage 1 stops below 1 % of the handover residual (3e-5, Froude units); B - I has
     // singular values down to 0.1, so the state is within 3e-4 of the cycle.
     let scale = section_scale(&config);
-    for i in 0..5 {
-        let off = (fp.state[i] - map.fixed[i]) / scale[i];
+    for (i, s) in scale.iter().enumerate() {
+        let off = (fp.state[i] - map.fixed[i]) / s;
         assert!(off.abs() < 3e-4, "{i}: {off:e} {:?}", fp.state);
         let lead_in = map.fixed[i] - map.offset[i];
         assert!(
-            ((fp.start[i] - lead_in) / scale[i]).abs() < 3e-4,
+            ((fp.start[i] - lead_in) / s).abs() < 3e-4,
             "{i}: {:?}",
             fp.start
         );

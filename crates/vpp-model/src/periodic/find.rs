@@ -208,7 +208,7 @@ pub fn find_on(
             // start's speed): the start solved again with the stabiliser on.
             // If that search stalls, the start stays where it was (the residual checked
             // with the stabiliser on says how far its lead-in lands from the cycle).
-            p.base.stabiliser = result_config.stabiliser.clone();
+            p.base.stabiliser = result_config.stabiliser;
             if let Ok((v, _, it)) = p.averaged_stage(u.clone(), &cols, settings, &mut progress) {
                 it1 += it;
                 u = v;
