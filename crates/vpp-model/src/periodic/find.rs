@@ -37,9 +37,9 @@
 
 use nalgebra::{Complex, DMatrix, DVector};
 
-use super::map::{MapStride, ReturnMap, TwinMap};
+use super::map::{max_ticks, MapStride, ReturnMap, TwinMap};
 use super::parameters::{self};
-use super::problem::{bounded_step, lcg, max_abs, max_ticks, moved_parameters};
+use super::problem::{bounded_step, lcg, max_abs, moved_parameters};
 use super::problem::{Checked, Problem, Unknowns};
 use super::settings::{FindError, FinderSettings, FixedPoint, FreeParameter, Progress, Stabilised};
 use super::stride::{section_scale, start_of, state_at_tick, SectionState, StrideError};

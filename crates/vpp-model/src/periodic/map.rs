@@ -40,6 +40,11 @@ pub trait ReturnMap {
     fn tick_locked(&self) -> bool;
 }
 
+/// A stride's ticks at most: 5 s of model time.
+pub(super) fn max_ticks(config: &ModelConfig) -> u64 {
+    (5.0 / config.integration.time_step_s).ceil() as u64
+}
+
 /// The model's own return map: [`stride`] from the config's start state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TwinMap {
@@ -54,7 +59,7 @@ impl TwinMap {
     pub fn new(kind: ModelKind, config: &ModelConfig) -> TwinMap {
         TwinMap {
             kind,
-            max_ticks: super::problem::max_ticks(config),
+            max_ticks: max_ticks(config),
         }
     }
 }

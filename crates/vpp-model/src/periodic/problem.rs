@@ -339,10 +339,6 @@ pub(super) fn max_abs(r: &DVector<f64>) -> f64 {
     r.iter().fold(0.0, |a, v| a.max(v.abs()))
 }
 
-pub(super) fn max_ticks(config: &ModelConfig) -> u64 {
-    (5.0 / config.integration.time_step_s).ceil() as u64
-}
-
 /// A deterministic pseudo-random number in [-1, 1) (the restarts of stage 2).
 pub(super) fn lcg(seed: &mut u64) -> f64 {
     *seed = seed
