@@ -22,11 +22,11 @@
 
 use transfer::SupervisorState;
 use vpp_model::periodic::{
-    find_on, FindError, FinderSettings, FixedPoint, FreeParameter, MapStart, MapStride, Progress,
-    ReturnMap, SectionDetector, SectionState, Stride, StrideError,
+    find_on, section_state, FindError, FinderSettings, FixedPoint, FreeParameter, MapStart,
+    MapStride, Progress, ReturnMap, SectionDetector, SectionState, Stride, StrideError,
 };
 use vpp_model::sim::StopRule;
-use vpp_model::{ModelConfig, ModelKind, Sample};
+use vpp_model::{ModelConfig, ModelKind};
 
 use crate::run::{end_text, run_hil};
 use crate::run_config::RunConfig;
@@ -137,16 +137,6 @@ struct Midstance {
     right_mid_mps: Option<f64>,
 }
 
-fn state_of(s: &Sample) -> SectionState {
-    [
-        s.com_m[1],
-        s.com_velocity_mps[0],
-        s.com_velocity_mps[1],
-        s.pitch_rad,
-        s.pitch_rate_radps,
-    ]
-}
-
 /// One evaluation of the HiL's map: `run` with the model `model`, `strides` HiL strides (at
 /// least 2); the stride between the last two left midstances and where it began. An error
 /// names how far the HiL walked and what ended it.
@@ -178,7 +168,7 @@ pub fn bench_stride(
         if let Some(section) = left.update(s) {
             hits.push(Midstance {
                 section,
-                tick_state: state_of(s),
+                tick_state: section_state(s),
                 offset_m: s.com_m[0] - s.left.foot_point_x_m,
                 tick: s.tick,
                 upper_leg: (s.upper_length_m, s.upper_rate_mps),

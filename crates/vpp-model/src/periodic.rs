@@ -15,6 +15,6 @@ pub use settings::{
     FindError, FinderSettings, FixedPoint, FreeParameter, MovedParameter, Progress, Stabilised,
 };
 pub use stride::{
-    section_scale, start_of, state_at_tick, stride, with_start, SectionDetector, SectionState,
-    Stride, StrideError, TickState, SECTION_KEYS, SECTION_NAMES,
+    section_scale, section_state, start_of, state_at_tick, stride, with_start, SectionDetector,
+    SectionState, Stride, StrideError, TickState, SECTION_KEYS, SECTION_NAMES,
 };

@@ -139,7 +139,8 @@ impl Walker {
     }
 }
 
-fn state_of(s: &Sample) -> SectionState {
+/// The section state of a sample (the coordinates of [`SECTION_NAMES`]).
+pub fn section_state(s: &Sample) -> SectionState {
     [
         s.com_m[1],
         s.com_velocity_mps[0],
@@ -173,7 +174,7 @@ pub fn stride(
         ];
         if let Some((p, [pl, pr])) = &prev {
             let lerp = |theta: f64| {
-                let (a, b) = (state_of(p), state_of(s));
+                let (a, b) = (section_state(p), section_state(s));
                 core::array::from_fn(|i| a[i] + theta * (b[i] - a[i]))
             };
             if let (Some(a), Some(b)) = (pr, offsets[1]) {
@@ -185,7 +186,7 @@ pub fn stride(
                 if let Some(theta) = crossing(*a, b) {
                     return Ok(Stride {
                         section: lerp(theta),
-                        tick_state: state_of(s),
+                        tick_state: section_state(s),
                         tick_offset_m: b,
                         ticks: s.tick,
                         right_midstance_speed_mps: right_mid,
@@ -217,7 +218,7 @@ pub fn state_at_tick(
         if w.sample.tick == ticks {
             let s = &w.sample;
             return Ok(TickState {
-                state: state_of(s),
+                state: section_state(s),
                 offset_m: if s.left.stance {
                     s.com_m[0] - s.left.foot_point_x_m
                 } else {
@@ -246,7 +247,7 @@ impl SectionDetector {
     /// the previous sample and this one.
     pub fn update(&mut self, s: &Sample) -> Option<SectionState> {
         let offset = s.left.stance.then(|| s.com_m[0] - s.left.foot_point_x_m);
-        let now = state_of(s);
+        let now = section_state(s);
         let hit = match &self.prev {
             Some((a, Some(prev))) => offset.and_then(|d| {
                 crossing(*prev, d)
