@@ -116,8 +116,9 @@ impl LimiterOutput {
         matches!(self.status, LimiterStatus::Held(_))
     }
 
-    /// True if `other` is the same command, bit for bit: the same pose, leg lengths, speeds,
-    /// accelerations, active limits, violation and status, whichever solver found it (the
+    /// True if `other` is the same command: equal pose, leg lengths, speeds, accelerations
+    /// (`==` on each f64: equal values, so `0.0` and `-0.0` count as one), active limits,
+    /// violation (bit for bit) and status, whichever solver found it (the
     /// clarabel iteration count of [`LimiterStatus::Limited`] is not compared: it is 0 where
     /// the active-set step answered, [`QpSolver`]).
     pub fn same_command(&self, other: &Self) -> bool {
