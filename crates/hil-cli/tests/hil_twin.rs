@@ -3,13 +3,14 @@
 //! equals the analytic foot's (60 kN/m at the heel and at the toe, undamped), the HiL stride
 //! reproduces the numerical twin's: every gait event within 5 ms, the gait cycle within 2 %.
 //! This checks the coupling (frames, roll-over mapping, force adaptation, force correction,
-//! contact detection), not only the bench.
+//! contact detection), not only the bench. With the twin's own foot on the bench
+//! (`configs/feet/twin-axial.toml`) the HiL walks ten strides with the twin.
 
 use hil_run::config::SimConfig;
 use hil_run::run::run_hil;
 use hil_run::run_config::RunConfig;
 use hil_run::sim::simulate;
-use transfer::ForceCorrection;
+use transfer::{ForceCorrection, TrackingErrorMeasure};
 use vpp_model::sim::StopRule;
 use vpp_model::ModelKind;
 
@@ -32,6 +33,7 @@ fn ideal_bench_config() -> RunConfig {
     f.validate().unwrap();
     c.transfer.force_correction = ForceCorrection::TrackingError {
         stiffness_n_per_m: Some(k),
+        error: TrackingErrorMeasure::AlongPylon,
     };
     c
 }
@@ -101,5 +103,206 @@ fn without_the_force_correction_the_ideal_bench_departs_from_the_twin() {
         hil.safety_stop() || !clean,
         "without correction: {:?}",
         m.map(|m| m.grf_right_y_peaks_bw.clone())
+    );
+}
+
+/// The twin's own foot on the ideal bench (`configs/feet/twin-axial.toml`: an axial spring to a
+/// frictionless sole point, the analytic foot's law; the bench height the model's interface
+/// height): over the first prosthetic stance the force the model takes follows the twin's
+/// closer than with the heel-and-toe foot above, whose stiffness along the pylon changes as it
+/// rolls over. On the fast platform of `run-walk.toml`, its landing settings off (minimum
+/// stance, landed anchor), the contact thresholds low for the noiseless sensor.
+/// The ideal bench on the fast platform of `run-walk.toml` with the twin's own foot
+/// (`configs/feet/twin-axial.toml`: an axial spring to a frictionless sole point, the analytic
+/// foot's law) at the model's interface height, the landing settings off (minimum stance,
+/// landed anchor, clearance) and the contact thresholds low for the noiseless sensor.
+fn twin_foot_bench_config() -> RunConfig {
+    let p = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"));
+    let mut c = RunConfig::load(Some(&p.join("run-walk.toml"))).unwrap();
+    let ideal = ideal_bench_config();
+    c.bench.sensor = ideal.bench.sensor;
+    c.bench.drives = ideal.bench.drives;
+    c.transfer.contact.min_stance_time_s = 0.0;
+    c.transfer.contact.on_threshold_n = 3.0;
+    c.transfer.contact.off_threshold_n = 1.0;
+    c.transfer.contact.debounce_ticks = 1;
+    c.transfer.touchdown_anchor = transfer::TouchdownAnchor::Model;
+    c.transfer.anchor_blend_time_s = 0.0;
+    c.transfer.swing.clearance_m = 0.0;
+    c.foot = virtual_bench::FootConfig::twin_axial();
+    c.transfer.rollover = transfer::Rollover::ModelHeight;
+    c.transfer.force_correction = ForceCorrection::TrackingError {
+        stiffness_n_per_m: None,
+        error: TrackingErrorMeasure::Compression,
+    };
+    c
+}
+
+/// Per gait cycle (left midstance to left midstance), the largest shift of an event timed from
+/// the cycle's start, ms, and the cycle's relative difference, HiL against twin; `None` for a
+/// cycle whose events differ in number, leg or kind.
+fn cycle_shifts(
+    h: &vpp_model::sim::RunOutcome,
+    t: &vpp_model::sim::RunOutcome,
+) -> Vec<Option<(f64, f64)>> {
+    let dt_ms = t.time_step_s * 1e3;
+    let events = |o: &vpp_model::sim::RunOutcome, c: &vpp_model::sim::GaitCycle| {
+        o.events
+            .iter()
+            .filter(|e| e.tick >= c.start_tick && e.tick < c.end_tick)
+            .map(|e| (e.leg, e.kind, e.tick - c.start_tick))
+            .collect::<Vec<_>>()
+    };
+    h.gait_cycles
+        .iter()
+        .zip(&t.gait_cycles)
+        .map(|(a, b)| {
+            let (x, y) = (events(h, a), events(t, b));
+            let same =
+                x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| (p.0, p.1) == (q.0, q.1));
+            let worst_ms = x
+                .iter()
+                .zip(&y)
+                .map(|(p, q)| (p.2 as f64 - q.2 as f64).abs() * dt_ms)
+                .fold(0.0, f64::max);
+            let rel = (a.end_tick - a.start_tick) as f64 / (b.end_tick - b.start_tick) as f64 - 1.0;
+            same.then_some((worst_ms, rel))
+        })
+        .collect()
+}
+
+/// The twin's own foot on the ideal bench walks ten strides with the twin: in every gait cycle
+/// every event within 5 ms of the twin's (timed from the cycle's left midstance: the HiL and
+/// the twin need not start their cycles in the same tick), every cycle within 2 %. What makes
+/// it: the force correction measuring the tracking error as the foot's compression
+/// (`error = "compression"`, which counts the pitch's lag); with the error along the pylon the
+/// same bench falls in its seventh stride (at the contact thresholds of `run-walk.toml` it
+/// walks, 20-30 ms from the twin).
+#[test]
+fn the_twin_s_own_foot_on_the_ideal_bench_walks_ten_strides_with_the_twin() {
+    let config = twin_foot_bench_config();
+    let twin = simulate(
+        &SimConfig {
+            model: config.model.clone(),
+        },
+        ModelKind::Amputee,
+        StopRule::Strides(10),
+        None,
+    )
+    .unwrap();
+    let run = |config: &RunConfig| {
+        let r = run_hil(config, StopRule::Strides(10), |_| {}).unwrap();
+        assert!(!r.safety_stop(), "{:?}", r.hil.supervisor);
+        let (h, t) = (&r.sim.outcome, &twin.outcome);
+        let drift_ms = h
+            .events
+            .iter()
+            .zip(&t.events)
+            .map(|(a, b)| (a.tick as f64 - b.tick as f64).abs() * t.time_step_s * 1e3)
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{:?}: events at most {drift_ms:.1} ms from the twin's",
+            config.transfer.force_correction
+        );
+        (h.gait_cycles.len(), cycle_shifts(h, t))
+    };
+    let (n, shifts) = run(&config);
+    assert_eq!((n, twin.outcome.gait_cycles.len()), (10, 10));
+    let (mut worst_ms, mut worst_rel) = (0.0f64, 0.0f64);
+    for (i, s) in shifts.iter().enumerate() {
+        let (ms, rel) = s.unwrap_or_else(|| panic!("cycle {i}: other events than the twin's"));
+        worst_ms = worst_ms.max(ms);
+        worst_rel = worst_rel.max(rel.abs());
+    }
+    let mut along_pylon = config.clone();
+    along_pylon.transfer.force_correction = ForceCorrection::TrackingError {
+        stiffness_n_per_m: None,
+        error: TrackingErrorMeasure::AlongPylon,
+    };
+    let (_, other) = run(&along_pylon);
+    let other_ms = other
+        .iter()
+        .map(|s| s.map_or(f64::INFINITY, |s| s.0))
+        .fold(0.0, f64::max);
+    eprintln!(
+        "twin's foot on the ideal bench, 10 strides: events within {worst_ms:.1} ms of the twin's \
+         in their cycle, cycles within {:.2} %; error along the pylon: {}",
+        100.0 * worst_rel,
+        if other_ms.is_finite() {
+            format!("{other_ms:.1} ms")
+        } else {
+            "a cycle with other events (a fall)".into()
+        }
+    );
+    assert!(worst_ms <= 5.0, "events {worst_ms} ms from the twin's");
+    assert!(
+        worst_rel <= 0.02,
+        "a gait cycle {} % from the twin's",
+        100.0 * worst_rel
+    );
+    assert!(other_ms > 5.0, "along the pylon: {other_ms} ms");
+}
+
+#[test]
+fn the_twin_s_own_foot_on_the_ideal_bench_takes_the_twin_s_stance_force() {
+    // Both with the error along the pylon (the heel-and-toe foot's compression is not).
+    let mut axial = twin_foot_bench_config();
+    axial.transfer.force_correction = ForceCorrection::TrackingError {
+        stiffness_n_per_m: None,
+        error: TrackingErrorMeasure::AlongPylon,
+    };
+    let mut heel_toe = axial.clone();
+    heel_toe.foot = ideal_bench_config().foot;
+    heel_toe.transfer.rollover = ideal_bench_config().transfer.rollover;
+    heel_toe.transfer.force_correction = ideal_bench_config().transfer.force_correction;
+    let mut twin_f = Vec::new();
+    let twin = hil_run::sim::simulate_with(
+        &SimConfig {
+            model: axial.model.clone(),
+        },
+        ModelKind::Amputee,
+        StopRule::Strides(1),
+        None,
+        |s, _| twin_f.push((s.command.stance, s.interface.force_parallel_n)),
+    )
+    .unwrap();
+    let bw = axial.model.body.mass_kg * axial.model.body.gravity_mps2;
+    // The root-mean-square and the largest difference to the twin's force over the first
+    // stance, N, leaving out its first and last 10 ms (the landing's transient, the take-off).
+    let worst_n = |config: &RunConfig| {
+        let mut hil_f = Vec::new();
+        let r = run_hil(config, StopRule::Strides(1), |t| {
+            hil_f.push((t.sample.command.stance, t.sample.interface.force_parallel_n))
+        })
+        .unwrap();
+        assert!(
+            !r.safety_stop(),
+            "{}: {:?}",
+            config.foot.name,
+            r.hil.supervisor
+        );
+        let stance = |f: &[(bool, f64)]| {
+            let a = f.iter().position(|s| s.0).unwrap();
+            let n = f[a..].iter().position(|s| !s.0).unwrap();
+            (a, n)
+        };
+        let ((ha, hn), (ta, tn)) = (stance(&hil_f), stance(&twin_f));
+        let margin = 50; // ticks: 10 ms
+        let d: Vec<f64> = (margin..hn.min(tn) - margin)
+            .map(|k| hil_f[ha + k].1 - twin_f[ta + k].1)
+            .collect();
+        let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        (rms, d.iter().fold(0.0_f64, |m, x| m.max(x.abs())))
+    };
+    let ((a, a_max), (h, h_max)) = (worst_n(&axial), worst_n(&heel_toe));
+    assert_eq!(twin.outcome.gait_cycles.len(), 1);
+    eprintln!(
+        "first stance, force against the twin's (rms, largest): axial foot {a:.2} N, {a_max:.1} N; \
+         heel-and-toe foot {h:.2} N, {h_max:.1} N (BW {bw:.0} N)"
+    );
+    assert!(a <= 0.5 * h, "axial {a} N rms against heel-and-toe {h} N");
+    assert!(
+        a <= 0.01 * bw,
+        "axial foot {a} N rms from the twin's stance force"
     );
 }

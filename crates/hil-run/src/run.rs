@@ -97,11 +97,13 @@ impl RunReport {
 
 /// The sole geometry and stiffness of a bench foot, as the transfer system knows it.
 pub fn foot_geometry(foot: &virtual_bench::FootConfig) -> FootGeometry {
+    let [heel_length_m, forefoot_length_m] = foot.sole_lengths_m();
+    let sprung = foot.springs().is_some() || foot.axial.is_some();
     FootGeometry {
-        heel_length_m: foot.heel_length_m,
-        forefoot_length_m: foot.forefoot_length_m,
+        heel_length_m,
+        forefoot_length_m,
         height_m: foot.height_m,
-        axial_stiffness_n_per_m: foot.springs().map(|_| foot.flat_stiffness_n_per_m()),
+        axial_stiffness_n_per_m: sprung.then(|| foot.flat_stiffness_n_per_m()),
     }
 }
 

@@ -46,6 +46,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
         "feet/rigid.toml",
         include_str!("../../../configs/feet/rigid.toml"),
     ),
+    (
+        "feet/twin-axial.toml",
+        include_str!("../../../configs/feet/twin-axial.toml"),
+    ),
 ];
 
 /// A part of the run config: a file to read, or the table itself.
@@ -136,6 +140,7 @@ pub fn foot_from_arg(arg: &str) -> Result<FootConfig, ConfigError> {
         "c-walk" => Some("feet/c-walk.toml"),
         "soft" => Some("feet/soft.toml"),
         "rigid" => Some("feet/rigid.toml"),
+        "twin-axial" => Some("feet/twin-axial.toml"),
         _ => None,
     };
     let (text, origin) = match shipped {
@@ -144,7 +149,9 @@ pub fn foot_from_arg(arg: &str) -> Result<FootConfig, ConfigError> {
             .map(|t| (t, arg.to_string()))
             .map_err(|e| ConfigError::Parse {
                 origin: "--foot".into(),
-                message: format!("`{arg}`: {e}; valid: c-walk, soft, rigid or a foot config file"),
+                message: format!(
+                    "`{arg}`: {e}; valid: c-walk, soft, rigid, twin-axial or a foot config file"
+                ),
             })?,
     };
     FootConfig::from_toml_str(&text).map_err(|e| invalid(&origin, "foot", e))

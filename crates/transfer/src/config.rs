@@ -116,7 +116,33 @@ pub enum ForceCorrection {
         /// (rigid) is then not corrected.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         stiffness_n_per_m: Option<f64>,
+        /// How the tracking error is measured (absent: `along_pylon`).
+        #[serde(default, skip_serializing_if = "TrackingErrorMeasure::is_along_pylon")]
+        error: TrackingErrorMeasure,
     },
+}
+
+/// How the force correction measures the platform's tracking error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackingErrorMeasure {
+    /// The pose error's component along the pylon axis, `(p_actual - p_target) . e_up`: the
+    /// force-correction method as real-time hybrid simulation uses it.
+    #[default]
+    AlongPylon,
+    /// The difference of the foot's compression along the pylon between the target and the
+    /// measured pose, from the foot's contact geometry
+    /// ([`crate::FootGeometry::axial_compression_m`]): it also counts the pitch's tracking
+    /// error, which moves the contact point (at a pylon 0.4 rad from vertical, 1 mrad of pitch
+    /// is 75 um of compression, 4.5 N on a 60 kN/m foot). Exact for a foot that is an axial
+    /// spring to a point sole (`configs/feet/twin-axial.toml`).
+    Compression,
+}
+
+impl TrackingErrorMeasure {
+    fn is_along_pylon(&self) -> bool {
+        *self == TrackingErrorMeasure::AlongPylon
+    }
 }
 
 /// Bringing the bench from its neutral pose to the model's start pose, and the tare.
@@ -203,6 +229,7 @@ impl Default for TransferConfig {
             filter: FilterConfig::Butterworth2 { cutoff_hz: 150.0 },
             force_correction: ForceCorrection::TrackingError {
                 stiffness_n_per_m: None,
+                error: TrackingErrorMeasure::AlongPylon,
             },
             contact: ContactConfig {
                 on_threshold_n: 15.0,
@@ -285,6 +312,7 @@ impl TransferConfig {
         }
         if let ForceCorrection::TrackingError {
             stiffness_n_per_m: Some(stiffness_n_per_m),
+            ..
         } = self.force_correction
         {
             check(
@@ -414,6 +442,33 @@ impl TransferConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_tracking_error_is_measured_along_the_pylon_unless_compression_is_asked() {
+        let parse = |extra: &str| {
+            let text = format!("kind = \"tracking_error\"\n{extra}");
+            toml::from_str::<ForceCorrection>(&text)
+        };
+        let along = ForceCorrection::TrackingError {
+            stiffness_n_per_m: None,
+            error: TrackingErrorMeasure::AlongPylon,
+        };
+        assert_eq!(parse("").unwrap(), along);
+        assert_eq!(
+            parse("error = \"compression\"").unwrap(),
+            ForceCorrection::TrackingError {
+                stiffness_n_per_m: None,
+                error: TrackingErrorMeasure::Compression,
+            }
+        );
+        let e = parse("error = \"pitch\"").unwrap_err().to_string();
+        assert!(
+            e.contains("along_pylon") && e.contains("compression"),
+            "{e}"
+        );
+        // The default is written without the key (configs keep their text).
+        assert!(!toml::to_string(&along).unwrap().contains("error ="));
+    }
 
     #[test]
     fn default_is_valid_and_errors_name_the_key() {

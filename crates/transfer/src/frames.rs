@@ -98,9 +98,9 @@ impl SagittalPose {
 /// below its unloaded contact height at the same pitch.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct FootGeometry {
-    /// Heel contact point behind the pylon axis, m (> 0).
+    /// Heel contact point behind the pylon axis, m (>= 0; 0: on the axis, an axial foot).
     pub heel_length_m: f64,
-    /// Toe contact point ahead of the pylon axis, m (> 0).
+    /// Toe contact point ahead of the pylon axis, m (>= 0; 0: on the axis, an axial foot).
     pub forefoot_length_m: f64,
     /// Sole below the interface point, m (> 0).
     pub height_m: f64,
@@ -119,6 +119,14 @@ impl FootGeometry {
         let heel = -self.heel_length_m * s + self.height_m * c;
         let toe = self.forefoot_length_m * s + self.height_m * c;
         heel.max(toe)
+    }
+
+    /// The foot's compression along the pylon at the bench pose `pose`, m: how far below its
+    /// unloaded contact height at that pitch the interface point is, along the pylon,
+    /// `(contact_height(pitch) - z) / cos(pitch)` (negative: in the air). For a sole point on
+    /// the axis (an axial foot) this is the analytic foot's `h_f - z / cos(pitch)`.
+    pub fn axial_compression_m(&self, pose: &SagittalPose) -> f64 {
+        (self.contact_height_m(pose.pitch_rad) - pose.z_m) / pose.pitch_rad.cos()
     }
 
     /// The bench height of the interface point for a model command: the model's compression
@@ -238,6 +246,41 @@ mod tests {
         assert!((p.translation_m.x - px).abs() < 1e-12);
         assert!((p.translation_m.y).abs() < 1e-12);
         assert!((p.translation_m.z - (0.99 - pz)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_axial_foot_s_compression_is_the_analytic_foot_s() {
+        // A sole point on the axis: `h_f - z / cos(pitch)`, the distance to the ground along the
+        // axis taken off the foot's height.
+        let f = FootGeometry {
+            heel_length_m: 0.0,
+            forefoot_length_m: 0.0,
+            height_m: 0.16,
+            axial_stiffness_n_per_m: Some(60_000.0),
+        };
+        for pitch in [-0.3, 0.0, 0.25, 0.4] {
+            for z in [0.14, 0.155, 0.17] {
+                let pose = SagittalPose {
+                    x_m: 0.02,
+                    z_m: z,
+                    pitch_rad: pitch,
+                };
+                let analytic = 0.16 - z / f64::cos(pitch);
+                assert!((f.axial_compression_m(&pose) - analytic).abs() < 1e-15);
+            }
+        }
+        // A heel-and-toe foot at a flat pylon: its contact height less the height.
+        let heel_toe = FootGeometry {
+            heel_length_m: 0.055,
+            forefoot_length_m: 0.13,
+            ..f
+        };
+        let flat = SagittalPose {
+            x_m: 0.0,
+            z_m: 0.155,
+            pitch_rad: 0.0,
+        };
+        assert!((heel_toe.axial_compression_m(&flat) - 0.005).abs() < 1e-15);
     }
 
     #[test]

@@ -52,7 +52,8 @@ pub use bench::{
     TICKS_PER_CONTROL_PERIOD,
 };
 pub use config::{
-    ForceCorrection, Rollover, StartConfig, SwingConfig, SwingPlan, TouchdownAnchor, TransferConfig,
+    ForceCorrection, Rollover, StartConfig, SwingConfig, SwingPlan, TouchdownAnchor,
+    TrackingErrorMeasure, TransferConfig,
 };
 pub use contact::{ContactConfig, ContactDetector};
 pub use delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};

@@ -69,6 +69,19 @@ pub struct FootSprings {
     pub max_deflection_m: f64,
 }
 
+/// The sole of an axial foot (`[axial]` in a foot config, see [`FootConfig`]):
+/// the numerical twin's analytic foot (`vpp_model::AnalyticFoot`) on the bench.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxialSole {
+    /// Spring along the pylon axis between the keel and the sole point, N/m.
+    pub stiffness_n_per_m: f64,
+    /// Damping along the pylon axis, N s/m.
+    pub damping_n_s_per_m: f64,
+    /// Mass of the sole point (the body below the spring), kg.
+    pub sole_mass_kg: f64,
+}
+
 /// Root of `configs/bench-default.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -362,6 +375,17 @@ impl BenchConfig {
 /// validation refuses them. The only compliances left in the load path are the
 /// sensor element and rapier's contact regularisation (measured at the keel:
 /// > 5e7 N/m flat, heel only and toe only). For a sprung foot those five keys are required.
+///
+/// **Axial foot** (`[axial]`): the numerical twin's analytic foot on the bench,
+/// for checking the coupling against the twin. A sole point (a ball of
+/// `contact_radius_m`, its lowest point `height_m` below the interface point) on
+/// the pylon axis, joined to the keel by a prismatic spring along the axis
+/// (`axial.stiffness_n_per_m`, `axial.damping_n_s_per_m`), with its end stop at
+/// `max_deflection_m`. With `friction = 0` the ground pushes the sole only
+/// normally, so the force along the pylon is the spring's, `k` times the
+/// compression along the axis: the analytic foot's law. The heel and forefoot
+/// spring keys must be absent and `rigid_keel` false; the heel and toe lengths
+/// only draw the keel (they touch nothing); the midfoot contact is not built.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FootConfig {
@@ -412,6 +436,9 @@ pub struct FootConfig {
     /// spring keys must then be absent (see the type's docs).
     #[serde(default)]
     pub rigid_keel: bool,
+    /// An axial foot (see the type's docs); absent: a heel-and-toe foot.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axial: Option<AxialSole>,
 }
 
 impl FootConfig {
@@ -440,24 +467,56 @@ impl FootConfig {
             .expect("shipped foot config is valid")
     }
 
-    /// All shipped feet.
+    /// The twin's analytic foot on the bench (`configs/feet/twin-axial.toml`): an
+    /// axial foot for checking the coupling, not a prosthetic foot (not in
+    /// [`FootConfig::shipped`]).
+    pub fn twin_axial() -> Self {
+        Self::from_toml_str(include_str!("../../../configs/feet/twin-axial.toml"))
+            .expect("shipped foot config is valid")
+    }
+
+    /// All shipped prosthetic feet.
     pub fn shipped() -> Vec<Self> {
         vec![Self::c_walk(), Self::soft(), Self::rigid()]
     }
 
     /// Vertical stiffness of the foot pressed flat, N/m (infinite for a rigid
-    /// keel).
+    /// keel; an axial foot's along its axis).
     pub fn flat_stiffness_n_per_m(&self) -> f64 {
+        if let Some(a) = self.axial {
+            return a.stiffness_n_per_m;
+        }
         match self.springs() {
             Some(s) => s.heel_stiffness_n_per_m + s.forefoot_stiffness_n_per_m,
             None => f64::INFINITY,
         }
     }
 
-    /// The heel and forefoot springs; `None` for a rigid foot (or a sprung foot
-    /// whose spring keys are missing, which validation refuses).
+    /// The smallest contact radius, m: 2 mm for the heel, midfoot and toe
+    /// capsules; 0.1 mm for an axial foot's sole ball, whose radius puts its
+    /// contact `r (1 / cos(pitch) - 1)` off the analytic foot's along the axis.
+    fn min_contact_radius_m(&self) -> f64 {
+        if self.axial.is_some() {
+            1e-4
+        } else {
+            0.002
+        }
+    }
+
+    /// Where the sole touches the ground, m: the heel contact behind the pylon
+    /// axis and the toe contact ahead of it (both 0 for an axial foot, whose sole
+    /// point is on the axis).
+    pub fn sole_lengths_m(&self) -> [f64; 2] {
+        match self.axial {
+            Some(_) => [0.0, 0.0],
+            None => [self.heel_length_m, self.forefoot_length_m],
+        }
+    }
+
+    /// The heel and forefoot springs; `None` for a rigid or an axial foot (or a
+    /// sprung foot whose spring keys are missing, which validation refuses).
     pub fn springs(&self) -> Option<FootSprings> {
-        if self.rigid_keel {
+        if self.rigid_keel || self.axial.is_some() {
             return None;
         }
         Some(FootSprings {
@@ -471,7 +530,10 @@ impl FootConfig {
 
     /// Total mass, kg.
     pub fn mass_kg(&self) -> f64 {
-        self.keel_mass_kg + self.heel_mass_kg + self.forefoot_mass_kg
+        match self.axial {
+            Some(a) => self.keel_mass_kg + a.sole_mass_kg,
+            None => self.keel_mass_kg + self.heel_mass_kg + self.forefoot_mass_kg,
+        }
     }
 
     /// Refuses out-of-range values; the error names key, value and valid range.
@@ -483,7 +545,7 @@ impl FootConfig {
             ("heel_length_m", self.heel_length_m, R::closed(0.02, 0.3, "m")),
             ("forefoot_length_m", self.forefoot_length_m, R::closed(0.03, 0.4, "m")),
             ("width_m", self.width_m, R::closed(0.01, 0.2, "m")),
-            ("contact_radius_m", self.contact_radius_m, R::closed(0.002, 0.02, "m")),
+            ("contact_radius_m", self.contact_radius_m, R::closed(self.min_contact_radius_m(), 0.02, "m")),
         ];
         check_rows(&rows)?;
         let stiffness = R::closed(1e3, 1e7, "N/m");
@@ -515,8 +577,39 @@ impl FootConfig {
                 R::closed(1e-4, 0.1, "m"),
             ),
         ];
+        if let Some(a) = self.axial {
+            if self.rigid_keel {
+                return Err(ConfigError::Inconsistent {
+                    key: "axial".into(),
+                    reason: "must be absent for a rigid foot (`rigid_keel = true`)".into(),
+                });
+            }
+            #[rustfmt::skip]
+            let rows = [
+                ("axial.stiffness_n_per_m", a.stiffness_n_per_m, stiffness),
+                ("axial.damping_n_s_per_m", a.damping_n_s_per_m, damping),
+                ("axial.sole_mass_kg", a.sole_mass_kg, R::positive(5.0, "kg")),
+            ];
+            check_rows(&rows)?;
+        }
         for (key, value, range) in spring_keys {
+            let axial_stop = self.axial.is_some() && key == "max_deflection_m";
             match (self.rigid_keel, value) {
+                (false, Some(_)) if self.axial.is_some() && !axial_stop => {
+                    return Err(ConfigError::Inconsistent {
+                        key: key.into(),
+                        reason: "must be absent for an axial foot (`[axial]`: one spring along the pylon)"
+                            .into(),
+                    })
+                }
+                (false, None) if self.axial.is_some() && !axial_stop => {}
+                (false, None) if axial_stop => {
+                    return Err(ConfigError::Inconsistent {
+                        key: key.into(),
+                        reason: "required for an axial foot (`[axial]`: its spring's end stop)"
+                            .into(),
+                    })
+                }
                 (true, Some(_)) => {
                     return Err(ConfigError::Inconsistent {
                         key: key.into(),

@@ -24,7 +24,7 @@ use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::prelude::*;
 use transfer::Wrench;
 
-use crate::config::{FootConfig, FootSprings, SensorConfig};
+use crate::config::{AxialSole, FootConfig, FootSprings, SensorConfig};
 
 /// Collision group of the ground plate.
 pub(crate) const GROUND_GROUP: Group = Group::GROUP_1;
@@ -40,8 +40,9 @@ pub struct FootHandles {
     pub heel: RigidBodyHandle,
     /// Forefoot spring segment.
     pub forefoot: RigidBodyHandle,
-    /// Colliders: heel, midfoot, toe.
-    pub colliders: [ColliderHandle; 3],
+    /// The colliders that touch the ground: heel, midfoot, toe (an axial foot:
+    /// the sole point alone).
+    pub colliders: Vec<ColliderHandle>,
     /// The force-torque sensor joint (mount = body1, keel = body2).
     pub sensor_joint: ImpulseJointHandle,
     /// Total mass of the load side (foot + sensor lower half), kg.
@@ -57,8 +58,15 @@ fn box_inertia(m: f64, a: f64, b: f64, c: f64) -> DVec3 {
 }
 
 fn foot_collider(foot: &FootConfig, centre: DVec3) -> ColliderBuilder {
-    ColliderBuilder::capsule_y(0.5 * foot.width_m, foot.contact_radius_m)
-        .translation(centre)
+    sole_collider(
+        foot,
+        ColliderBuilder::capsule_y(0.5 * foot.width_m, foot.contact_radius_m).translation(centre),
+    )
+}
+
+/// A collider of the sole: massless, the foot's friction, no bounce, touching the ground only.
+fn sole_collider(foot: &FootConfig, shape: ColliderBuilder) -> ColliderBuilder {
+    shape
         .density(0.0)
         .friction(foot.friction)
         .friction_combine_rule(CoefficientCombineRule::Min)
@@ -106,35 +114,51 @@ pub fn build_foot(
 
     let (keel, keel_mass, mut load_inertia_kg_m2) =
         insert_keel(world, foot_pose_world, foot, sensor);
-    let mid = world.insert_collider(
-        foot_collider(
-            foot,
-            DVec3::new(foot.midfoot_x_m, 0.0, -h + r + foot.midfoot_clearance_m),
-        ),
-        Some(keel),
-    );
-    let (heel, heel_col, forefoot, toe_col) = match foot.springs() {
-        None => {
-            let [heel_col, toe_col] =
-                insert_rigid_segments(world, keel, foot, pivot, &mut load_inertia_kg_m2);
-            (keel, heel_col, keel, toe_col)
-        }
-        Some(springs) => {
-            let seg_pose = foot_pose_world * Pose::from_translation(pivot);
-            let [(heel, heel_col), (forefoot, toe_col)] = insert_sprung_segments(
+    let (heel, forefoot, colliders, load_mass_kg) = match foot.axial {
+        Some(axial) => {
+            let (sole, sole_col) = insert_axial_sole(
                 world,
                 keel,
                 foot,
-                &springs,
-                seg_pose,
-                pivot,
+                &axial,
+                foot_pose_world,
                 &mut load_inertia_kg_m2,
             );
-            (heel, heel_col, forefoot, toe_col)
+            (sole, sole, vec![sole_col], keel_mass + axial.sole_mass_kg)
+        }
+        None => {
+            let mid = world.insert_collider(
+                foot_collider(
+                    foot,
+                    DVec3::new(foot.midfoot_x_m, 0.0, -h + r + foot.midfoot_clearance_m),
+                ),
+                Some(keel),
+            );
+            let (heel, heel_col, forefoot, toe_col) = match foot.springs() {
+                None => {
+                    let [heel_col, toe_col] =
+                        insert_rigid_segments(world, keel, foot, pivot, &mut load_inertia_kg_m2);
+                    (keel, heel_col, keel, toe_col)
+                }
+                Some(springs) => {
+                    let seg_pose = foot_pose_world * Pose::from_translation(pivot);
+                    let [(heel, heel_col), (forefoot, toe_col)] = insert_sprung_segments(
+                        world,
+                        keel,
+                        foot,
+                        &springs,
+                        seg_pose,
+                        pivot,
+                        &mut load_inertia_kg_m2,
+                    );
+                    (heel, heel_col, forefoot, toe_col)
+                }
+            };
+            let load_mass_kg = keel_mass + foot.heel_mass_kg + foot.forefoot_mass_kg;
+            (heel, forefoot, vec![heel_col, mid, toe_col], load_mass_kg)
         }
     };
 
-    let load_mass_kg = keel_mass + foot.heel_mass_kg + foot.forefoot_mass_kg;
     let sensor_joint = insert_sensor_joint(
         world,
         mount,
@@ -148,7 +172,7 @@ pub fn build_foot(
         keel,
         heel,
         forefoot,
-        colliders: [heel_col, mid, toe_col],
+        colliders,
         sensor_joint,
         load_mass_kg,
     }
@@ -286,6 +310,45 @@ fn insert_sprung_segments(
         out.push((body, col));
     }
     [out[0], out[1]]
+}
+
+/// An axial foot's sole (see [`FootConfig`]): a ball of `contact_radius_m` on
+/// the pylon axis, its lowest point `height_m` below the interface point, a body
+/// joined to the keel by a prismatic joint along the axis whose motor spring is
+/// the axial spring, with its end stop at `max_deflection_m` (its inertia about S
+/// added to `load_inertia_kg_m2`). Returns the sole's body and collider.
+fn insert_axial_sole(
+    world: &mut PhysicsWorld,
+    keel: RigidBodyHandle,
+    foot: &FootConfig,
+    axial: &AxialSole,
+    foot_pose_world: Pose,
+    load_inertia_kg_m2: &mut DVec3,
+) -> (RigidBodyHandle, ColliderHandle) {
+    let r = foot.contact_radius_m;
+    let centre = DVec3::new(0.0, 0.0, -foot.height_m + r);
+    let mass = axial.sole_mass_kg;
+    let inertia = DVec3::splat(0.4 * mass * r * r);
+    *load_inertia_kg_m2 += inertia_about(mass, centre, inertia);
+    let body = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .pose(foot_pose_world * Pose::from_translation(centre))
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(DVec3::ZERO, mass, inertia)),
+    );
+    let col = world.insert_collider(sole_collider(foot, ColliderBuilder::ball(r)), Some(body));
+    // Compression moves the sole up the axis (+z of F), from 0 to the end stop.
+    let max_m = foot.max_deflection_m.unwrap_or(0.0);
+    let joint = PrismaticJointBuilder::new(DVec3::Z)
+        .local_anchor1(centre)
+        .local_anchor2(DVec3::ZERO)
+        .contacts_enabled(false)
+        .motor_model(MotorModel::ForceBased)
+        .motor_position(0.0, axial.stiffness_n_per_m, axial.damping_n_s_per_m)
+        .limits([0.0, max_m])
+        .build();
+    world.insert_impulse_joint(keel, body, joint);
+    (body, col)
 }
 
 /// Adds a point-like payload (a test weight clamped to the adapter) of

@@ -49,8 +49,8 @@ pub mod sensor;
 
 pub use bench::VirtualBench;
 pub use config::{
-    BenchConfig, ConfigError, DriveConfig, EncoderConfig, Fidelity, FootConfig, FootSprings,
-    GroundConfig, MountConfig, PhysicsConfig, SensorConfig,
+    AxialSole, BenchConfig, ConfigError, DriveConfig, EncoderConfig, Fidelity, FootConfig,
+    FootSprings, GroundConfig, MountConfig, PhysicsConfig, SensorConfig,
 };
 pub use mount::mounting;
 pub use rig::{FootRig, RigMode, RigModeError, RigSupport};

@@ -9,7 +9,7 @@
 //! x forward). `mount_height_m` is the height of S above the ground; the sole
 //! touches the ground when it equals the foot height.
 
-use rapier3d_f64::glamx::DVec3;
+use rapier3d_f64::glamx::{DQuat, DVec3};
 use rapier3d_f64::prelude::*;
 use transfer::{Wrench, BASE_TICK_S};
 use vpp_model::params::{check, Range};
@@ -190,6 +190,24 @@ impl FootRig {
             });
         }
         self.world.bodies[self.mount].set_next_kinematic_translation(DVec3::new(0.0, 0.0, z_m));
+        Ok(())
+    }
+
+    /// Prescribes the mount pose for the next tick (displacement mode): its
+    /// height above the ground, m, and its pitch about the world's y axis, rad
+    /// (the pylon tilted, as the platform tilts it in a gait). A force-driven rig
+    /// refuses it (nothing changes).
+    pub fn set_mount_pose(&mut self, z_m: f64, pitch_rad: f64) -> Result<(), RigModeError> {
+        if self.mode != RigMode::Displacement {
+            return Err(RigModeError {
+                wanted: "displacement",
+            });
+        }
+        let pose = Pose::from_parts(
+            DVec3::new(0.0, 0.0, z_m),
+            DQuat::from_axis_angle(DVec3::Y, pitch_rad),
+        );
+        self.world.bodies[self.mount].set_next_kinematic_position(pose);
         Ok(())
     }
 

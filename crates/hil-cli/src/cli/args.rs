@@ -31,7 +31,8 @@ pub struct RunSetup {
     /// Run config (TOML); the embedded configs/run-default.toml when omitted.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// The foot: c-walk, soft, rigid (shipped) or a foot config file.
+    /// The foot: c-walk, soft, rigid (shipped), twin-axial (the twin's analytic foot, for
+    /// checking the coupling) or a foot config file.
     #[arg(long)]
     foot: Option<String>,
     /// A model config file (`[model.*]`, as `sim --config` takes, e.g. from `gait find`)

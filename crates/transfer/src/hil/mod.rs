@@ -21,7 +21,7 @@ use vpp_model::{GaitEvent, Leg, Model, ModelConfig, ModelKind, ParamError, Sampl
 
 use crate::adapt::{Adapted, ForceAdaptation};
 use crate::bench::{Bench, BenchError, SensorFrame};
-use crate::config::{ForceCorrection, TransferConfig};
+use crate::config::{ForceCorrection, TrackingErrorMeasure, TransferConfig};
 use crate::contact::ContactDetector;
 use crate::delay::{estimate_delay_ticks, DelayCompensator, DelayConfig};
 use crate::frames::{FootGeometry, Mounting, SagittalPose};
@@ -234,7 +234,9 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
     }
 
     /// The measured foot pose (always) and the force correction for the tracking error
-    /// ([`ForceCorrection`]): `-k_hat ((p_actual - p_target) . e_up)`, applied in contact, never
+    /// ([`ForceCorrection`]): `-k_hat ((p_actual - p_target) . e_up)` (or, with
+    /// `error = "compression"`, `-k_hat (c(p_target) - c(p_actual))`, the foot's compression
+    /// along the pylon, [`FootGeometry::axial_compression_m`]), applied in contact, never
     /// turning the foot's push into a pull. Err if the forward kinematics fail.
     fn force_correction(
         &mut self,
@@ -243,11 +245,15 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         adapted: &Adapted,
     ) -> Result<(SagittalPose, f64), ()> {
         // (`adapted` carries the measured force; the contact is the detector's last decision.)
-        let stiffness_n_per_m = match self.config.force_correction {
-            ForceCorrection::None => None,
-            ForceCorrection::TrackingError { stiffness_n_per_m } => {
-                stiffness_n_per_m.or(self.foot.axial_stiffness_n_per_m)
-            }
+        let (stiffness_n_per_m, error) = match self.config.force_correction {
+            ForceCorrection::None => (None, TrackingErrorMeasure::AlongPylon),
+            ForceCorrection::TrackingError {
+                stiffness_n_per_m,
+                error,
+            } => (
+                stiffness_n_per_m.or(self.foot.axial_stiffness_n_per_m),
+                error,
+            ),
         };
         // The measured pose is needed without the correction too (the swing's pitch rules).
         let fk = self
@@ -262,8 +268,17 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
         let Some(stiffness_n_per_m) = stiffness_n_per_m else {
             return Ok((actual, 0.0));
         };
-        let (s, c) = target.pitch_rad.sin_cos();
-        let along_up = (actual.x_m - target.x_m) * s + (actual.z_m - target.z_m) * c;
+        // How far the measured foot is from the target, m, along the pylon (positive: less
+        // pressed than the model's command).
+        let along_up = match error {
+            TrackingErrorMeasure::AlongPylon => {
+                let (s, c) = target.pitch_rad.sin_cos();
+                (actual.x_m - target.x_m) * s + (actual.z_m - target.z_m) * c
+            }
+            TrackingErrorMeasure::Compression => {
+                self.foot.axial_compression_m(target) - self.foot.axial_compression_m(&actual)
+            }
+        };
         // Only where the model takes the force: in its stance, with the foot in contact.
         if !self.adapt.in_contact() || !self.model.interface_command().stance {
             return Ok((actual, 0.0));
