@@ -309,6 +309,11 @@ pub struct IpcBench {
     pub iceoryx2_own: crate::pubsub_reference::ReferenceHop,
     /// The same with each receiver reading the payload, as our hop's receivers do.
     pub iceoryx2_own_read: crate::pubsub_reference::ReferenceHop,
+    /// The same, the payload read, with its two sides in two processes (as our hop's are)
+    /// instead of two threads ([`crate::pubsub_reference::hop_two_processes`]).
+    pub iceoryx2_own_processes: crate::pubsub_reference::ReferenceHop,
+    /// Our spin hop over that, at p50 and p99: like for like, two processes each.
+    pub ours_over_own_processes: (f64, f64),
     /// Our spin hop over iceoryx2's own, at p50 and p99 (the goal is at most 1.2 at p50).
     pub ours_over_own: (f64, f64),
     /// Our spin hop over iceoryx2's own with the payload read, at p50 and p99.
@@ -482,6 +487,8 @@ pub fn bench_ipc(
     let bytes = std::mem::size_of::<BenchReply>();
     let iceoryx2_own = crate::pubsub_reference::hop(round_trips, bytes, false)?;
     let iceoryx2_own_read = crate::pubsub_reference::hop(round_trips, bytes, true)?;
+    let iceoryx2_own_processes =
+        crate::pubsub_reference::hop_two_processes(exe, round_trips, bytes, true)?;
     let spin = iceoryx2[0].1;
     let udp = hop_udp(exe, round_trips, false)?;
     let udp_spin = hop_udp(exe, round_trips, true)?;
@@ -510,8 +517,13 @@ pub fn bench_ipc(
             spin.p50_us / iceoryx2_own_read.latency.p50_us,
             spin.p99_us / iceoryx2_own_read.latency.p99_us,
         ),
+        ours_over_own_processes: (
+            spin.p50_us / iceoryx2_own_processes.latency.p50_us,
+            spin.p99_us / iceoryx2_own_processes.latency.p99_us,
+        ),
         iceoryx2_own,
         iceoryx2_own_read,
+        iceoryx2_own_processes,
         udp,
         udp_spin,
         in_process,
@@ -602,6 +614,10 @@ impl IpcBench {
             "iceoryx2's own, payload read",
             &self.iceoryx2_own_read.latency,
         ));
+        s.push_str(&row(
+            "iceoryx2's own, 2 processes",
+            &self.iceoryx2_own_processes.latency,
+        ));
         s.push_str(&row("UDP loopback (blocking)", &self.udp));
         s.push_str(&row("UDP loopback (polling)", &self.udp_spin));
         s.push_str(&row("in-process call", &self.in_process));
@@ -617,12 +633,15 @@ impl IpcBench {
         s.push_str(&format!(
             "our hop (spin) / iceoryx2's own (its publish-subscribe benchmark: 2 threads, loaned \
              samples, buffer 1; mean {:.2} us), goal <= 1.2 at p50: {:.2}x at p50, {:.2}x at p99; \
-             over it with the payload read: {:.2}x, {:.2}x\n",
+             over it with the payload read: {:.2}x, {:.2}x; over it in two processes, the \
+             payload read (like for like): {:.2}x, {:.2}x\n",
             self.iceoryx2_own.mean_us,
             self.ours_over_own.0,
             self.ours_over_own.1,
             self.ours_over_own_read.0,
-            self.ours_over_own_read.1
+            self.ours_over_own_read.1,
+            self.ours_over_own_processes.0,
+            self.ours_over_own_processes.1
         ));
         s.push_str(&format!(
             "{:<28} {:>12} {:>14} {:>12}\n",

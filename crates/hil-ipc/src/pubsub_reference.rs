@@ -56,13 +56,14 @@ fn fail_on_err<T>(failed: &AtomicBool, r: Result<T, IpcError>) -> Result<T, IpcE
     r
 }
 
-/// Polls `subscriber` until a sample comes, or `failed` says the other side gave up; with
-/// `read`, reads its bytes.
+/// Polls `subscriber` until a sample comes, or `give_up` says to (asked every 1024 polls:
+/// the other side failed or went silent); with `read`, reads its bytes.
 fn spin_receive(
-    subscriber: &iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
-    failed: &AtomicBool,
+    subscriber: &Subscriber,
+    give_up: &dyn Fn() -> bool,
     read: bool,
 ) -> Result<(), IpcError> {
+    let mut polls = 0u32;
     loop {
         if let Some(sample) = subscriber.receive().map_err(ice("receive"))? {
             if read {
@@ -70,27 +71,20 @@ fn spin_receive(
             }
             return Ok(());
         }
-        if failed.load(Ordering::Relaxed) {
+        polls = polls.wrapping_add(1);
+        if polls % 1024 == 0 && give_up() {
             return Err(IpcError::Interrupted);
         }
     }
 }
 
-/// `round_trips` round trips of a `payload_bytes` sample between two threads pinned to
-/// CPUs 0 and 1 (see the module's text), the receivers reading the payload if `read_payload`.
-pub fn hop(
-    round_trips: usize,
-    payload_bytes: usize,
-    read_payload: bool,
-) -> Result<ReferenceHop, IpcError> {
-    let node = NodeBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(ice("node"))?;
-    let prefix = format!(
-        "{}-{}",
-        crate::launch::fresh_run_id(),
-        u8::from(read_payload)
-    );
+type Service =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
+type Subscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>;
+
+/// The reference's two services, `a2b` and `b2a`, of the run `prefix` (opened if the other
+/// side created them), with iceoryx2's benchmark's settings.
+fn services(node: &Node<ipc::Service>, prefix: &str) -> Result<(Service, Service), IpcError> {
     let service = |dir: &str| {
         let name: ServiceName = format!("hil/{prefix}/reference/{dir}")
             .as_str()
@@ -103,76 +97,155 @@ pub fn hop(
             .history_size(0)
             .subscriber_max_buffer_size(1)
             .enable_safe_overflow(true)
-            .create()
+            .open_or_create()
             .map_err(ice("service"))
     };
-    let (a2b, b2a) = (service("a2b")?, service("b2a")?);
+    Ok((service("a2b")?, service("b2a")?))
+}
+
+/// A new run's node, its prefix (a fresh run id, a tag, whether the payload is read) and its
+/// two services.
+struct Fresh {
+    _node: Node<ipc::Service>,
+    prefix: String,
+    a2b: Service,
+    b2a: Service,
+}
+
+fn fresh_services(tag: &str, read_payload: bool) -> Result<Fresh, IpcError> {
+    let node = NodeBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(ice("node"))?;
+    let prefix = format!(
+        "{}-{tag}{}",
+        crate::launch::fresh_run_id(),
+        u8::from(read_payload)
+    );
+    let (a2b, b2a) = services(&node, &prefix)?;
+    Ok(Fresh {
+        _node: node,
+        prefix,
+        a2b,
+        b2a,
+    })
+}
+
+/// The CPUs of the two sides: the timing side's and the echo's.
+fn cores() -> (usize, usize) {
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let (core_1, core_2) = (0, 1.min(cpus - 1));
+    (0, 1.min(cpus - 1))
+}
+
+/// The echo side: pinned to `core`, its ports made, `ready`, then `round_trips` times: loan
+/// and write its answer, wait for the request, send the answer.
+fn echo_side(
+    (a2b, b2a): (&Service, &Service),
+    core: usize,
+    (round_trips, payload_bytes, read_payload): (usize, usize, bool),
+    give_up: &dyn Fn() -> bool,
+    ready: impl FnOnce(),
+) -> Result<(), IpcError> {
+    let _ = crate::realtime::pin_to(core);
+    let publisher = b2a
+        .publisher_builder()
+        .initial_max_slice_len(payload_bytes)
+        .create()
+        .map_err(ice("publisher"))?;
+    let subscriber = a2b
+        .subscriber_builder()
+        .create()
+        .map_err(ice("subscriber"))?;
+    ready();
+    for _ in 0..round_trips {
+        let sample = publisher
+            .loan_slice_uninit(payload_bytes)
+            .map_err(ice("loan"))?
+            .write_from_fn(|_| 0u8);
+        spin_receive(&subscriber, give_up, read_payload)?;
+        sample.send().map_err(ice("send"))?;
+    }
+    Ok(())
+}
+
+/// The timing side: pinned to `core`, its ports made, `ready` (returns when the echo is),
+/// then `round_trips` timed round trips. Returns each one-way time, s, and the whole run's, s.
+fn timing_side(
+    (a2b, b2a): (&Service, &Service),
+    core: usize,
+    (round_trips, payload_bytes, read_payload): (usize, usize, bool),
+    give_up: &dyn Fn() -> bool,
+    ready: impl FnOnce() -> Result<(), IpcError>,
+) -> Result<(Vec<f64>, f64), IpcError> {
+    let _ = crate::realtime::pin_to(core);
+    let publisher = a2b
+        .publisher_builder()
+        .initial_max_slice_len(payload_bytes)
+        .create()
+        .map_err(ice("publisher"))?;
+    let subscriber = b2a
+        .subscriber_builder()
+        .create()
+        .map_err(ice("subscriber"))?;
+    let mut times = Vec::with_capacity(round_trips);
+    ready()?;
+    let all = Instant::now();
+    for _ in 0..round_trips {
+        let t = Instant::now();
+        publisher
+            .loan_slice_uninit(payload_bytes)
+            .map_err(ice("loan"))?
+            .write_from_fn(|_| 0u8)
+            .send()
+            .map_err(ice("send"))?;
+        spin_receive(&subscriber, give_up, read_payload)?;
+        times.push(t.elapsed().as_secs_f64() / 2.0);
+    }
+    Ok((times, all.elapsed().as_secs_f64()))
+}
+
+fn reference_hop(
+    (round_trips, payload_bytes, read_payload): (usize, usize, bool),
+    (times, total_s): (Vec<f64>, f64),
+) -> ReferenceHop {
+    let mut times = times;
+    ReferenceHop {
+        payload_bytes,
+        read_payload,
+        mean_us: total_s / (2.0 * round_trips as f64) * 1e6,
+        latency: Latency::of(&mut times),
+    }
+}
+
+/// `round_trips` round trips of a `payload_bytes` sample between two threads pinned to
+/// CPUs 0 and 1 (see the module's text), the receivers reading the payload if `read_payload`.
+pub fn hop(
+    round_trips: usize,
+    payload_bytes: usize,
+    read_payload: bool,
+) -> Result<ReferenceHop, IpcError> {
+    let fresh = fresh_services("t", read_payload)?;
+    let (a2b, b2a) = (&fresh.a2b, &fresh.b2a);
+    let (core_1, core_2) = cores();
+    let run = (round_trips, payload_bytes, read_payload);
     let start = Barrier::new(2);
     let failed = AtomicBool::new(false);
-    let (times, total_s) = std::thread::scope(|s| {
+    let give_up = || failed.load(Ordering::Relaxed);
+    let measured = std::thread::scope(|s| {
         let echo = s.spawn(|| {
-            fail_on_err(
-                &failed,
-                (|| -> Result<(), IpcError> {
-                    let _ = crate::realtime::pin_to(core_2);
-                    let publisher = b2a
-                        .publisher_builder()
-                        .initial_max_slice_len(payload_bytes)
-                        .create()
-                        .map_err(ice("publisher"))?;
-                    let subscriber = a2b
-                        .subscriber_builder()
-                        .create()
-                        .map_err(ice("subscriber"))?;
-                    start.wait();
-                    for _ in 0..round_trips {
-                        let sample = publisher
-                            .loan_slice_uninit(payload_bytes)
-                            .map_err(ice("loan"))?
-                            .write_from_fn(|_| 0u8);
-                        spin_receive(&subscriber, &failed, read_payload)?;
-                        sample.send().map_err(ice("send"))?;
-                    }
-                    Ok(())
-                })(),
-            )
+            let r = echo_side((a2b, b2a), core_2, run, &give_up, || {
+                start.wait();
+            });
+            fail_on_err(&failed, r)
         });
         // On a thread of its own too: a pin on the calling thread would stay there, and every
         // process `bench ipc` starts afterwards (the echoes, the HiL's four processes) would
         // inherit it and share one core with all the others.
         let timing = s.spawn(|| {
-            fail_on_err(
-                &failed,
-                (|| -> Result<(Vec<f64>, f64), IpcError> {
-                    let _ = crate::realtime::pin_to(core_1);
-                    let publisher = a2b
-                        .publisher_builder()
-                        .initial_max_slice_len(payload_bytes)
-                        .create()
-                        .map_err(ice("publisher"))?;
-                    let subscriber = b2a
-                        .subscriber_builder()
-                        .create()
-                        .map_err(ice("subscriber"))?;
-                    let mut times = Vec::with_capacity(round_trips);
-                    start.wait();
-                    let all = Instant::now();
-                    for _ in 0..round_trips {
-                        let t = Instant::now();
-                        publisher
-                            .loan_slice_uninit(payload_bytes)
-                            .map_err(ice("loan"))?
-                            .write_from_fn(|_| 0u8)
-                            .send()
-                            .map_err(ice("send"))?;
-                        spin_receive(&subscriber, &failed, read_payload)?;
-                        times.push(t.elapsed().as_secs_f64() / 2.0);
-                    }
-                    Ok((times, all.elapsed().as_secs_f64()))
-                })(),
-            )
+            let r = timing_side((a2b, b2a), core_1, run, &give_up, || {
+                start.wait();
+                Ok(())
+            });
+            fail_on_err(&failed, r)
         });
         let timing = timing.join().expect("the timing thread does not panic");
         let echoed = echo.join().expect("the echo thread does not panic");
@@ -182,11 +255,117 @@ pub fn hop(
             (Err(IpcError::Interrupted), Err(e)) | (Err(e), _) | (Ok(_), Err(e)) => Err(e),
         }
     })?;
-    let mut times = times;
-    Ok(ReferenceHop {
-        payload_bytes,
-        read_payload,
-        mean_us: total_s / (2.0 * round_trips as f64) * 1e6,
-        latency: Latency::of(&mut times),
-    })
+    Ok(reference_hop(run, measured))
+}
+
+/// [`hop`] with its two sides in two processes instead of two threads (the echo in
+/// `exe bench-echo --reference ...`, [`echo_process`], pinned to CPU 1; the timing side on a
+/// thread of this process pinned to CPU 0): the one factor between iceoryx2's own benchmark
+/// and our hop that the threads leave out. The timing side starts when the echo's ports are
+/// there, and gives up when the echo process has ended, or after 10 s + 1 ms per round trip.
+pub fn hop_two_processes(
+    exe: &std::path::Path,
+    round_trips: usize,
+    payload_bytes: usize,
+    read_payload: bool,
+) -> Result<ReferenceHop, IpcError> {
+    let fresh = fresh_services("p", read_payload)?;
+    let (a2b, b2a, prefix) = (&fresh.a2b, &fresh.b2a, &fresh.prefix);
+    let mut args = vec![
+        "bench-echo".to_string(),
+        "--reference".into(),
+        prefix.clone(),
+        "--round-trips".into(),
+        round_trips.to_string(),
+        "--payload-bytes".into(),
+        payload_bytes.to_string(),
+    ];
+    if read_payload {
+        args.push("--read-payload".into());
+    }
+    let child = std::process::Command::new(exe)
+        .args(&args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .map_err(|e| IpcError::Iceoryx {
+            what: "iceoryx2's own benchmark, starting its echo process".into(),
+            source: Box::new(e),
+        })?;
+    let child = std::sync::Mutex::new(child);
+    let ended = || {
+        child
+            .lock()
+            .map_or(true, |mut c| !matches!(c.try_wait(), Ok(None)))
+    };
+    let run = (round_trips, payload_bytes, read_payload);
+    let (core_1, _) = cores();
+    // A deadline far beyond any run's time (a round trip takes about a microsecond).
+    let started = Instant::now();
+    let limit_s = 10.0 + 1e-3 * round_trips as f64;
+    let silent = || started.elapsed().as_secs_f64() > limit_s;
+    // On a thread of its own, for the pin (see `hop`).
+    let measured = std::thread::scope(|s| {
+        s.spawn(|| {
+            timing_side((a2b, b2a), core_1, run, &|| ended() || silent(), || {
+                // The echo's subscriber and publisher are there: the first request is not lost.
+                loop {
+                    let (subs, pubs) = (
+                        a2b.dynamic_config().number_of_subscribers(),
+                        b2a.dynamic_config().number_of_publishers(),
+                    );
+                    if subs >= 1 && pubs >= 1 {
+                        return Ok(());
+                    }
+                    if ended() || silent() {
+                        return Err(IpcError::Interrupted);
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+            })
+        })
+        .join()
+        .expect("the timing thread does not panic")
+    });
+    let mut c = child.into_inner().map_err(|_| IpcError::Interrupted)?;
+    let status = match &measured {
+        Ok(_) => c.wait(),
+        Err(_) => c.kill().and_then(|()| c.wait()),
+    };
+    let measured = measured.map_err(|e| match e {
+        IpcError::Interrupted => IpcError::Iceoryx {
+            what: format!(
+                "iceoryx2's own benchmark in two processes: the echo process ended or did \
+                 not answer in time ({status:?})"
+            ),
+            source: "no answer".into(),
+        },
+        e => e,
+    })?;
+    Ok(reference_hop(run, measured))
+}
+
+/// The echo process of [`hop_two_processes`] (`hil-cli bench-echo --reference PREFIX`): opens
+/// the run's services and answers `round_trips` requests, pinned to CPU 1.
+pub fn echo_process(
+    prefix: &str,
+    round_trips: usize,
+    payload_bytes: usize,
+    read_payload: bool,
+) -> Result<(), IpcError> {
+    let node = NodeBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(ice("node"))?;
+    let (a2b, b2a) = services(&node, prefix)?;
+    let (_, core_2) = cores();
+    let started = Instant::now();
+    // Gives up after a minute with no end in sight (the timing side died).
+    echo_side(
+        (&a2b, &b2a),
+        core_2,
+        (round_trips, payload_bytes, read_payload),
+        &|| started.elapsed().as_secs_f64() > 60.0 + 1e-4 * round_trips as f64,
+        || {},
+    )
 }

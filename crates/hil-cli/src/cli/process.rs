@@ -267,12 +267,34 @@ pub struct EchoArgs {
     /// With `--udp`: poll the socket, spinning, instead of blocking in `recv`.
     #[arg(long, requires = "udp")]
     spin: bool,
+    /// Be the echo side of iceoryx2's own benchmark in two processes, of this run prefix.
+    #[arg(long, conflicts_with_all = ["udp", "run_id"], requires_all = ["round_trips", "payload_bytes"])]
+    reference: Option<String>,
+    /// With `--reference`: the round trips to answer.
+    #[arg(long, requires = "reference")]
+    round_trips: Option<usize>,
+    /// With `--reference`: the payload bytes of each answer.
+    #[arg(long, requires = "reference")]
+    payload_bytes: Option<usize>,
+    /// With `--reference`: read each request's payload.
+    #[arg(long, requires = "reference")]
+    read_payload: bool,
     #[command(flatten)]
     coupling: CouplingArgs,
 }
 
 /// The echo peer of `bench ipc`.
 pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
+    if let (Some(prefix), Some(n), Some(bytes)) =
+        (&args.reference, args.round_trips, args.payload_bytes)
+    {
+        return Ok(hil_ipc::pubsub_reference::echo_process(
+            prefix,
+            n,
+            bytes,
+            args.read_payload,
+        )?);
+    }
     match (args.udp, args.run_id) {
         (Some(port), _) => hil_ipc::perf::echo_udp(port, args.spin)
             .map_err(|e| super::error::IoFailure::IpcBench(format!("UDP echo: {e}")).into()),
@@ -281,7 +303,7 @@ pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
             transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64,
         ))?),
         (None, None) => Err(super::error::IoFailure::IpcBench(
-            "bench-echo needs --run-id or --udp".into(),
+            "bench-echo needs --run-id, --udp or --reference".into(),
         )
         .into()),
     }
