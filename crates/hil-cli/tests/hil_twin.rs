@@ -106,12 +106,6 @@ fn without_the_force_correction_the_ideal_bench_departs_from_the_twin() {
     );
 }
 
-/// The twin's own foot on the ideal bench (`configs/feet/twin-axial.toml`: an axial spring to a
-/// frictionless sole point, the analytic foot's law; the bench height the model's interface
-/// height): over the first prosthetic stance the force the model takes follows the twin's
-/// closer than with the heel-and-toe foot above, whose stiffness along the pylon changes as it
-/// rolls over. On the fast platform of `run-walk.toml`, its landing settings off (minimum
-/// stance, landed anchor), the contact thresholds low for the noiseless sensor.
 /// The ideal bench on the fast platform of `run-walk.toml` with the twin's own foot
 /// (`configs/feet/twin-axial.toml`: an axial spring to a frictionless sole point, the analytic
 /// foot's law) at the model's interface height, the landing settings off (minimum stance,
@@ -171,13 +165,12 @@ fn cycle_shifts(
         .collect()
 }
 
-/// The twin's own foot on the ideal bench walks ten strides with the twin: in every gait cycle
-/// every event within 5 ms of the twin's (timed from the cycle's left midstance: the HiL and
-/// the twin need not start their cycles in the same tick), every cycle within 2 %. What makes
-/// it: the force correction measuring the tracking error as the foot's compression
-/// (`error = "compression"`, which counts the pitch's lag); with the error along the pylon the
-/// same bench falls in its seventh stride (at the contact thresholds of `run-walk.toml` it
-/// walks, 20-30 ms from the twin).
+/// The twin's own foot on the ideal bench walks ten strides with the twin: every event within
+/// 5 ms of the twin's, every gait cycle within 2 %; the same timed from each cycle's left
+/// midstance. What makes it: the force correction measuring the tracking error as the foot's
+/// compression, through the force's filter (`error = "compression"`: it counts the pitch's lag
+/// and the filter's); with the error along the pylon the same bench falls in its seventh
+/// stride, which the tolerance catches.
 #[test]
 fn the_twin_s_own_foot_on_the_ideal_bench_walks_ten_strides_with_the_twin() {
     let config = twin_foot_bench_config();
@@ -190,28 +183,34 @@ fn the_twin_s_own_foot_on_the_ideal_bench_walks_ten_strides_with_the_twin() {
         None,
     )
     .unwrap();
+    assert_eq!(twin.outcome.gait_cycles.len(), 10);
+    // The largest shift of an event, ms (infinite where the events differ), and per cycle.
     let run = |config: &RunConfig| {
         let r = run_hil(config, StopRule::Strides(10), |_| {}).unwrap();
         assert!(!r.safety_stop(), "{:?}", r.hil.supervisor);
         let (h, t) = (&r.sim.outcome, &twin.outcome);
-        let drift_ms = h
-            .events
-            .iter()
-            .zip(&t.events)
-            .map(|(a, b)| (a.tick as f64 - b.tick as f64).abs() * t.time_step_s * 1e3)
-            .fold(0.0, f64::max);
-        eprintln!(
-            "{:?}: events at most {drift_ms:.1} ms from the twin's",
-            config.transfer.force_correction
-        );
-        (h.gait_cycles.len(), cycle_shifts(h, t))
+        let same = h.events.len() >= t.events.len()
+            && h.events
+                .iter()
+                .zip(&t.events)
+                .all(|(a, b)| (a.leg, a.kind) == (b.leg, b.kind));
+        let drift_ms = if same && h.gait_cycles.len() == 10 {
+            h.events
+                .iter()
+                .zip(&t.events)
+                .map(|(a, b)| (a.tick as f64 - b.tick as f64).abs() * t.time_step_s * 1e3)
+                .fold(0.0, f64::max)
+        } else {
+            f64::INFINITY
+        };
+        (drift_ms, cycle_shifts(h, t))
     };
-    let (n, shifts) = run(&config);
-    assert_eq!((n, twin.outcome.gait_cycles.len()), (10, 10));
-    let (mut worst_ms, mut worst_rel) = (0.0f64, 0.0f64);
+    let (drift_ms, shifts) = run(&config);
+    assert_eq!(shifts.len(), 10);
+    let (mut in_cycle_ms, mut worst_rel) = (0.0f64, 0.0f64);
     for (i, s) in shifts.iter().enumerate() {
         let (ms, rel) = s.unwrap_or_else(|| panic!("cycle {i}: other events than the twin's"));
-        worst_ms = worst_ms.max(ms);
+        in_cycle_ms = in_cycle_ms.max(ms);
         worst_rel = worst_rel.max(rel.abs());
     }
     let mut along_pylon = config.clone();
@@ -219,22 +218,23 @@ fn the_twin_s_own_foot_on_the_ideal_bench_walks_ten_strides_with_the_twin() {
         stiffness_n_per_m: None,
         error: TrackingErrorMeasure::AlongPylon,
     };
-    let (_, other) = run(&along_pylon);
-    let other_ms = other
-        .iter()
-        .map(|s| s.map_or(f64::INFINITY, |s| s.0))
-        .fold(0.0, f64::max);
+    let (other_ms, _) = run(&along_pylon);
     eprintln!(
-        "twin's foot on the ideal bench, 10 strides: events within {worst_ms:.1} ms of the twin's \
-         in their cycle, cycles within {:.2} %; error along the pylon: {}",
+        "twin's foot on the ideal bench, 10 strides: every event within {drift_ms:.1} ms of the \
+         twin's ({in_cycle_ms:.1} ms in its cycle), cycles within {:.3} %; with the error along \
+         the pylon: {}",
         100.0 * worst_rel,
         if other_ms.is_finite() {
             format!("{other_ms:.1} ms")
         } else {
-            "a cycle with other events (a fall)".into()
+            "other events (a fall)".into()
         }
     );
-    assert!(worst_ms <= 5.0, "events {worst_ms} ms from the twin's");
+    assert!(drift_ms <= 5.0, "events {drift_ms} ms from the twin's");
+    assert!(
+        in_cycle_ms <= 5.0,
+        "events {in_cycle_ms} ms from the twin's in their cycle"
+    );
     assert!(
         worst_rel <= 0.02,
         "a gait cycle {} % from the twin's",
@@ -243,6 +243,12 @@ fn the_twin_s_own_foot_on_the_ideal_bench_walks_ten_strides_with_the_twin() {
     assert!(other_ms > 5.0, "along the pylon: {other_ms} ms");
 }
 
+/// The twin's own foot on the ideal bench (`configs/feet/twin-axial.toml`: an axial spring to a
+/// frictionless sole point, the analytic foot's law; the bench height the model's interface
+/// height): over the first prosthetic stance the force the model takes follows the twin's
+/// closer than with the heel-and-toe foot above, whose stiffness along the pylon changes as it
+/// rolls over. On the fast platform of `run-walk.toml`, its landing settings off (minimum
+/// stance, landed anchor), the contact thresholds low for the noiseless sensor.
 #[test]
 fn the_twin_s_own_foot_on_the_ideal_bench_takes_the_twin_s_stance_force() {
     // Both with the error along the pylon (the heel-and-toe foot's compression is not).

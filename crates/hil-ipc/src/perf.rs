@@ -50,8 +50,17 @@ fn io(what: &str) -> impl FnOnce(std::io::Error) -> IpcBenchError + '_ {
     }
 }
 
-/// The echo process over iceoryx2: answers every ping with a pong of its sequence number.
+/// The CPUs of a hop's two sides, as iceoryx2's own benchmark pins its two: the timing side's
+/// and the echo's.
+fn hop_cores() -> (usize, usize) {
+    let cpus = std::thread::available_parallelism().map_or(1, |c| c.get());
+    (0, 1.min(cpus - 1))
+}
+
+/// The echo process over iceoryx2: answers every ping with a pong of its sequence number,
+/// pinned to the echo's CPU ([`hop_cores`]).
 pub fn echo_iceoryx(options: &IpcOptions) -> Result<(), IpcError> {
+    let _ = super::realtime::pin_to(hop_cores().1);
     let mut link = Link::new(options, Peer::Bench)?;
     let ping = link.inbox::<BenchRequest>(PING, 16)?;
     let pong = link.outbox::<BenchReply>(PONG)?;
@@ -99,7 +108,9 @@ fn spawn_echo(exe: &Path, args: &[String]) -> Result<Child, IpcBenchError> {
         .map_err(io("cannot start the echo process"))
 }
 
-/// One-way hop latency over iceoryx2 with `wait`: `n` round trips to an echo process, halved.
+/// One-way hop latency over iceoryx2 with `wait`: `n` round trips to an echo process, halved;
+/// the two sides pinned to two CPUs as iceoryx2's own benchmark's are ([`hop_cores`]; the
+/// timing side on a thread of its own, so that the pin does not stay on the caller).
 pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, IpcBenchError> {
     let options = IpcOptions {
         run_id: format!("{}-echo-{}", super::launch::fresh_run_id(), wait.name()),
@@ -118,8 +129,23 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
             wait.name().into(),
         ],
     )?;
-    let result = (|| {
-        let mut link = Link::new(&options, Peer::Transfer)?;
+    let result = std::thread::scope(|s| {
+        s.spawn(|| timed_hops(&options, n))
+            .join()
+            .expect("the timing thread does not panic")
+    });
+    if result.is_err() {
+        let _ = child.kill();
+    }
+    let _ = child.wait();
+    result
+}
+
+/// The timing side of [`hop_iceoryx`], pinned to its CPU.
+fn timed_hops(options: &IpcOptions, n: usize) -> Result<Latency, IpcBenchError> {
+    let _ = super::realtime::pin_to(hop_cores().0);
+    (|| {
+        let mut link = Link::new(options, Peer::Transfer)?;
         let ping = link.outbox::<BenchRequest>(PING)?;
         let pong = link.inbox::<BenchReply>(PONG, 16)?;
         let hello = BenchRequest {
@@ -128,26 +154,25 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
         };
         link.hello(&ping, hello, &pong, Peer::Bench, |r| r.header.seq == 0)?;
         let mut times = Vec::with_capacity(n);
-        for seq in 1..=n as u64 {
+        // After the same untimed warm-up as the reference's.
+        let warm_up = crate::pubsub_reference::warm_up_round_trips(n) as u64;
+        for seq in 1..=warm_up + n as u64 {
             let t = Instant::now();
             ping.send(BenchRequest {
                 header: Header::new(Kind::Step, seq),
                 ..Default::default()
             })?;
             link.wait_for(&pong, Peer::Bench, &[], |r| r.header.seq == seq)?;
-            times.push(t.elapsed().as_secs_f64() / 2.0);
+            if seq > warm_up {
+                times.push(t.elapsed().as_secs_f64() / 2.0);
+            }
         }
         ping.send(BenchRequest {
             header: Header::new(Kind::Shutdown, 0),
             ..Default::default()
         })?;
         Ok::<_, IpcBenchError>(Latency::of(&mut times))
-    })();
-    if result.is_err() {
-        let _ = child.kill();
-    }
-    let _ = child.wait();
-    result
+    })()
 }
 
 /// One-way hop latency over a UDP loopback socket: `n` round trips of a sensor-frame-sized

@@ -9,7 +9,8 @@
 //! sample, sends it, and busy-polls `receive` for the answer. Two changes, both to measure
 //! what our hop must do: every sample is written (their `--send-copy` mode, 0 into each byte;
 //! their default sends loaned memory unwritten), and each round trip is timed on its own so
-//! the row has percentiles like ours (theirs prints the mean of all of them, also kept).
+//! the row has percentiles like ours (theirs prints the mean of all of them, also kept), after
+//! the same untimed warm-up as ours ([`warm_up_round_trips`]).
 //! `read_payload` adds what their benchmark leaves out and any real hop does: the receiver
 //! reads the payload (its cache lines then cross the cores as well). Not
 //! taken over: their SCHED priority 255 (a spinning thread at a real-time priority would
@@ -24,6 +25,14 @@ use serde::Serialize;
 
 use crate::latency::Latency;
 use crate::IpcError;
+
+/// The round trips run untimed before the timed ones, for `round_trips` timed (a tenth): the
+/// first hops after a start are slower (caches, the CPU's clock), and `bench ipc` runs its hops
+/// one after the other, the first of them right after the process started. Ours and the
+/// reference both warm up so (iceoryx2's benchmark times from its first round trip).
+pub fn warm_up_round_trips(round_trips: usize) -> usize {
+    round_trips / 10
+}
 
 /// What the reference measured.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -156,7 +165,7 @@ fn echo_side(
         .create()
         .map_err(ice("subscriber"))?;
     ready();
-    for _ in 0..round_trips {
+    for _ in 0..warm_up_round_trips(round_trips) + round_trips {
         let sample = publisher
             .loan_slice_uninit(payload_bytes)
             .map_err(ice("loan"))?
@@ -188,8 +197,12 @@ fn timing_side(
         .map_err(ice("subscriber"))?;
     let mut times = Vec::with_capacity(round_trips);
     ready()?;
-    let all = Instant::now();
-    for _ in 0..round_trips {
+    let warm_up = warm_up_round_trips(round_trips);
+    let mut all = Instant::now();
+    for i in 0..warm_up + round_trips {
+        if i == warm_up {
+            all = Instant::now();
+        }
         let t = Instant::now();
         publisher
             .loan_slice_uninit(payload_bytes)
@@ -198,7 +211,9 @@ fn timing_side(
             .send()
             .map_err(ice("send"))?;
         spin_receive(&subscriber, give_up, read_payload)?;
-        times.push(t.elapsed().as_secs_f64() / 2.0);
+        if i >= warm_up {
+            times.push(t.elapsed().as_secs_f64() / 2.0);
+        }
     }
     Ok((times, all.elapsed().as_secs_f64()))
 }

@@ -132,10 +132,13 @@ pub enum TrackingErrorMeasure {
     AlongPylon,
     /// The difference of the foot's compression along the pylon between the target and the
     /// measured pose, from the foot's contact geometry
-    /// ([`crate::FootGeometry::axial_compression_m`]): it also counts the pitch's tracking
-    /// error, which moves the contact point (at a pylon 0.4 rad from vertical, 1 mrad of pitch
-    /// is 75 um of compression, 4.5 N on a 60 kN/m foot). Exact for a foot that is an axial
-    /// spring to a point sole (`configs/feet/twin-axial.toml`).
+    /// ([`crate::FootGeometry::axial_compression_m`]), the measured one through the force's
+    /// filter (`transfer.filter`). It counts the pitch's tracking error, which moves the
+    /// contact point (at a pylon 0.4 rad from vertical, 1 mrad of pitch is 75 um of
+    /// compression, 4.5 N on a 60 kN/m foot), and the filter's lag (a 150 Hz Butterworth
+    /// delays the measured force by ~1.5 ms; compared with its compression delayed alike, the
+    /// model takes `k_hat` times the commanded compression, undelayed). Exact for a foot that
+    /// is an axial spring to a point sole (`configs/feet/twin-axial.toml`).
     Compression,
 }
 

@@ -19,7 +19,7 @@ use stewart::{PlatformController, PlatformError, PlatformTick, Pose};
 use vpp_model::sim::{RunTracker, StopRule};
 use vpp_model::{GaitEvent, Leg, Model, ModelConfig, ModelKind, ParamError, Sample};
 
-use crate::adapt::{Adapted, ForceAdaptation};
+use crate::adapt::{Adapted, Biquad, FilterConfig, ForceAdaptation};
 use crate::bench::{Bench, BenchError, SensorFrame};
 use crate::config::{ForceCorrection, TrackingErrorMeasure, TransferConfig};
 use crate::contact::ContactDetector;
@@ -105,6 +105,24 @@ pub struct HilLoop<B: Bench, M: NumericalModel = Model> {
     tare_bias: [f64; 6],
     /// The leg bounds by phase (`transfer.phase_limits`), from the run's start on.
     phase: Option<PhaseSchedule>,
+    /// With `force_correction.error = "compression"` and a force filter: the filter on the
+    /// measured compression, m, and whether it has had its first sample.
+    compression_filter: Option<(Biquad, bool)>,
+}
+
+/// The filter for the measured compression (`force_correction.error = "compression"` with a
+/// force filter), not yet primed.
+fn compression_filter(transfer: &TransferConfig, dt_s: f64) -> Option<(Biquad, bool)> {
+    match (transfer.force_correction, transfer.filter) {
+        (
+            ForceCorrection::TrackingError {
+                error: TrackingErrorMeasure::Compression,
+                ..
+            },
+            FilterConfig::Butterworth2 { cutoff_hz },
+        ) => Some((Biquad::butterworth_low_pass(cutoff_hz, dt_s), false)),
+        _ => None,
+    }
 }
 
 /// The stop reason of a bench error: a lost bench process is a lost peer, anything else a
@@ -183,6 +201,7 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
             start_ticks: 0,
             tare_bias: [0.0; 6],
             phase: None,
+            compression_filter: compression_filter(transfer, dt),
             platform,
             model,
             mounting,
@@ -235,9 +254,10 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
 
     /// The measured foot pose (always) and the force correction for the tracking error
     /// ([`ForceCorrection`]): `-k_hat ((p_actual - p_target) . e_up)` (or, with
-    /// `error = "compression"`, `-k_hat (c(p_target) - c(p_actual))`, the foot's compression
-    /// along the pylon, [`FootGeometry::axial_compression_m`]), applied in contact, never
-    /// turning the foot's push into a pull. Err if the forward kinematics fail.
+    /// `error = "compression"`, `-k_hat (c(p_target) - filter(c(p_actual)))`, the foot's
+    /// compression along the pylon, [`FootGeometry::axial_compression_m`], the measured one
+    /// through the force's filter), applied in contact, never turning the foot's push into a
+    /// pull. Err if the forward kinematics fail.
     fn force_correction(
         &mut self,
         frame: &SensorFrame,
@@ -276,7 +296,17 @@ impl<B: Bench, M: NumericalModel> HilLoop<B, M> {
                 (actual.x_m - target.x_m) * s + (actual.z_m - target.z_m) * c
             }
             TrackingErrorMeasure::Compression => {
-                self.foot.axial_compression_m(target) - self.foot.axial_compression_m(&actual)
+                // Through the force's filter (every tick, primed on the first): the filtered
+                // force is compared with the compression it answers to, filtered alike.
+                let mut measured = self.foot.axial_compression_m(&actual);
+                if let Some((filter, primed)) = self.compression_filter.as_mut() {
+                    if !*primed {
+                        filter.reset_to(measured);
+                        *primed = true;
+                    }
+                    measured = filter.filter(measured);
+                }
+                self.foot.axial_compression_m(target) - measured
             }
         };
         // Only where the model takes the force: in its stance, with the foot in contact.
