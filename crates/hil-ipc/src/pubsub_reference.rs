@@ -277,7 +277,8 @@ pub fn hop(
 /// `exe bench-echo --reference ...`, [`echo_process`], pinned to CPU 1; the timing side on a
 /// thread of this process pinned to CPU 0): the one factor between iceoryx2's own benchmark
 /// and our hop that the threads leave out. The timing side starts when the echo's ports are
-/// there, and gives up when the echo process has ended, or after 10 s + 1 ms per round trip.
+/// there, and gives up when the echo process has ended (which gives up by itself, see
+/// [`echo_process`]): no deadline of its own, which a slow or busy machine could pass.
 pub fn hop_two_processes(
     exe: &std::path::Path,
     round_trips: usize,
@@ -316,14 +317,10 @@ pub fn hop_two_processes(
     };
     let run = (round_trips, payload_bytes, read_payload);
     let (core_1, _) = cores();
-    // A deadline far beyond any run's time (a round trip takes about a microsecond).
-    let started = Instant::now();
-    let limit_s = 10.0 + 1e-3 * round_trips as f64;
-    let silent = || started.elapsed().as_secs_f64() > limit_s;
     // On a thread of its own, for the pin (see `hop`).
     let measured = std::thread::scope(|s| {
         s.spawn(|| {
-            timing_side((a2b, b2a), core_1, run, &|| ended() || silent(), || {
+            timing_side((a2b, b2a), core_1, run, &ended, || {
                 // The echo's subscriber and publisher are there: the first request is not lost.
                 loop {
                     let (subs, pubs) = (
@@ -333,7 +330,7 @@ pub fn hop_two_processes(
                     if subs >= 1 && pubs >= 1 {
                         return Ok(());
                     }
-                    if ended() || silent() {
+                    if ended() {
                         return Err(IpcError::Interrupted);
                     }
                     std::thread::sleep(std::time::Duration::from_millis(1));
@@ -351,8 +348,8 @@ pub fn hop_two_processes(
     let measured = measured.map_err(|e| match e {
         IpcError::Interrupted => IpcError::Iceoryx {
             what: format!(
-                "iceoryx2's own benchmark in two processes: the echo process ended or did \
-                 not answer in time ({status:?})"
+                "iceoryx2's own benchmark in two processes: the echo process ended before \
+                 it answered every round trip ({status:?})"
             ),
             source: "no answer".into(),
         },
@@ -375,12 +372,14 @@ pub fn echo_process(
     let (a2b, b2a) = services(&node, prefix)?;
     let (_, core_2) = cores();
     let started = Instant::now();
-    // Gives up after a minute with no end in sight (the timing side died).
+    // Gives up when the timing side must have died: after a minute and 10 ms per round trip
+    // (a round trip takes about a microsecond; a scheduler tick on a busy machine is 4 ms).
+    let limit_s = 60.0 + 1e-2 * round_trips as f64;
     echo_side(
         (&a2b, &b2a),
         core_2,
         (round_trips, payload_bytes, read_payload),
-        &|| started.elapsed().as_secs_f64() > 60.0 + 1e-4 * round_trips as f64,
+        &|| started.elapsed().as_secs_f64() > limit_s,
         || {},
     )
 }
