@@ -592,39 +592,32 @@ impl FootConfig {
             ];
             check_rows(&rows)?;
         }
+        // The spring keys each kind of foot takes: a sprung foot all five, an axial foot its
+        // end stop only, a rigid foot none.
+        let (takes, kind): (&dyn Fn(&str) -> bool, &str) = match (self.rigid_keel, self.axial) {
+            (true, _) => (&|_| false, "a rigid foot (`rigid_keel = true`: no springs)"),
+            (false, Some(_)) => (
+                &|key| key == "max_deflection_m",
+                "an axial foot (`[axial]`: one spring along the pylon, this its end stop)",
+            ),
+            (false, None) => (&|_| true, "a sprung foot (`rigid_keel = false`)"),
+        };
         for (key, value, range) in spring_keys {
-            let axial_stop = self.axial.is_some() && key == "max_deflection_m";
-            match (self.rigid_keel, value) {
-                (false, Some(_)) if self.axial.is_some() && !axial_stop => {
+            match (takes(key), value) {
+                (true, Some(v)) => check(key, v, range)?,
+                (true, None) => {
                     return Err(ConfigError::Inconsistent {
                         key: key.into(),
-                        reason: "must be absent for an axial foot (`[axial]`: one spring along the pylon)"
-                            .into(),
+                        reason: format!("required for {kind}"),
                     })
                 }
-                (false, None) if self.axial.is_some() && !axial_stop => {}
-                (false, None) if axial_stop => {
+                (false, Some(_)) => {
                     return Err(ConfigError::Inconsistent {
                         key: key.into(),
-                        reason: "required for an axial foot (`[axial]`: its spring's end stop)"
-                            .into(),
+                        reason: format!("must be absent for {kind}"),
                     })
                 }
-                (true, Some(_)) => {
-                    return Err(ConfigError::Inconsistent {
-                        key: key.into(),
-                        reason: "must be absent for a rigid foot (`rigid_keel = true`: no springs)"
-                            .into(),
-                    })
-                }
-                (false, None) => {
-                    return Err(ConfigError::Inconsistent {
-                        key: key.into(),
-                        reason: "required for a sprung foot (`rigid_keel = false`)".into(),
-                    })
-                }
-                (false, Some(v)) => check(key, v, range)?,
-                (true, None) => {}
+                (false, None) => {}
             }
         }
         check(
