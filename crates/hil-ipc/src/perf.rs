@@ -50,17 +50,10 @@ fn io(what: &str) -> impl FnOnce(std::io::Error) -> IpcBenchError + '_ {
     }
 }
 
-/// The CPUs of a hop's two sides, as iceoryx2's own benchmark pins its two: the timing side's
-/// and the echo's.
-fn hop_cores() -> (usize, usize) {
-    let cpus = std::thread::available_parallelism().map_or(1, |c| c.get());
-    (0, 1.min(cpus - 1))
-}
-
 /// The echo process over iceoryx2: answers every ping with a pong of its sequence number,
-/// pinned to the echo's CPU ([`hop_cores`]).
+/// pinned to the echo's CPU (1, as iceoryx2's own benchmark pins its echo).
 pub fn echo_iceoryx(options: &IpcOptions) -> Result<(), IpcError> {
-    let _ = super::realtime::pin_to(hop_cores().1);
+    let _ = super::realtime::pin_to(crate::pubsub_reference::cores().1);
     let mut link = Link::new(options, Peer::Bench)?;
     let ping = link.inbox::<BenchRequest>(PING, 16)?;
     let pong = link.outbox::<BenchReply>(PONG)?;
@@ -109,8 +102,8 @@ fn spawn_echo(exe: &Path, args: &[String]) -> Result<Child, IpcBenchError> {
 }
 
 /// One-way hop latency over iceoryx2 with `wait`: `n` round trips to an echo process, halved;
-/// the two sides pinned to two CPUs as iceoryx2's own benchmark's are ([`hop_cores`]; the
-/// timing side on a thread of its own, so that the pin does not stay on the caller).
+/// the two sides pinned to CPUs 0 and 1 as iceoryx2's own benchmark's are (the timing side on
+/// a thread of its own, so that the pin does not stay on the caller).
 pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, IpcBenchError> {
     let options = IpcOptions {
         run_id: format!("{}-echo-{}", super::launch::fresh_run_id(), wait.name()),
@@ -143,7 +136,7 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
 
 /// The timing side of [`hop_iceoryx`], pinned to its CPU.
 fn timed_hops(options: &IpcOptions, n: usize) -> Result<Latency, IpcBenchError> {
-    let _ = super::realtime::pin_to(hop_cores().0);
+    let _ = super::realtime::pin_to(crate::pubsub_reference::cores().0);
     (|| {
         let mut link = Link::new(options, Peer::Transfer)?;
         let ping = link.outbox::<BenchRequest>(PING)?;

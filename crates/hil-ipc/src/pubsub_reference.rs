@@ -139,8 +139,9 @@ fn fresh_services(tag: &str, read_payload: bool) -> Result<Fresh, IpcError> {
     })
 }
 
-/// The CPUs of the two sides: the timing side's and the echo's.
-fn cores() -> (usize, usize) {
+/// The CPUs of a hop's two sides, the timing side's and the echo's: 0 and 1 (`bench ipc`'s
+/// own hop is pinned the same way).
+pub(crate) fn cores() -> (usize, usize) {
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     (0, 1.min(cpus - 1))
 }
