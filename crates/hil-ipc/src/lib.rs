@@ -94,6 +94,17 @@ impl WaitStrategy {
         }
     }
 
+    /// How many empty polls of a wait go by between two reads of the clock (the peer checks
+    /// and the timeout, every 5 ms): a busy poll reads the clock every 64th time, so that a
+    /// poll is the subscriber's read alone (about 20 ns of the hop; docs/PERFORMANCE.md);
+    /// a yield or a sleep between polls takes far longer than the clock read.
+    pub(crate) fn polls_per_clock_read(self) -> u32 {
+        match self {
+            WaitStrategy::Spin => 64,
+            WaitStrategy::SpinThenYield | WaitStrategy::Event => 1,
+        }
+    }
+
     /// Parses a command-line name.
     pub fn parse(s: &str) -> Option<Self> {
         [

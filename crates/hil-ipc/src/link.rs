@@ -170,11 +170,14 @@ impl Link {
             ),
             _ => None,
         };
-        Ok(Outbox {
+        let outbox = Outbox {
             publisher,
             notifier,
             name: topic.to_string(),
-        })
+            ahead: std::cell::RefCell::new(None),
+        };
+        outbox.loan_ahead();
+        Ok(outbox)
     }
 
     fn inbox_of<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
@@ -457,10 +460,17 @@ impl Link {
         let mut last_check = start;
         let mut last_heard = start;
         let mut spins = 0;
+        let mut polls = 0u32;
+        let clock_every = self.options.wait.polls_per_clock_read();
         let from_code = wire::peer_code(from);
         loop {
             if let Some(r) = poll()? {
                 return Ok(r);
+            }
+            polls = polls.wrapping_add(1);
+            if polls % clock_every != 0 {
+                inbox.idle(self.options.wait, &mut spins);
+                continue;
             }
             let now = Instant::now();
             if now.duration_since(last_check) >= Duration::from_millis(5) {

@@ -2,6 +2,8 @@
 //! ([`Outbox`], [`Inbox`]) and of byte strings ([`SliceOutbox`], [`SliceInbox`]), and the
 //! layout check of a connection's hello.
 
+use std::cell::RefCell;
+use std::mem::MaybeUninit;
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
@@ -9,6 +11,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
 
 use crate::wire;
 use crate::wire::LAYOUT_VERSION;
@@ -48,33 +51,63 @@ impl Shape {
     }
 }
 
+/// A sample loaned from a publisher, not yet written.
+type Loan<T> = SampleMutUninit<ipc::Service, MaybeUninit<T>, ()>;
+
 /// The sending side of a service (and its event notifier with [`WaitStrategy::Event`]).
+///
+/// Every send writes into a sample loaned **ahead**, after the previous send (the payload has a
+/// fixed size, so the loan does not wait for the value): the loan, about a tenth of a
+/// microsecond, is off the path from a request to its reply (docs/PERFORMANCE.md, "Like for
+/// like"). The port holds that one sample between sends; its `max_loaned_samples` (at least 1)
+/// counts it. A loan ahead that fails is left to the next send, which loans again and reports
+/// the failure.
 pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     pub(crate) publisher: Publisher<ipc::Service, T, ()>,
     pub(crate) notifier: Option<Notifier<ipc::Service>>,
     pub(crate) name: String,
+    /// The sample the next send writes into.
+    pub(crate) ahead: RefCell<Option<Loan<T>>>,
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
-    /// Sends `value` (copied into shared memory); the number of subscribers reached.
+    /// Sends `value` (written into shared memory); the number of subscribers reached.
     pub fn send(&self, value: T) -> Result<usize, IpcError> {
-        let n = self
-            .publisher
-            .send_copy(value)
-            .map_err(ice(format!("send on {}", self.name)))?;
+        let n = self.publish(value)?;
         if let Some(n) = &self.notifier {
             n.notify()
                 .map_err(ice(format!("notify on {}", self.name)))?;
         }
+        self.loan_ahead();
         Ok(n)
     }
 
     /// Sends `value` without waking the receiver: it finds it at its next wake-up (a
     /// notification of a later [`Outbox::send`], or its wait's 1 ms timeout).
     pub fn send_quietly(&self, value: T) -> Result<usize, IpcError> {
-        self.publisher
-            .send_copy(value)
+        let n = self.publish(value)?;
+        self.loan_ahead();
+        Ok(n)
+    }
+
+    /// Writes `value` into the sample loaned ahead (or a fresh loan) and sends it.
+    fn publish(&self, value: T) -> Result<usize, IpcError> {
+        let sample = match self.ahead.borrow_mut().take() {
+            Some(s) => s,
+            None => self
+                .publisher
+                .loan_uninit()
+                .map_err(ice(format!("loan on {}", self.name)))?,
+        };
+        sample
+            .write_payload(value)
+            .send()
             .map_err(ice(format!("send on {}", self.name)))
+    }
+
+    /// Loans the next send's sample now (see the type's docs).
+    pub(crate) fn loan_ahead(&self) {
+        *self.ahead.borrow_mut() = self.publisher.loan_uninit().ok();
     }
 }
 
