@@ -6,6 +6,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{UnitQuaternion, Vector3};
+use stewart::kinematics::{condition_number, singular_condition_number, MAX_CONDITION_NUMBER};
 use stewart::{FkSettings, Geometry, Pose, StewartConfig};
 
 fn bench(c: &mut Criterion) {
@@ -38,6 +39,17 @@ fn bench(c: &mut Criterion) {
                 .unwrap()
         })
     });
+    // The singularity test of every converged FK and every statics solve, side by side: the
+    // SVD's condition number (before) against the bound-first test (after), at this pose.
+    let jacobian = g.inverse_kinematics(&pose).unwrap().jacobian;
+    let mut group = c.benchmark_group("singularity_test");
+    group.bench_function("svd_condition_number", |b| {
+        b.iter(|| condition_number(black_box(&jacobian)) < MAX_CONDITION_NUMBER)
+    });
+    group.bench_function("bound_first", |b| {
+        b.iter(|| singular_condition_number(black_box(&jacobian)).is_none())
+    });
+    group.finish();
 }
 
 criterion_group!(benches, bench);

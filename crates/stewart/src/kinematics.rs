@@ -151,8 +151,7 @@ impl LegKinematics {
 
     /// Leg forces (N) that produce `wrench` on the top plate: `f = J^-T wrench`.
     pub fn leg_forces_n(&self, wrench: &Wrench) -> Result<[f64; LEGS], SingularJacobian> {
-        let cond = condition_number(&self.jacobian);
-        if !(cond < MAX_CONDITION_NUMBER) {
+        if let Some(cond) = singular_condition_number(&self.jacobian) {
             return Err(SingularJacobian {
                 condition_number: cond,
             });
@@ -179,6 +178,23 @@ impl LegKinematics {
                 condition_number: f64::INFINITY,
             })
     }
+}
+
+/// The 2-norm condition number of `m` if it is at or above [`MAX_CONDITION_NUMBER`] (the
+/// matrix is treated as singular), `None` if it is below: [`condition_number`]'s verdict,
+/// reached first through the bound `cond_2(m) <= ||m||_F ||m^-1||_F` (an LU inverse, about a
+/// fifth of the SVD's cost), which settles every pose the platform reaches; only when the bound
+/// is not below the limit (or `m` has no inverse) does the SVD give the exact figure. The
+/// verdict is the SVD's up to rounding in the inverse, relative `cond eps` (1e-10 at the limit).
+/// Allocation-free.
+pub fn singular_condition_number(m: &Matrix6<f64>) -> Option<f64> {
+    if let Some(inverse) = m.try_inverse() {
+        if m.norm() * inverse.norm() < MAX_CONDITION_NUMBER {
+            return None;
+        }
+    }
+    let cond = condition_number(m);
+    (!(cond < MAX_CONDITION_NUMBER)).then_some(cond)
 }
 
 /// 2-norm condition number of a 6x6 matrix (stack-allocated SVD).
@@ -226,8 +242,16 @@ pub struct FkSolution {
     pub iterations: u32,
     /// Largest leg-length residual at `pose`, m.
     pub residual_m: f64,
-    /// Condition number of the Jacobian at `pose`.
-    pub condition_number: f64,
+    /// The Jacobian at `pose` (its condition number is below [`MAX_CONDITION_NUMBER`]).
+    pub jacobian: Matrix6<f64>,
+}
+
+impl FkSolution {
+    /// The 2-norm condition number of the Jacobian at `pose` (an SVD: computed on asking,
+    /// not in every solve).
+    pub fn condition_number(&self) -> f64 {
+        condition_number(&self.jacobian)
+    }
 }
 
 /// Forward kinematics failure. No pose is returned on failure.
@@ -352,8 +376,7 @@ impl Anchors<'_> {
             }
             residual_m = res.amax();
             if residual_m <= settings.tolerance_m {
-                let condition_number = condition_number(&ik.jacobian);
-                if !(condition_number < MAX_CONDITION_NUMBER) {
+                if let Some(condition_number) = singular_condition_number(&ik.jacobian) {
                     return Err(ForwardKinematicsError::Singular { condition_number });
                 }
                 if pose.translation_m.z <= 0.0 {
@@ -365,7 +388,7 @@ impl Anchors<'_> {
                     pose,
                     iterations: it,
                     residual_m,
-                    condition_number,
+                    jacobian: ik.jacobian,
                 });
             }
             if it == settings.max_iterations {

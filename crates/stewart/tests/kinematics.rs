@@ -2,9 +2,9 @@
 
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix6, UnitQuaternion, Vector3, Vector6};
 use proptest::prelude::*;
-use stewart::kinematics::condition_number;
+use stewart::kinematics::{condition_number, singular_condition_number, MAX_CONDITION_NUMBER};
 use stewart::{FkSettings, ForwardKinematicsError, Geometry, Pose, StewartConfig};
 
 fn geometry() -> Geometry {
@@ -109,6 +109,34 @@ proptest! {
         // (the Jacobian test bounds both by 1e-7 m/s per leg)
         prop_assert!((p_platform - p_legs).abs() <= 1e-7 * f_abs,
             "wrench . twist = {p_platform} W, f . l_dot = {p_legs} W");
+    }
+
+    /// The bound-first singularity test gives the SVD's verdict, and its exact figure when
+    /// singular, on matrices whose condition number spans 1 to 1e12 about the limit of 1e6:
+    /// `U diag(s) V^T` with orthogonal `U`, `V` (QR of random matrices) and singular values
+    /// from 1 down to `10^-decades`, rescaled by `scale`.
+    #[test]
+    fn the_bound_first_singularity_test_is_the_svd_s_verdict(
+        a in prop::collection::vec(-1.0..1.0f64, 36),
+        b in prop::collection::vec(-1.0..1.0f64, 36),
+        spread in prop::array::uniform6(0.0..1.0f64),
+        decades in 0.0..12.0f64,
+        scale in -3.0..3.0f64,
+    ) {
+        let u = Matrix6::from_column_slice(&a).qr().q();
+        let v = Matrix6::from_column_slice(&b).qr().q();
+        let mut s = Vector6::from_fn(|i, _| 10f64.powf(-decades * spread[i]));
+        s[0] = 1.0;
+        s[5] = 10f64.powf(-decades);
+        let m = u * Matrix6::from_diagonal(&s) * v.transpose() * 10f64.powf(scale);
+        let exact = condition_number(&m);
+        match singular_condition_number(&m) {
+            None => prop_assert!(exact < MAX_CONDITION_NUMBER, "passed at cond {exact:e}"),
+            Some(c) => {
+                prop_assert!(exact >= MAX_CONDITION_NUMBER || exact.is_nan(), "refused at cond {exact:e}");
+                prop_assert_eq!(c.to_bits(), exact.to_bits());
+            }
+        }
     }
 
     #[test]
