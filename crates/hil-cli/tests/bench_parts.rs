@@ -21,7 +21,7 @@ fn bench_gives_each_part_per_tick_for_both_fidelities_and_the_ratios_from_them()
         String::from_utf8_lossy(&out.stderr)
     );
     let b: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
-    assert_eq!(b["configured"], "full");
+    assert_eq!(b["configured"], "lean");
     let runs = b["runs"].as_array().unwrap();
     let fidelities: Vec<&str> = runs
         .iter()

@@ -235,23 +235,27 @@ fn a_bad_run_config_names_the_key_value_and_range() {
     );
 }
 
-/// The lean scene (legs as force elements) reproduces the full one in the HiL loop: every gait
-/// event within 1 ms, and the interface force the model takes (`F_int,par`: tared, filtered,
-/// corrected) within 2 % of body weight at 99 % of the ticks of the stride (the rest: the
-/// ticks next to an event shifted by up to 0.8 ms, where the force has a step). The raw sensor
-/// wrench differs more, tick by tick: with the sole stuck by friction, the shear load path is
-/// as stiff as the sensor (2e8 N/m), so a micrometre of plate offset moves the shear by
-/// hundreds of newtons, in either scene (printed here, not bounded).
-#[test]
-fn lean_scene_reproduces_the_full_one_over_a_stride() {
+/// The lean scene against the full one on `config` over `strides` strides, both fidelities
+/// run alike: every gait event (the same ones, in the same order) within 1 ms, and the
+/// interface force the model takes (`F_int,par`: tared, filtered, corrected) within 2 % of body
+/// weight at 99 % of the ticks (the rest: the ticks next to an event shifted by up to 0.8 ms,
+/// where the force has a step). The raw sensor wrench differs more, tick by tick: with the sole
+/// stuck by friction, the shear load path is as stiff as the sensor (2e8 N/m), so a micrometre
+/// of plate offset moves the shear by hundreds of newtons, in either scene (printed, not
+/// bounded). Returns the largest event shift, ms.
+fn lean_against_full(name: &str, config: &RunConfig, strides: u32) -> f64 {
     let run = |fidelity| {
-        let mut config = default_config();
+        let mut config = config.clone();
         config.bench.physics.fidelity = fidelity;
         let mut ticks = Vec::new();
-        let r = run_hil(&config, StopRule::Strides(1), |t| {
+        let r = run_hil(&config, StopRule::Strides(strides), |t| {
             ticks.push((t.sample.interface.force_parallel_n, t.frame.wrench.force_n));
         })
         .unwrap();
+        assert!(
+            r.sim.outcome.completed,
+            "{name}, {fidelity:?}: did not complete"
+        );
         (r, ticks)
     };
     let (full, t_full) = run(virtual_bench::Fidelity::Full);
@@ -274,21 +278,93 @@ fn lean_scene_reproduces_the_full_one_over_a_stride() {
         .map(|(a, b)| (a.tick as f64 - b.tick as f64).abs() * dt_ms)
         .collect();
     let p99 = par[(0.99 * n as f64) as usize];
+    let largest = shifts.iter().fold(0.0f64, |a, b| a.max(*b));
     eprintln!(
-        "lean vs full: F_int,par p99 {p99:.2} N ({:.2} % BW), max {:.2} N; raw sensor force max {raw:.1} N; event shifts {shifts:?} ms",
+        "{name}, lean vs full over {strides} stride(s): F_int,par p99 {p99:.2} N ({:.2} % BW), \
+         max {:.2} N; raw sensor force max {raw:.1} N; {} events, largest shift {largest:.1} ms",
         100.0 * p99 / bw,
-        par[n - 1]
+        par[n - 1],
+        shifts.len()
     );
+    assert_eq!(ef.len(), el.len(), "{name}: {ef:?} vs {el:?}");
+    for (a, b) in ef.iter().zip(el) {
+        assert_eq!((a.leg, a.kind), (b.leg, b.kind), "{name}");
+    }
+    assert!(shifts.iter().all(|s| *s <= 1.0), "{name}: {shifts:?}");
+    assert!(p99 <= 0.02 * bw, "{name}: p99 {p99} N");
+    largest
+}
+
+/// The lean scene (legs as force elements) reproduces the full one over the default stride.
+#[test]
+fn lean_scene_reproduces_the_full_one_over_a_stride() {
+    lean_against_full("default stride", &default_config(), 1);
+}
+
+/// ... and over ten strides of `configs/run-walk.toml` (the fast platform, the bounds by
+/// phase, the C-Walk-like foot), within the multi-stride tolerances of today's tests: every
+/// event within 5 ms and every gait cycle within 2 % (`tests/hil_twin.rs`'s HiL against the
+/// twin), each stride's GRF_y peaks within 3 % BW and trunk pitch change within 0.01 rad of the
+/// full scene's (`tests/walk.rs`'s periodicity bounds). The one stride's tick-by-tick bounds do
+/// not carry over ten: the events drift apart by up to 3.6 ms, and a force compared tick by
+/// tick next to a shifted event differs by its step (printed, not bounded).
+#[test]
+fn lean_scene_walks_ten_strides_as_the_full_one() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/run-walk.toml");
+    let config = RunConfig::load(Some(std::path::Path::new(path))).unwrap();
+    let run = |fidelity| {
+        let mut config = config.clone();
+        config.bench.physics.fidelity = fidelity;
+        let r = run_hil(&config, StopRule::Strides(10), |_| {}).unwrap();
+        assert!(r.sim.outcome.completed, "{fidelity:?}: did not complete");
+        r
+    };
+    let (full, lean) = (
+        run(virtual_bench::Fidelity::Full),
+        run(virtual_bench::Fidelity::Lean),
+    );
+    let (ef, el) = (&full.sim.outcome.events, &lean.sim.outcome.events);
     assert_eq!(ef.len(), el.len(), "{ef:?} vs {el:?}");
+    let dt_ms = 1e3 * full.sim.outcome.time_step_s;
+    let mut largest_shift_ms = 0.0f64;
     for (a, b) in ef.iter().zip(el) {
         assert_eq!((a.leg, a.kind), (b.leg, b.kind));
+        largest_shift_ms = largest_shift_ms.max((a.tick as f64 - b.tick as f64).abs() * dt_ms);
     }
-    assert!(shifts.iter().all(|s| *s <= 1.0), "{shifts:?}");
-    assert!(p99 <= 0.02 * bw, "p99 {p99} N");
+    assert_eq!(full.per_stride.len(), 10);
+    assert_eq!(lean.per_stride.len(), 10);
+    let (mut cycle, mut peak, mut pitch) = (0.0f64, 0.0f64, 0.0f64);
+    for (k, (f, l)) in full.per_stride.iter().zip(&lean.per_stride).enumerate() {
+        cycle = cycle.max((l.gait_cycle_s / f.gait_cycle_s - 1.0).abs());
+        assert_eq!(
+            f.grf_right_y_peaks_bw.len(),
+            l.grf_right_y_peaks_bw.len(),
+            "stride {k}: GRF_y peaks {:?} vs {:?}",
+            f.grf_right_y_peaks_bw,
+            l.grf_right_y_peaks_bw
+        );
+        for (p, q) in f.grf_right_y_peaks_bw.iter().zip(&l.grf_right_y_peaks_bw) {
+            peak = peak.max((p - q).abs());
+        }
+        pitch = pitch.max((f.trunk_pitch_change_rad - l.trunk_pitch_change_rad).abs());
+    }
+    eprintln!(
+        "run-walk, lean vs full over 10 strides: largest event shift {largest_shift_ms:.1} ms, \
+         gait cycle {:.3} %, GRF_y peak {peak:.2} % BW, trunk pitch change {pitch:.4} rad",
+        100.0 * cycle
+    );
+    assert!(largest_shift_ms <= 5.0, "{largest_shift_ms} ms");
+    assert!(cycle <= 0.02, "{cycle}");
+    assert!(peak <= 3.0, "{peak} % BW");
+    assert!(pitch <= 0.01, "{pitch} rad");
 }
 
 /// Every shipped foot walks the stride or stops safely with its reason, parked; the feet differ
-/// in the gait (the paper's open question, one stride each).
+/// in the gait (the paper's open question, one stride each). The C-Walk-like foot's GRF_y is
+/// the m-shape; the soft foot's has its loading and push-off humps and a third in midstance
+/// (the load passing from the heel to the forefoot spring) whose prominence sits at the metric's
+/// 5 % BW threshold (4.9 % BW in the full scene, 5.05 in the lean one), so the soft foot's
+/// GRF_y may be the m-shape or those three humps.
 #[test]
 fn each_shipped_foot_completes_or_stops_safely() {
     let mut peaks = Vec::new();
@@ -303,7 +379,7 @@ fn each_shipped_foot_completes_or_stops_safely() {
                 assert!(r.sim.outcome.completed, "{foot}");
                 let m = r.sim.metrics.as_ref().unwrap();
                 assert!(
-                    m.grf_right_y_m_shape,
+                    m.grf_right_y_m_shape || (foot == "soft" && m.grf_right_y_peaks_bw.len() == 3),
                     "{foot}: {:?}",
                     m.grf_right_y_peaks_bw
                 );

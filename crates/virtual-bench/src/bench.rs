@@ -27,13 +27,15 @@
 //! direction of motion to `F_max (1 - |v| / v_0)`, minus viscous friction) and
 //! the encoders are the same code in both; the platform differs:
 //!
-//! * **full** (default): per leg a cylinder body on a universal joint at the
-//!   base (twist locked), a piston body on a prismatic joint in it, end stops
+//! * **full** (the default when the key is absent): per leg a cylinder body
+//!   on a universal joint at the base (twist locked), a piston body on a
+//!   prismatic joint in it, end stops
 //!   as the prismatic joint's limits, a spherical joint to the 25 kg top plate;
 //!   the drive force acts between piston and cylinder. 16 dynamic bodies and 21
 //!   joints, the foot's included.
-//! * **lean**: the top plate is the platform's one dynamic body (4 dynamic
-//!   bodies and 3 joints, the foot's included). Each leg is a
+//! * **lean** (the shipped bench configs' choice): the top plate is the
+//!   platform's one dynamic body (4 dynamic bodies and 3 joints, the foot's
+//!   included). Each leg is a
 //!   force element from its fixed base anchor to its top anchor: the drive
 //!   force and viscous friction at the top anchor along the unit vector base
 //!   -> top anchor, the reaction into the fixed frame; the end stops are stiff

@@ -650,11 +650,11 @@ mod tests {
     }
 
     #[test]
-    fn fidelity_defaults_to_full_parses_lean_and_refuses_others() {
+    fn fidelity_absent_is_full_the_shipped_is_lean_others_refused() {
         let text = include_str!("../../../configs/bench-default.toml");
         assert_eq!(
             BenchConfig::default_config().physics.fidelity,
-            Fidelity::Full
+            Fidelity::Lean
         );
         let absent: String = text
             .lines()
@@ -664,10 +664,11 @@ mod tests {
         assert_ne!(absent, text);
         let c = BenchConfig::from_toml_str(&absent).unwrap();
         assert_eq!(c.physics.fidelity, Fidelity::Full);
-        let lean = text.replace("fidelity = \"full\"", "fidelity = \"lean\"");
-        let c = BenchConfig::from_toml_str(&lean).unwrap();
-        assert_eq!(c.physics.fidelity, Fidelity::Lean);
-        let bad = text.replace("fidelity = \"full\"", "fidelity = \"medium\"");
+        let full = text.replace("fidelity = \"lean\"", "fidelity = \"full\"");
+        assert_ne!(full, text);
+        let c = BenchConfig::from_toml_str(&full).unwrap();
+        assert_eq!(c.physics.fidelity, Fidelity::Full);
+        let bad = text.replace("fidelity = \"lean\"", "fidelity = \"medium\"");
         let e = BenchConfig::from_toml_str(&bad).unwrap_err();
         assert!(matches!(e, ConfigError::Parse(_)), "{e}");
         let s = e.to_string();
