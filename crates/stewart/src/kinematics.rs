@@ -183,7 +183,7 @@ impl LegKinematics {
 /// The 2-norm condition number of `m` if it is at or above [`MAX_CONDITION_NUMBER`] (the
 /// matrix is treated as singular), `None` if it is below: [`condition_number`]'s verdict,
 /// reached first through the bound `cond_2(m) <= ||m||_F ||m^-1||_F` (an LU inverse, about a
-/// fifth of the SVD's cost), which settles every pose the platform reaches; only when the bound
+/// tenth of the SVD's cost), which settles every pose the platform reaches; only when the bound
 /// is not below the limit (or `m` has no inverse) does the SVD give the exact figure. The
 /// verdict is the SVD's up to rounding in the inverse, relative `cond eps` (1e-10 at the limit).
 /// Allocation-free.
