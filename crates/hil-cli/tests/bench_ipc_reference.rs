@@ -27,3 +27,21 @@ fn an_echo_process_that_ends_at_once_is_an_error_that_says_so() {
     let s = e.to_string();
     assert!(s.contains("echo process ended"), "{s}");
 }
+
+/// The like-for-like ratio from alternating blocks: one ratio per pair, each the p50 of our
+/// hop's block over the reference's block after it, and the median among them.
+#[test]
+fn the_interleaved_ratio_is_the_median_of_its_block_pairs() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_hil-cli"));
+    let i = hil_ipc::perf::interleaved_like_for_like(exe, 1500, 3).unwrap();
+    assert_eq!((i.pairs, i.round_trips_per_block), (3, 500));
+    assert_eq!(i.p50_ratios.len(), 3);
+    assert!(
+        i.p50_ratios.iter().all(|r| r.is_finite() && *r > 0.0),
+        "{i:?}"
+    );
+    let mut sorted = i.p50_ratios.clone();
+    sorted.sort_by(f64::total_cmp);
+    assert_eq!(i.median_p50_ratio, sorted[1], "{i:?}");
+    assert!(i.median_p99_ratio.is_finite() && i.median_p99_ratio > 0.0);
+}

@@ -332,6 +332,9 @@ pub struct IpcBench {
     pub iceoryx2_own_processes: crate::pubsub_reference::ReferenceHop,
     /// Our spin hop over that, at p50 and p99: like for like, two processes each.
     pub ours_over_own_processes: (f64, f64),
+    /// The same ratio from alternating blocks ([`interleaved_like_for_like`]): the one that a
+    /// change of the host's speed between two rows cannot move.
+    pub ours_over_own_interleaved: Interleaved,
     /// Our spin hop over iceoryx2's own, at p50 and p99 (the goal is at most 1.2 at p50).
     pub ours_over_own: (f64, f64),
     /// Our spin hop over iceoryx2's own with the payload read, at p50 and p99.
@@ -483,6 +486,64 @@ pub fn bench_realtime(
     })
 }
 
+/// Our spin hop against iceoryx2's own in two processes (the payload read), measured in
+/// alternating blocks: `pairs` times our hop over `round_trips / pairs` round trips, then the
+/// reference over as many (each with its own echo process, as the rows of [`bench_ipc`]), so
+/// that the two of a pair are tenths of a second apart. The host's speed drifts over seconds
+/// (docs/PERFORMANCE.md: our hop's row 0.34-0.95 us p50 in runs whose reference, measured
+/// seconds later, was 0.30 us); a pair's ratio sees the same host.
+#[derive(Debug, Clone, Serialize)]
+pub struct Interleaved {
+    /// Block pairs.
+    pub pairs: usize,
+    /// Round trips per block.
+    pub round_trips_per_block: usize,
+    /// Ours over theirs at p50, per pair, in the order measured.
+    pub p50_ratios: Vec<f64>,
+    /// The median of `p50_ratios` (the goal is at most 1.2).
+    pub median_p50_ratio: f64,
+    /// Ours over theirs at p99, the median over the pairs.
+    pub median_p99_ratio: f64,
+}
+
+/// Measures [`Interleaved`].
+pub fn interleaved_like_for_like(
+    exe: &Path,
+    round_trips: usize,
+    pairs: usize,
+) -> Result<Interleaved, IpcBenchError> {
+    let pairs = pairs.max(1);
+    let n = (round_trips / pairs).max(100);
+    let bytes = std::mem::size_of::<BenchReply>();
+    let (mut p50, mut p99) = (Vec::with_capacity(pairs), Vec::with_capacity(pairs));
+    for _ in 0..pairs {
+        let ours = hop_iceoryx(exe, WaitStrategy::Spin, n)?;
+        let theirs = crate::pubsub_reference::hop_two_processes(exe, n, bytes, true)?.latency;
+        p50.push(ours.p50_us / theirs.p50_us);
+        p99.push(ours.p99_us / theirs.p99_us);
+    }
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        let m = v.len() / 2;
+        if v.len() % 2 == 1 {
+            v[m]
+        } else {
+            0.5 * (v[m - 1] + v[m])
+        }
+    };
+    Ok(Interleaved {
+        pairs,
+        round_trips_per_block: n,
+        median_p50_ratio: median(&p50),
+        median_p99_ratio: median(&p99),
+        p50_ratios: p50,
+    })
+}
+
+/// Block pairs of [`interleaved_like_for_like`] in `bench ipc`.
+const INTERLEAVED_PAIRS: usize = 10;
+
 /// Runs the hop and stride measurements; the stride runs `config` for `strides` strides,
 /// `repeats` times each way.
 pub fn bench_ipc(
@@ -507,6 +568,7 @@ pub fn bench_ipc(
     let iceoryx2_own_read = crate::pubsub_reference::hop(round_trips, bytes, true)?;
     let iceoryx2_own_processes =
         crate::pubsub_reference::hop_two_processes(exe, round_trips, bytes, true)?;
+    let interleaved = interleaved_like_for_like(exe, round_trips, INTERLEAVED_PAIRS)?;
     let spin = iceoryx2[0].1;
     let udp = hop_udp(exe, round_trips, false)?;
     let udp_spin = hop_udp(exe, round_trips, true)?;
@@ -539,6 +601,7 @@ pub fn bench_ipc(
             spin.p50_us / iceoryx2_own_processes.latency.p50_us,
             spin.p99_us / iceoryx2_own_processes.latency.p99_us,
         ),
+        ours_over_own_interleaved: interleaved,
         iceoryx2_own,
         iceoryx2_own_read,
         iceoryx2_own_processes,
@@ -660,6 +723,17 @@ impl IpcBench {
             self.ours_over_own_read.1,
             self.ours_over_own_processes.0,
             self.ours_over_own_processes.1
+        ));
+        let i = &self.ours_over_own_interleaved;
+        let (lo, hi) = i
+            .p50_ratios
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(*r), b.max(*r)));
+        s.push_str(&format!(
+            "like for like in {} alternating block pairs of {} round trips (the host's drift \
+             taken out), goal <= 1.2 at p50: median {:.2}x at p50 (pairs {lo:.2}-{hi:.2}x), \
+             {:.2}x at p99\n",
+            i.pairs, i.round_trips_per_block, i.median_p50_ratio, i.median_p99_ratio
         ));
         s.push_str(&format!(
             "{:<28} {:>12} {:>14} {:>12}\n",
