@@ -90,6 +90,7 @@ fn spin_receive(
 type Service =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
 type Subscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>;
+type Publisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>;
 
 /// The reference's two services, `a2b` and `b2a`, of the run `prefix` (opened if the other
 /// side created them), with iceoryx2's benchmark's settings.
@@ -146,6 +147,25 @@ pub(crate) fn cores() -> (usize, usize) {
     (0, 1.min(cpus - 1))
 }
 
+/// One side's ports: a publisher on `outgoing` for samples of `payload_bytes`, a subscriber
+/// on `incoming`.
+fn side_ports(
+    outgoing: &Service,
+    incoming: &Service,
+    payload_bytes: usize,
+) -> Result<(Publisher, Subscriber), IpcError> {
+    let publisher = outgoing
+        .publisher_builder()
+        .initial_max_slice_len(payload_bytes)
+        .create()
+        .map_err(ice("publisher"))?;
+    let subscriber = incoming
+        .subscriber_builder()
+        .create()
+        .map_err(ice("subscriber"))?;
+    Ok((publisher, subscriber))
+}
+
 /// The echo side: pinned to `core`, its ports made, `ready`, then `round_trips` times: loan
 /// and write its answer, wait for the request, send the answer.
 fn echo_side(
@@ -156,15 +176,7 @@ fn echo_side(
     ready: impl FnOnce(),
 ) -> Result<(), IpcError> {
     let _ = crate::realtime::pin_to(core);
-    let publisher = b2a
-        .publisher_builder()
-        .initial_max_slice_len(payload_bytes)
-        .create()
-        .map_err(ice("publisher"))?;
-    let subscriber = a2b
-        .subscriber_builder()
-        .create()
-        .map_err(ice("subscriber"))?;
+    let (publisher, subscriber) = side_ports(b2a, a2b, payload_bytes)?;
     ready();
     for _ in 0..warm_up_round_trips(round_trips) + round_trips {
         let sample = publisher
@@ -187,15 +199,7 @@ fn timing_side(
     ready: impl FnOnce() -> Result<(), IpcError>,
 ) -> Result<(Vec<f64>, f64), IpcError> {
     let _ = crate::realtime::pin_to(core);
-    let publisher = a2b
-        .publisher_builder()
-        .initial_max_slice_len(payload_bytes)
-        .create()
-        .map_err(ice("publisher"))?;
-    let subscriber = b2a
-        .subscriber_builder()
-        .create()
-        .map_err(ice("subscriber"))?;
+    let (publisher, subscriber) = side_ports(a2b, b2a, payload_bytes)?;
     let mut times = Vec::with_capacity(round_trips);
     ready()?;
     let warm_up = warm_up_round_trips(round_trips);
