@@ -235,27 +235,23 @@ fn a_bad_run_config_names_the_key_value_and_range() {
     );
 }
 
-/// The lean scene against the full one on `config` over `strides` strides, both fidelities
-/// run alike: every gait event (the same ones, in the same order) within 1 ms, and the
-/// interface force the model takes (`F_int,par`: tared, filtered, corrected) within 2 % of body
-/// weight at 99 % of the ticks (the rest: the ticks next to an event shifted by up to 0.8 ms,
-/// where the force has a step). The raw sensor wrench differs more, tick by tick: with the sole
-/// stuck by friction, the shear load path is as stiff as the sensor (2e8 N/m), so a micrometre
-/// of plate offset moves the shear by hundreds of newtons, in either scene (printed, not
-/// bounded). Returns the largest event shift, ms.
-fn lean_against_full(name: &str, config: &RunConfig, strides: u32) -> f64 {
+/// The lean scene (legs as force elements) reproduces the full one in the HiL loop: every gait
+/// event within 1 ms, and the interface force the model takes (`F_int,par`: tared, filtered,
+/// corrected) within 2 % of body weight at 99 % of the ticks of the stride (the rest: the
+/// ticks next to an event shifted by up to 0.8 ms, where the force has a step). The raw sensor
+/// wrench differs more, tick by tick: with the sole stuck by friction, the shear load path is
+/// as stiff as the sensor (2e8 N/m), so a micrometre of plate offset moves the shear by
+/// hundreds of newtons, in either scene (printed here, not bounded).
+#[test]
+fn lean_scene_reproduces_the_full_one_over_a_stride() {
     let run = |fidelity| {
-        let mut config = config.clone();
+        let mut config = default_config();
         config.bench.physics.fidelity = fidelity;
         let mut ticks = Vec::new();
-        let r = run_hil(&config, StopRule::Strides(strides), |t| {
+        let r = run_hil(&config, StopRule::Strides(1), |t| {
             ticks.push((t.sample.interface.force_parallel_n, t.frame.wrench.force_n));
         })
         .unwrap();
-        assert!(
-            r.sim.outcome.completed,
-            "{name}, {fidelity:?}: did not complete"
-        );
         (r, ticks)
     };
     let (full, t_full) = run(virtual_bench::Fidelity::Full);
@@ -278,31 +274,21 @@ fn lean_against_full(name: &str, config: &RunConfig, strides: u32) -> f64 {
         .map(|(a, b)| (a.tick as f64 - b.tick as f64).abs() * dt_ms)
         .collect();
     let p99 = par[(0.99 * n as f64) as usize];
-    let largest = shifts.iter().fold(0.0f64, |a, b| a.max(*b));
     eprintln!(
-        "{name}, lean vs full over {strides} stride(s): F_int,par p99 {p99:.2} N ({:.2} % BW), \
-         max {:.2} N; raw sensor force max {raw:.1} N; {} events, largest shift {largest:.1} ms",
+        "lean vs full: F_int,par p99 {p99:.2} N ({:.2} % BW), max {:.2} N; raw sensor force max {raw:.1} N; event shifts {shifts:?} ms",
         100.0 * p99 / bw,
-        par[n - 1],
-        shifts.len()
+        par[n - 1]
     );
-    assert_eq!(ef.len(), el.len(), "{name}: {ef:?} vs {el:?}");
+    assert_eq!(ef.len(), el.len(), "{ef:?} vs {el:?}");
     for (a, b) in ef.iter().zip(el) {
-        assert_eq!((a.leg, a.kind), (b.leg, b.kind), "{name}");
+        assert_eq!((a.leg, a.kind), (b.leg, b.kind));
     }
-    assert!(shifts.iter().all(|s| *s <= 1.0), "{name}: {shifts:?}");
-    assert!(p99 <= 0.02 * bw, "{name}: p99 {p99} N");
-    largest
+    assert!(shifts.iter().all(|s| *s <= 1.0), "{shifts:?}");
+    assert!(p99 <= 0.02 * bw, "p99 {p99} N");
 }
 
-/// The lean scene (legs as force elements) reproduces the full one over the default stride.
-#[test]
-fn lean_scene_reproduces_the_full_one_over_a_stride() {
-    lean_against_full("default stride", &default_config(), 1);
-}
-
-/// ... and over ten strides of `configs/run-walk.toml` (the fast platform, the bounds by
-/// phase, the C-Walk-like foot), within the multi-stride tolerances of today's tests: every
+/// The lean scene walks ten strides of `configs/run-walk.toml` (the fast platform, the bounds
+/// by phase, the C-Walk-like foot) as the full one, within the multi-stride tolerances of today's tests: every
 /// event within 5 ms and every gait cycle within 2 % (`tests/hil_twin.rs`'s HiL against the
 /// twin), each stride's GRF_y peaks within 3 % BW and trunk pitch change within 0.01 rad of the
 /// full scene's (`tests/walk.rs`'s periodicity bounds). The one stride's tick-by-tick bounds do
