@@ -96,7 +96,8 @@ impl WaitStrategy {
 
     /// How many empty polls of a wait go by between two reads of the clock (the peer checks
     /// and the timeout, every 5 ms): a busy poll reads the clock every 64th time, so that a
-    /// poll is the subscriber's read alone (about 20 ns of the hop; docs/PERFORMANCE.md);
+    /// poll is the subscriber's read alone (with the loan ahead, docs/PERFORMANCE.md "Loaned
+    /// ahead": our hop 1.08-1.27x iceoryx2's own with the loan alone, 1.01-1.17x with both);
     /// a yield or a sleep between polls takes far longer than the clock read.
     pub(crate) fn polls_per_clock_read(self) -> u32 {
         match self {
