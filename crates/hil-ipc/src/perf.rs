@@ -361,51 +361,124 @@ pub struct IpcBench {
 
 /// How late a thread that only waits for its 0.2 ms slots wakes, with the bench's real-time
 /// set-up and its way of waiting ([`Pacer`]): what the machine itself (kernel, hypervisor)
-/// costs, below which no run can go.
+/// costs, below which no run can go. Paced on one core or on several at once (one idle
+/// thread pinned to each, all on the same slots); a slot counts as late by the latest of its
+/// wake-ups, so a stall of any of those cores counts.
 #[derive(Debug, Clone, Serialize)]
 pub struct MachineFloor {
     /// What the real-time set-up got.
     pub setup: Vec<String>,
+    /// The cores paced, one idle thread on each.
+    pub cores: Vec<usize>,
     /// Slots paced.
     pub ticks: u64,
-    /// Wake-up lateness, µs.
+    /// Wake-up lateness (per slot, the latest of the cores' wake-ups), µs.
     pub lateness: Latency,
-    /// Slots woken later than one base tick.
+    /// Slots woken later than one base tick (on any of the cores).
     pub late_base_ticks: u64,
-    /// Slots woken later than the 1 ms control period.
+    /// Slots woken later than the 1 ms control period (on any of the cores).
     pub late_over_control_period: u64,
+    /// Control periods (5 slots, from slot 0) with a slot woken later than the control period:
+    /// the unit of the run's missed control ticks. One stall of d ms makes about 5 (d - 1)
+    /// slots later than 1 ms, but only about d - 1 control periods, as it makes the run miss
+    /// about d - 1 control ticks.
+    pub late_control_periods: u64,
+    /// Per core (in the order of `cores`): its slots woken later than the control period.
+    pub late_over_control_period_per_core: Vec<u64>,
 }
 
-/// Paces an idle thread for `seconds` on the bench's slots (see [`MachineFloor`]).
+/// Paces an idle thread for `seconds` on the bench's slots, on the bench's core (see
+/// [`MachineFloor`]).
 pub fn machine_floor(seconds: f64) -> MachineFloor {
-    std::thread::spawn(move || {
-        let setup = super::realtime::setup(Peer::Bench, WaitStrategy::Event);
-        let ticks = (seconds / transfer::BASE_TICK_S).round() as u64;
-        let mut pacer = Pacer::new(
-            transfer::BASE_TICK_S,
-            transfer::TICKS_PER_CONTROL_PERIOD,
-            WaitStrategy::Event,
-        );
-        for k in 0..ticks {
-            pacer.wait_slot(k);
-            pacer.step_done();
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    machine_floor_on(seconds, &[cpus - 1])
+}
+
+/// Every core of the machine, for [`machine_floor_on`]: the run's processes use them all (the
+/// bench pinned to the last, the others where there is room).
+pub fn all_cores() -> Vec<usize> {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (0..cpus).collect()
+}
+
+/// Paces an idle thread on each of `cores` at once for `seconds`, all on the same slots (see
+/// [`MachineFloor`]).
+pub fn machine_floor_on(seconds: f64, cores: &[usize]) -> MachineFloor {
+    let ticks = (seconds / transfer::BASE_TICK_S).round() as u64;
+    let (setup, per_core) = paced_idle_threads(ticks, cores);
+    floor_of(setup, cores, &per_core)
+}
+
+/// `ticks` slots paced by an idle thread on each of `cores`, from one start 10 ms ahead: the
+/// set-up notes (the first core's, its pin named per core) and each core's wake-up lateness
+/// per slot, whole µs.
+fn paced_idle_threads(ticks: u64, cores: &[usize]) -> (Vec<String>, Vec<Vec<u32>>) {
+    let t0 = Instant::now() + Duration::from_millis(10);
+    let paced: Vec<(Vec<String>, Vec<u32>)> = std::thread::scope(|s| {
+        let threads: Vec<_> = cores
+            .iter()
+            .map(|&core| {
+                s.spawn(move || {
+                    let mut setup = super::realtime::setup(Peer::Bench, WaitStrategy::Event);
+                    setup.retain(|n| !n.contains("pinned to CPU"));
+                    setup.push(match super::realtime::pin_to(core) {
+                        Ok(()) => format!("pinned to CPU {core}"),
+                        Err(e) => format!("NOT pinned to CPU {core}: sched_setaffinity: {e}"),
+                    });
+                    let mut pacer = Pacer::new(
+                        transfer::BASE_TICK_S,
+                        transfer::TICKS_PER_CONTROL_PERIOD,
+                        WaitStrategy::Event,
+                    );
+                    pacer.start_at(t0, 0);
+                    for k in 0..ticks {
+                        pacer.wait_slot(k);
+                        pacer.step_done();
+                    }
+                    (setup, pacer.timing().lateness_us)
+                })
+            })
+            .collect();
+        threads
+            .into_iter()
+            .map(|t| t.join().expect("a pacing thread does not panic"))
+            .collect()
+    });
+    let mut setup = Vec::new();
+    for (i, (notes, _)) in paced.iter().enumerate() {
+        if i == 0 {
+            setup.extend(notes.iter().filter(|n| !n.contains("pinned")).cloned());
         }
-        let t = pacer.timing();
-        let period_us = transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64 * 1e6;
-        MachineFloor {
-            setup,
-            ticks,
-            late_base_ticks: t.missed_ticks,
-            late_over_control_period: t
-                .lateness_us
-                .iter()
-                .filter(|&&l| f64::from(l) > period_us)
-                .count() as u64,
-            lateness: t.lateness,
-        }
-    })
-    .join()
-    .expect("the pacing thread does not panic")
+        setup.extend(notes.iter().filter(|n| n.contains("pinned")).cloned());
+    }
+    (setup, paced.into_iter().map(|(_, l)| l).collect())
+}
+
+/// The floor of the lateness `per_core[i][slot]` (µs) of `cores[i]`.
+fn floor_of(setup: Vec<String>, cores: &[usize], per_core: &[Vec<u32>]) -> MachineFloor {
+    let base_us = (transfer::BASE_TICK_S * 1e6).round() as u32;
+    let period_us = base_us * transfer::TICKS_PER_CONTROL_PERIOD as u32;
+    let slots = per_core.iter().map(Vec::len).min().unwrap_or(0);
+    let latest: Vec<u32> = (0..slots)
+        .map(|k| per_core.iter().map(|l| l[k]).max().unwrap_or(0))
+        .collect();
+    let mut seconds: Vec<f64> = latest.iter().map(|&l| f64::from(l) * 1e-6).collect();
+    MachineFloor {
+        setup,
+        cores: cores.to_vec(),
+        ticks: slots as u64,
+        lateness: Latency::of(&mut seconds),
+        late_base_ticks: latest.iter().filter(|&&l| l > base_us).count() as u64,
+        late_over_control_period: latest.iter().filter(|&&l| l > period_us).count() as u64,
+        late_control_periods: latest
+            .chunks(transfer::TICKS_PER_CONTROL_PERIOD as usize)
+            .filter(|c| c.iter().any(|&l| l > period_us))
+            .count() as u64,
+        late_over_control_period_per_core: per_core
+            .iter()
+            .map(|l| l.iter().filter(|&&l| l > period_us).count() as u64)
+            .collect(),
+    }
 }
 
 /// The real-time clock's figures over several paced runs (`--wait event`, recording on).
@@ -428,12 +501,19 @@ pub struct RealtimeTotals {
 }
 
 /// Paced one-stride runs of `config` until `seconds` of paced time, with recording to a
-/// scratch file (the full set of processes), the lateness of every tick pooled.
+/// scratch file (the full set of processes), the lateness of every tick pooled; after each
+/// run, the machine's floor ([`MachineFloor`]) on every core for as many slots as the run
+/// paced. Interleaved so, the runs and the floor see the same host: its noise comes and goes
+/// over seconds (docs/PERFORMANCE.md), and a floor measured after all the runs compared two
+/// moments of it.
 pub fn bench_realtime(
     exe: &Path,
     config: &hil_run::run_config::RunConfig,
     seconds: f64,
-) -> Result<RealtimeTotals, IpcBenchError> {
+) -> Result<(RealtimeTotals, MachineFloor), IpcBenchError> {
+    let cores = all_cores();
+    let mut floor_setup = Vec::new();
+    let mut floor_per_core: Vec<Vec<u32>> = vec![Vec::new(); cores.len()];
     let config_toml = toml::to_string(config).map_err(|e| IpcBenchError::Launch(e.to_string()))?;
     let dir = std::env::temp_dir().join(format!("hil-cli-bench-rt-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(io("scratch folder"))?;
@@ -471,11 +551,18 @@ pub fn bench_realtime(
                 .map(|v| v.as_f64().unwrap_or(f64::NAN) * 1e-6)
                 .collect()
         };
+        let run_ticks = t["lateness_us"].as_array().map_or(0, Vec::len) as u64;
         all.extend(seconds_of("lateness_us"));
         commands.extend(seconds_of("command_latency_us"));
+        let (setup, per_core) = paced_idle_threads(run_ticks, &cores);
+        floor_setup = setup;
+        for (pooled, l) in floor_per_core.iter_mut().zip(per_core) {
+            pooled.extend(l);
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    Ok(RealtimeTotals {
+    let floor = floor_of(floor_setup, &cores, &floor_per_core);
+    let totals = RealtimeTotals {
         runs,
         ticks: all.len() as u64,
         paced_s: all.len() as f64 * transfer::BASE_TICK_S,
@@ -483,7 +570,8 @@ pub fn bench_realtime(
         command_latency: Latency::of(&mut commands),
         missed_ticks: missed,
         missed_control_ticks: missed_control,
-    })
+    };
+    Ok((totals, floor))
 }
 
 /// Our spin hop against iceoryx2's own in two processes (the payload read), measured in
@@ -579,10 +667,13 @@ pub fn bench_ipc(
         .map(|(_, l)| l.p50_us)
         .fold(f64::INFINITY, f64::min);
     let stride = stride_times(exe, config, strides, repeats)?;
-    let realtime = (realtime_s > 0.0)
-        .then(|| bench_realtime(exe, config, realtime_s))
-        .transpose()?;
-    let machine = (realtime_s > 0.0).then(|| machine_floor(realtime_s));
+    let (realtime, machine) = match realtime_s > 0.0 {
+        true => {
+            let (r, m) = bench_realtime(exe, config, realtime_s)?;
+            (Some(r), Some(m))
+        }
+        false => (None, None),
+    };
     Ok(IpcBench {
         realtime,
         machine,
@@ -668,6 +759,15 @@ fn stride_times(
         });
     }
     Ok(stride)
+}
+
+/// `values` as "a, b, c".
+fn join<T: std::fmt::Display>(values: &[T]) -> String {
+    values
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 impl IpcBench {
@@ -764,16 +864,93 @@ impl IpcBench {
         }
         if let Some(m) = &self.machine {
             s.push_str(&format!(
-                "the machine alone: an idle thread paced on the same slots ({}), {} slots\n",
+                "the machine alone, after each run as long: an idle thread on each core ({}) \
+                 paced on the same slots ({}), {} slots\n",
+                join(&m.cores),
                 m.setup.join(", "),
                 m.ticks
             ));
             s.push_str(&row("wake-up lateness", &m.lateness));
             s.push_str(&format!(
-                "woken > 0.2 ms late: {} slots; > 1 ms late: {} (no run can do better)\n",
-                m.late_base_ticks, m.late_over_control_period
+                "woken > 0.2 ms late: {} slots; > 1 ms late: {} slots (per core: {}; a slot \
+                 counts once), in {} control periods (the run's unit; no run can do better)\n",
+                m.late_base_ticks,
+                m.late_over_control_period,
+                join(&m.late_over_control_period_per_core),
+                m.late_control_periods
+            ));
+        }
+        if let (Some(r), Some(m)) = (&self.realtime, &self.machine) {
+            s.push_str(&format!(
+                "real time against the machine's floor (goal: missed control ticks <= its late \
+                 control periods): {} <= {}: {}\n",
+                r.missed_control_ticks,
+                m.late_control_periods,
+                if r.missed_control_ticks <= m.late_control_periods {
+                    "met"
+                } else {
+                    "NOT met"
+                }
             ));
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_floor_counts_a_slot_by_its_latest_wake_up_on_any_core() {
+        // Two cores, 10 slots, whole µs: core 0 stalls in slot 3 (1500 µs), core 1 in slots
+        // 3 and 7 (1200, 2500 µs) and is 0.3 ms late in slot 8.
+        let mut core_0 = vec![5u32; 10];
+        let mut core_1 = vec![10u32; 10];
+        core_0[3] = 1500;
+        core_1[3] = 1200;
+        core_1[7] = 2500;
+        core_1[8] = 300;
+        let f = floor_of(vec!["x".into()], &[0, 1], &[core_0, core_1]);
+        assert_eq!(f.cores, vec![0, 1]);
+        assert_eq!(f.ticks, 10);
+        // Slot 3 once, though both cores were late in it.
+        assert_eq!(f.late_over_control_period, 2);
+        assert_eq!(f.late_over_control_period_per_core, vec![1, 2]);
+        assert_eq!(f.late_base_ticks, 3);
+        // Slots 3 and 7 are in control periods 0 (slots 0-4) and 1 (slots 5-9).
+        assert_eq!(f.late_control_periods, 2);
+        assert_eq!(f.lateness.max_us, 2500.0);
+        assert_eq!(
+            f.lateness.p50_us, 10.0,
+            "the latest of each slot: core 1's 10 µs"
+        );
+        // One core alone is its own floor.
+        let one = floor_of(vec![], &[1], &[vec![0, 1001, 1000, 201]]);
+        assert_eq!(
+            (one.late_over_control_period, one.late_base_ticks),
+            (1, 3),
+            "later than, not as late as: 1000 is not over 1 ms, 201 is over 0.2 ms"
+        );
+        // Two late slots of one control period are one late period.
+        assert_eq!(one.late_control_periods, 1);
+    }
+
+    #[test]
+    fn the_floor_paces_every_core_it_is_given() {
+        let cores = all_cores();
+        let f = machine_floor_on(0.05, &cores);
+        assert_eq!(f.cores, cores);
+        assert_eq!(f.ticks, 250);
+        assert_eq!(f.lateness.samples, 250);
+        assert_eq!(f.late_over_control_period_per_core.len(), cores.len());
+        // A slot late on one core is late in the union: the union is at least each core's.
+        for &c in &f.late_over_control_period_per_core {
+            assert!(c <= f.late_over_control_period, "{f:?}");
+        }
+        for core in &cores {
+            let pin = format!("pinned to CPU {core}");
+            assert!(f.setup.iter().any(|n| n.contains(&pin)), "{:?}", f.setup);
+        }
     }
 }

@@ -110,6 +110,12 @@ impl Pacer {
         }
     }
 
+    /// Starts the clock with `tick`'s slot at `t0` (instead of at the first
+    /// [`Pacer::wait_slot`]): pacers started alike pace the same slots.
+    pub fn start_at(&mut self, t0: Instant, tick: u64) {
+        self.start = Some((t0, tick));
+    }
+
     /// Counts control tick `c` as missed, once.
     fn miss(&mut self, c: u64) {
         if self.counted_through.is_none_or(|t| c > t) {
@@ -328,6 +334,26 @@ mod tests {
             pacer.wait_slot(k);
             pacer.step_done();
         }
+    }
+
+    #[test]
+    fn pacers_started_at_one_instant_pace_the_same_slots() {
+        let t0 = Instant::now() + Duration::from_millis(2);
+        let (mut a, mut b) = (
+            Pacer::new(transfer::BASE_TICK_S, 5, WaitStrategy::Spin),
+            Pacer::new(transfer::BASE_TICK_S, 5, WaitStrategy::Event),
+        );
+        a.start_at(t0, 0);
+        b.start_at(t0, 0);
+        // Asked at different moments, the slots are the same instants, one base tick apart.
+        let later = Instant::now() + Duration::from_millis(7);
+        for k in [0, 1, 5, 1000] {
+            assert_eq!(a.slot(k, Instant::now()), b.slot(k, later));
+            assert_eq!(a.slot(k, later), t0 + Duration::from_micros(200) * k as u32);
+        }
+        // The first wait does not restart the clock.
+        a.wait_slot(3);
+        assert_eq!(a.slot(3, Instant::now()), t0 + Duration::from_micros(600));
     }
 
     #[test]

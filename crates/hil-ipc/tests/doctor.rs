@@ -86,6 +86,7 @@ fn granted() -> Privileges {
 fn floor(max_us: f64, late_base: u64, late_control: u64) -> MachineFloor {
     MachineFloor {
         setup: vec!["SCHED_FIFO priority 80".into()],
+        cores: vec![1],
         ticks: 50_000,
         lateness: Latency {
             samples: 50_000,
@@ -96,6 +97,8 @@ fn floor(max_us: f64, late_base: u64, late_control: u64) -> MachineFloor {
         },
         late_base_ticks: late_base,
         late_over_control_period: late_control,
+        late_control_periods: late_control,
+        late_over_control_period_per_core: vec![late_control],
     }
 }
 
