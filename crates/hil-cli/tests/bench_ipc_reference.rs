@@ -44,4 +44,10 @@ fn the_interleaved_ratio_is_the_median_of_its_block_pairs() {
     sorted.sort_by(f64::total_cmp);
     assert_eq!(i.median_p50_ratio, sorted[1], "{i:?}");
     assert!(i.median_p99_ratio.is_finite() && i.median_p99_ratio > 0.0);
+    // Our hop in the reference's shape, in the same pairs (its echo answered every ping).
+    assert_eq!(i.p50_ratios_reference_shape.len(), 3);
+    let mut shaped = i.p50_ratios_reference_shape.clone();
+    assert!(shaped.iter().all(|r| r.is_finite() && *r > 0.0), "{i:?}");
+    shaped.sort_by(f64::total_cmp);
+    assert_eq!(i.median_p50_ratio_reference_shape, shaped[1], "{i:?}");
 }

@@ -123,7 +123,7 @@ impl Link {
         retry_open(topic, || {
             node.service_builder(&name)
                 .publish_subscribe::<T>()
-                .max_publishers(8)
+                .max_publishers(shape.publishers)
                 .max_subscribers(shape.subscribers)
                 .max_nodes(8)
                 .subscriber_max_buffer_size(shape.buffer)
@@ -244,6 +244,24 @@ impl Link {
         buffer: usize,
     ) -> Result<Inbox<T>, IpcError> {
         Self::inbox_of(&self.node, &self.options, topic, buffer, Shape::DEFAULT)
+    }
+
+    /// [`Link::outbox`] of a service of `shape`.
+    pub(crate) fn shaped_outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+        shape: Shape,
+    ) -> Result<Outbox<T>, IpcError> {
+        Self::outbox_of(&self.node, &self.options, topic, 4, shape)
+    }
+
+    /// [`Link::inbox`] of a service of `shape`, holding as many messages as it allows.
+    pub(crate) fn shaped_inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+        shape: Shape,
+    ) -> Result<Inbox<T>, IpcError> {
+        Self::inbox_of(&self.node, &self.options, topic, shape.buffer, shape)
     }
 
     fn slices(

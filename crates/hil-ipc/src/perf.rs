@@ -14,8 +14,9 @@ use crate::Peer;
 use serde::Serialize;
 
 use super::wire::{BenchReply, BenchRequest, Header, Kind};
-use super::{IpcError, IpcOptions, Link, WaitStrategy};
+use super::{Inbox, IpcError, IpcOptions, Link, Outbox, WaitStrategy};
 pub use crate::latency::Latency;
+use crate::ports::Shape;
 use crate::realtime::Pacer;
 
 const PING: &str = "echo/ping";
@@ -50,13 +51,54 @@ fn io(what: &str) -> impl FnOnce(std::io::Error) -> IpcBenchError + '_ {
     }
 }
 
+/// The service shape of [`hop_iceoryx_in`]'s two services.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HopShape {
+    /// A run's: 8 publishers, 8 subscribers, the subscriber holding 16 messages (as the
+    /// transfer process's inboxes of the bench's and the model's replies do).
+    Ours,
+    /// iceoryx2's own benchmark's: one publisher, one subscriber holding one message (too
+    /// little for a run: a lockstep request is answered by a control period's frames).
+    Reference,
+}
+
+impl HopShape {
+    /// The timing side's ports: pings out, pongs in.
+    fn timing_ports(
+        self,
+        link: &Link,
+    ) -> Result<(Outbox<BenchRequest>, Inbox<BenchReply>), IpcError> {
+        match self {
+            HopShape::Ours => Ok((link.outbox(PING)?, link.inbox(PONG, 16)?)),
+            HopShape::Reference => Ok((
+                link.shaped_outbox(PING, Shape::REFERENCE)?,
+                link.shaped_inbox(PONG, Shape::REFERENCE)?,
+            )),
+        }
+    }
+
+    /// The echo's ports: pings in, pongs out.
+    fn echo_ports(
+        self,
+        link: &Link,
+    ) -> Result<(Inbox<BenchRequest>, Outbox<BenchReply>), IpcError> {
+        match self {
+            HopShape::Ours => Ok((link.inbox(PING, 16)?, link.outbox(PONG)?)),
+            HopShape::Reference => Ok((
+                link.shaped_inbox(PING, Shape::REFERENCE)?,
+                link.shaped_outbox(PONG, Shape::REFERENCE)?,
+            )),
+        }
+    }
+}
+
 /// The echo process over iceoryx2: answers every ping with a pong of its sequence number,
-/// pinned to the echo's CPU (1, as iceoryx2's own benchmark pins its echo).
-pub fn echo_iceoryx(options: &IpcOptions) -> Result<(), IpcError> {
+/// pinned to the echo's CPU (1, as iceoryx2's own benchmark pins its echo), its services of
+/// `shape`.
+pub fn echo_iceoryx(options: &IpcOptions, shape: HopShape) -> Result<(), IpcError> {
     let _ = super::realtime::pin_to(crate::pubsub_reference::cores().1);
     let mut link = Link::new(options, Peer::Bench)?;
-    let ping = link.inbox::<BenchRequest>(PING, 16)?;
-    let pong = link.outbox::<BenchReply>(PONG)?;
+    let (ping, pong) = shape.echo_ports(&link)?;
     loop {
         let r = link.wait_for(&ping, Peer::Transfer, &[], |_| true)?;
         if r.header.kind() == Ok(Kind::Shutdown) {
@@ -105,6 +147,16 @@ fn spawn_echo(exe: &Path, args: &[String]) -> Result<Child, IpcBenchError> {
 /// the two sides pinned to CPUs 0 and 1 as iceoryx2's own benchmark's are (the timing side on
 /// a thread of its own, so that the pin does not stay on the caller).
 pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, IpcBenchError> {
+    hop_iceoryx_in(exe, wait, n, HopShape::Ours)
+}
+
+/// [`hop_iceoryx`] over services of `shape`.
+pub fn hop_iceoryx_in(
+    exe: &Path,
+    wait: WaitStrategy,
+    n: usize,
+    shape: HopShape,
+) -> Result<Latency, IpcBenchError> {
     let options = IpcOptions {
         run_id: format!("{}-echo-{}", super::launch::fresh_run_id(), wait.name()),
         wait,
@@ -113,17 +165,18 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
         clock: super::realtime::Clock::Lockstep,
         record_buffer_s: None,
     };
-    let mut child = spawn_echo(
-        exe,
-        &[
-            "--run-id".into(),
-            options.run_id.clone(),
-            "--wait".into(),
-            wait.name().into(),
-        ],
-    )?;
+    let mut args = vec![
+        "--run-id".to_string(),
+        options.run_id.clone(),
+        "--wait".into(),
+        wait.name().into(),
+    ];
+    if shape == HopShape::Reference {
+        args.push("--reference-shape".into());
+    }
+    let mut child = spawn_echo(exe, &args)?;
     let result = std::thread::scope(|s| {
-        s.spawn(|| timed_hops(&options, n))
+        s.spawn(|| timed_hops(&options, n, shape))
             .join()
             .expect("the timing thread does not panic")
     });
@@ -135,12 +188,11 @@ pub fn hop_iceoryx(exe: &Path, wait: WaitStrategy, n: usize) -> Result<Latency, 
 }
 
 /// The timing side of [`hop_iceoryx`], pinned to its CPU.
-fn timed_hops(options: &IpcOptions, n: usize) -> Result<Latency, IpcBenchError> {
+fn timed_hops(options: &IpcOptions, n: usize, shape: HopShape) -> Result<Latency, IpcBenchError> {
     let _ = super::realtime::pin_to(crate::pubsub_reference::cores().0);
     (|| {
         let mut link = Link::new(options, Peer::Transfer)?;
-        let ping = link.outbox::<BenchRequest>(PING)?;
-        let pong = link.inbox::<BenchReply>(PONG, 16)?;
+        let (ping, pong) = shape.timing_ports(&link)?;
         let hello = BenchRequest {
             header: Header::new(Kind::Hello, 0),
             ..Default::default()
@@ -575,9 +627,10 @@ pub fn bench_realtime(
 }
 
 /// Our spin hop against iceoryx2's own in two processes (the payload read), measured in
-/// alternating blocks: `pairs` times our hop over `round_trips / pairs` round trips, then the
+/// alternating blocks: `pairs` times our hop over `round_trips / pairs` round trips, our hop
+/// over services of the reference's shape ([`HopShape::Reference`]) as many, then the
 /// reference over as many (each with its own echo process, as the rows of [`bench_ipc`]), so
-/// that the two of a pair are tenths of a second apart. The host's speed drifts over seconds
+/// that the blocks of a pair are tenths of a second apart. The host's speed drifts over seconds
 /// (docs/PERFORMANCE.md: our hop's row 0.34-0.95 us p50 in runs whose reference, measured
 /// seconds later, was 0.30 us); a pair's ratio sees the same host.
 #[derive(Debug, Clone, Serialize)]
@@ -592,6 +645,11 @@ pub struct Interleaved {
     pub median_p50_ratio: f64,
     /// Ours over theirs at p99, the median over the pairs.
     pub median_p99_ratio: f64,
+    /// Ours in the reference's service shape over theirs at p50, per pair: what is left of
+    /// the gap without the shape a run's channels need.
+    pub p50_ratios_reference_shape: Vec<f64>,
+    /// The median of `p50_ratios_reference_shape`.
+    pub median_p50_ratio_reference_shape: f64,
 }
 
 /// Measures [`Interleaved`].
@@ -604,11 +662,14 @@ pub fn interleaved_like_for_like(
     let n = (round_trips / pairs).max(100);
     let bytes = std::mem::size_of::<BenchReply>();
     let (mut p50, mut p99) = (Vec::with_capacity(pairs), Vec::with_capacity(pairs));
+    let mut p50_shaped = Vec::with_capacity(pairs);
     for _ in 0..pairs {
         let ours = hop_iceoryx(exe, WaitStrategy::Spin, n)?;
+        let shaped = hop_iceoryx_in(exe, WaitStrategy::Spin, n, HopShape::Reference)?;
         let theirs = crate::pubsub_reference::hop_two_processes(exe, n, bytes, true)?.latency;
         p50.push(ours.p50_us / theirs.p50_us);
         p99.push(ours.p99_us / theirs.p99_us);
+        p50_shaped.push(shaped.p50_us / theirs.p50_us);
     }
     let median = |v: &[f64]| {
         let mut v = v.to_vec();
@@ -626,6 +687,8 @@ pub fn interleaved_like_for_like(
         median_p50_ratio: median(&p50),
         median_p99_ratio: median(&p99),
         p50_ratios: p50,
+        median_p50_ratio_reference_shape: median(&p50_shaped),
+        p50_ratios_reference_shape: p50_shaped,
     })
 }
 
@@ -834,6 +897,11 @@ impl IpcBench {
              taken out), goal <= 1.2 at p50: median {:.2}x at p50 (pairs {lo:.2}-{hi:.2}x), \
              {:.2}x at p99\n",
             i.pairs, i.round_trips_per_block, i.median_p50_ratio, i.median_p99_ratio
+        ));
+        s.push_str(&format!(
+            "  our hop in the reference's service shape (1 publisher, 1 subscriber holding 1 \
+             message; a run's channels hold 16), in the same pairs: median {:.2}x at p50\n",
+            i.median_p50_ratio_reference_shape
         ));
         s.push_str(&format!(
             "{:<28} {:>12} {:>14} {:>12}\n",

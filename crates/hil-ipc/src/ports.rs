@@ -27,19 +27,31 @@ pub(crate) fn ice<E: std::error::Error + Send + Sync + 'static>(
     }
 }
 
-/// How many subscribers a publish-subscribe service has room for, and how many messages each
-/// holds: its shared memory is `subscribers x buffer` messages.
+/// How many publishers and subscribers a publish-subscribe service has room for, and how many
+/// messages each subscriber holds: its shared memory is `subscribers x buffer` messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Shape {
+    pub(crate) publishers: usize,
     pub(crate) subscribers: usize,
     pub(crate) buffer: usize,
 }
 
 impl Shape {
-    /// Every service but the real-time record channel: 8 subscribers of 256 messages.
+    /// Every service but the real-time record channel: 8 publishers, 8 subscribers of 256
+    /// messages.
     pub(crate) const DEFAULT: Shape = Shape {
+        publishers: 8,
         subscribers: 8,
         buffer: 256,
+    };
+
+    /// iceoryx2's own publish-subscribe benchmark's ([`crate::pubsub_reference`]): one
+    /// publisher, one subscriber of one message. Only `bench ipc`'s hop in that shape uses
+    /// it: a run's channels must hold more (a control period's frames, a backlog).
+    pub(crate) const REFERENCE: Shape = Shape {
+        publishers: 1,
+        subscribers: 1,
+        buffer: 1,
     };
 
     /// One subscriber of `buffer` messages.
@@ -47,6 +59,7 @@ impl Shape {
         Shape {
             subscribers: 1,
             buffer: buffer.max(1),
+            ..Shape::DEFAULT
         }
     }
 }

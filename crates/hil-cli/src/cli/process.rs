@@ -279,6 +279,10 @@ pub struct EchoArgs {
     /// With `--reference`: read each request's payload.
     #[arg(long, requires = "reference")]
     read_payload: bool,
+    /// With `--run-id`: services of iceoryx2's own benchmark's shape (one publisher, one
+    /// subscriber holding one message) instead of a run's.
+    #[arg(long, requires = "run_id")]
+    reference_shape: bool,
     #[command(flatten)]
     coupling: CouplingArgs,
 }
@@ -298,10 +302,16 @@ pub fn bench_echo(args: EchoArgs) -> Result<(), CliError> {
     match (args.udp, args.run_id) {
         (Some(port), _) => hil_ipc::perf::echo_udp(port, args.spin)
             .map_err(|e| super::error::IoFailure::IpcBench(format!("UDP echo: {e}")).into()),
-        (None, Some(id)) => Ok(hil_ipc::perf::echo_iceoryx(&args.coupling.options(
-            id,
-            transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64,
-        ))?),
+        (None, Some(id)) => Ok(hil_ipc::perf::echo_iceoryx(
+            &args.coupling.options(
+                id,
+                transfer::BASE_TICK_S * transfer::TICKS_PER_CONTROL_PERIOD as f64,
+            ),
+            match args.reference_shape {
+                true => hil_ipc::perf::HopShape::Reference,
+                false => hil_ipc::perf::HopShape::Ours,
+            },
+        )?),
         (None, None) => Err(super::error::IoFailure::IpcBench(
             "bench-echo needs --run-id, --udp or --reference".into(),
         )
