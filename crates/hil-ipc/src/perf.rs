@@ -63,30 +63,23 @@ pub enum HopShape {
 }
 
 impl HopShape {
-    /// The timing side's ports: pings out, pongs in.
-    fn timing_ports(
+    /// One side's ports: a publisher on `out`, a subscriber on `inbox` (the timing side's
+    /// pings out and pongs in; the echo's the other way round).
+    fn ports<O, I>(
         self,
         link: &Link,
-    ) -> Result<(Outbox<BenchRequest>, Inbox<BenchReply>), IpcError> {
+        out: &str,
+        inbox: &str,
+    ) -> Result<(Outbox<O>, Inbox<I>), IpcError>
+    where
+        O: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
+        I: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
+    {
         match self {
-            HopShape::Ours => Ok((link.outbox(PING)?, link.inbox(PONG, 16)?)),
+            HopShape::Ours => Ok((link.outbox(out)?, link.inbox(inbox, 16)?)),
             HopShape::Reference => Ok((
-                link.shaped_outbox(PING, Shape::REFERENCE)?,
-                link.shaped_inbox(PONG, Shape::REFERENCE)?,
-            )),
-        }
-    }
-
-    /// The echo's ports: pings in, pongs out.
-    fn echo_ports(
-        self,
-        link: &Link,
-    ) -> Result<(Inbox<BenchRequest>, Outbox<BenchReply>), IpcError> {
-        match self {
-            HopShape::Ours => Ok((link.inbox(PING, 16)?, link.outbox(PONG)?)),
-            HopShape::Reference => Ok((
-                link.shaped_inbox(PING, Shape::REFERENCE)?,
-                link.shaped_outbox(PONG, Shape::REFERENCE)?,
+                link.shaped_outbox(out, Shape::REFERENCE)?,
+                link.shaped_inbox(inbox, Shape::REFERENCE)?,
             )),
         }
     }
@@ -98,7 +91,7 @@ impl HopShape {
 pub fn echo_iceoryx(options: &IpcOptions, shape: HopShape) -> Result<(), IpcError> {
     let _ = super::realtime::pin_to(crate::pubsub_reference::cores().1);
     let mut link = Link::new(options, Peer::Bench)?;
-    let (ping, pong) = shape.echo_ports(&link)?;
+    let (pong, ping) = shape.ports::<BenchReply, BenchRequest>(&link, PONG, PING)?;
     loop {
         let r = link.wait_for(&ping, Peer::Transfer, &[], |_| true)?;
         if r.header.kind() == Ok(Kind::Shutdown) {
@@ -192,7 +185,7 @@ fn timed_hops(options: &IpcOptions, n: usize, shape: HopShape) -> Result<Latency
     let _ = super::realtime::pin_to(crate::pubsub_reference::cores().0);
     (|| {
         let mut link = Link::new(options, Peer::Transfer)?;
-        let (ping, pong) = shape.timing_ports(&link)?;
+        let (ping, pong) = shape.ports::<BenchRequest, BenchReply>(&link, PING, PONG)?;
         let hello = BenchRequest {
             header: Header::new(Kind::Hello, 0),
             ..Default::default()
