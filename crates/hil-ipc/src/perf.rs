@@ -435,8 +435,8 @@ pub struct MachineFloor {
 /// Paces an idle thread for `seconds` on the bench's slots, on the bench's core (see
 /// [`MachineFloor`]).
 pub fn machine_floor(seconds: f64) -> MachineFloor {
-    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    machine_floor_on(seconds, &[cpus - 1])
+    let cores = all_cores();
+    machine_floor_on(seconds, &cores[cores.len() - 1..])
 }
 
 /// Every core of the machine, for [`machine_floor_on`]: the run's processes use them all (the
@@ -455,21 +455,22 @@ pub fn machine_floor_on(seconds: f64, cores: &[usize]) -> MachineFloor {
 }
 
 /// `ticks` slots paced by an idle thread on each of `cores`, from one start 10 ms ahead: the
-/// set-up notes (the first core's, its pin named per core) and each core's wake-up lateness
+/// set-up notes (the first thread's, then each thread's pin) and each core's wake-up lateness
 /// per slot, whole µs.
 fn paced_idle_threads(ticks: u64, cores: &[usize]) -> (Vec<String>, Vec<Vec<u32>>) {
     let t0 = Instant::now() + Duration::from_millis(10);
-    let paced: Vec<(Vec<String>, Vec<u32>)> = std::thread::scope(|s| {
+    let paced: Vec<(Vec<String>, String, Vec<u32>)> = std::thread::scope(|s| {
         let threads: Vec<_> = cores
             .iter()
             .map(|&core| {
                 s.spawn(move || {
+                    // The set-up pins to the bench's core; each thread re-pins to its own.
                     let mut setup = super::realtime::setup(Peer::Bench, WaitStrategy::Event);
                     setup.retain(|n| !n.contains("pinned to CPU"));
-                    setup.push(match super::realtime::pin_to(core) {
+                    let pin = match super::realtime::pin_to(core) {
                         Ok(()) => format!("pinned to CPU {core}"),
                         Err(e) => format!("NOT pinned to CPU {core}: sched_setaffinity: {e}"),
-                    });
+                    };
                     let mut pacer = Pacer::new(
                         transfer::BASE_TICK_S,
                         transfer::TICKS_PER_CONTROL_PERIOD,
@@ -480,7 +481,7 @@ fn paced_idle_threads(ticks: u64, cores: &[usize]) -> (Vec<String>, Vec<Vec<u32>
                         pacer.wait_slot(k);
                         pacer.step_done();
                     }
-                    (setup, pacer.timing().lateness_us)
+                    (setup, pin, pacer.timing().lateness_us)
                 })
             })
             .collect();
@@ -489,14 +490,9 @@ fn paced_idle_threads(ticks: u64, cores: &[usize]) -> (Vec<String>, Vec<Vec<u32>
             .map(|t| t.join().expect("a pacing thread does not panic"))
             .collect()
     });
-    let mut setup = Vec::new();
-    for (i, (notes, _)) in paced.iter().enumerate() {
-        if i == 0 {
-            setup.extend(notes.iter().filter(|n| !n.contains("pinned")).cloned());
-        }
-        setup.extend(notes.iter().filter(|n| n.contains("pinned")).cloned());
-    }
-    (setup, paced.into_iter().map(|(_, l)| l).collect())
+    let mut setup = paced.first().map(|(n, _, _)| n.clone()).unwrap_or_default();
+    setup.extend(paced.iter().map(|(_, pin, _)| pin.clone()));
+    (setup, paced.into_iter().map(|(_, _, l)| l).collect())
 }
 
 /// The floor of the lateness `per_core[i][slot]` (µs) of `cores[i]`.
@@ -548,7 +544,7 @@ pub struct RealtimeTotals {
 /// Paced one-stride runs of `config` until `seconds` of paced time, with recording to a
 /// scratch file (the full set of processes), the lateness of every tick pooled; after each
 /// run, the machine's floor ([`MachineFloor`]) on every core for as many slots as the run
-/// paced. Interleaved so, the runs and the floor see the same host: its noise comes and goes
+/// paced (rounded up to whole control periods). Interleaved so, the runs and the floor see the same host: its noise comes and goes
 /// over seconds (docs/PERFORMANCE.md), and a floor measured after all the runs compared two
 /// moments of it.
 pub fn bench_realtime(
@@ -596,7 +592,11 @@ pub fn bench_realtime(
                 .map(|v| v.as_f64().unwrap_or(f64::NAN) * 1e-6)
                 .collect()
         };
-        let run_ticks = t["lateness_us"].as_array().map_or(0, Vec::len) as u64;
+        // Rounded up to whole control periods, so that the pooled floor's periods stay
+        // aligned with each segment's first slot.
+        let run_ticks = (t["lateness_us"].as_array().map_or(0, Vec::len) as u64)
+            .div_ceil(transfer::TICKS_PER_CONTROL_PERIOD)
+            * transfer::TICKS_PER_CONTROL_PERIOD;
         all.extend(seconds_of("lateness_us"));
         commands.extend(seconds_of("command_latency_us"));
         let (setup, per_core) = paced_idle_threads(run_ticks, &cores);
