@@ -26,6 +26,19 @@ fn doctor_on_this_machine_measures_its_floor_and_gives_verdicts_that_follow_from
     );
     let d: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert_eq!(d["floor"]["ticks"], 2500, "0.5 s of 0.2 ms slots");
+    // An idle thread on every core, as `bench ipc`'s floor: the run's processes use them all.
+    let cpus = std::thread::available_parallelism().unwrap().get();
+    let cores: Vec<u64> = d["floor"]["cores"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_u64().unwrap())
+        .collect();
+    assert_eq!(cores, (0..cpus as u64).collect::<Vec<_>>());
+    assert!(
+        stdout.contains("wake-ups more than 1 ms late per CPU: hil-cli CPU 0 "),
+        "{stdout}"
+    );
     let names: Vec<&str> = d["findings"]
         .as_array()
         .unwrap()
@@ -74,7 +87,18 @@ fn doctor_on_this_machine_measures_its_floor_and_gives_verdicts_that_follow_from
     let fifo_allowed = d["privileges"]["sched_fifo"].get("Ok").is_some();
     if installed && fifo_allowed {
         assert_eq!(d["cyclictest"]["status"], "ran", "{}", d["cyclictest"]);
-        assert_eq!(d["cyclictest"]["figures"]["latency"]["samples"], 2500);
+        assert_eq!(
+            d["cyclictest"]["figures"]["latency"]["samples"],
+            2500 * cpus as u64,
+            "a thread on each core"
+        );
+        assert_eq!(
+            d["cyclictest"]["figures"]["late_over_control_period_per_thread"]
+                .as_array()
+                .unwrap()
+                .len(),
+            cpus
+        );
     } else if installed {
         assert_eq!(d["cyclictest"]["status"], "failed", "{}", d["cyclictest"]);
         let why = d["cyclictest"]["why"].as_str().unwrap();

@@ -432,11 +432,11 @@ pub struct MachineFloor {
     pub late_over_control_period_per_core: Vec<u64>,
 }
 
-/// Paces an idle thread for `seconds` on the bench's slots, on the bench's core (see
-/// [`MachineFloor`]).
+/// Paces an idle thread on each core for `seconds` on the bench's slots (see
+/// [`MachineFloor`]): the run's processes work on every core (the bench pinned to the last,
+/// the others where there is room), so a stall of any core is one the run feels.
 pub fn machine_floor(seconds: f64) -> MachineFloor {
-    let cores = all_cores();
-    machine_floor_on(seconds, &cores[cores.len() - 1..])
+    machine_floor_on(seconds, &all_cores())
 }
 
 /// Every core of the machine, for [`machine_floor_on`]: the run's processes use them all (the

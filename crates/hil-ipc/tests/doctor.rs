@@ -110,6 +110,7 @@ fn ran() -> Cyclictest {
             latency: floor(20.0, 0, 0).lateness,
             late_base_ticks: 0,
             late_over_control_period: 0,
+            late_over_control_period_per_thread: vec![0],
         },
     }
 }
@@ -586,7 +587,29 @@ fn cyclictest_histogram_gives_percentiles_and_the_counts_over_each_tick() {
     // > 200 us: the buckets 201, 999, 1001, 1099 and the overflows.
     assert_eq!(f.late_base_ticks, 300 + 100 + 50 + 30 + 10);
     assert_eq!(f.late_over_control_period, 50 + 30 + 10);
+    assert_eq!(f.late_over_control_period_per_thread, vec![50 + 30 + 10]);
     assert_eq!(cyclictest::parse_histogram("no histogram here"), None);
+}
+
+/// The same for two threads (`--threads=2 --affinity=0,1`): a count column per thread, the
+/// max and the overflows per thread.
+const HISTOGRAM_TWO: &str = "# /dev/cpu_dma_latency set to 0us\n# Histogram\n000003 000010\t000020\n000004 002000\t001000\n000150 000500\t000010\n000201 000300\t000001\n001001 000050\t000000\n# Total: 000002860 000001031\n# Min Latencies: 00003 00003\n# Avg Latencies: 00009 00005\n# Max Latencies: 02500 01800\n# Histogram Overflows: 00010 00002\n# Histogram Overflow at cycle number:\n# Thread 0: 01234\n# Thread 1: 00077 00078\n";
+
+#[test]
+fn cyclictest_histogram_of_two_threads_pools_them_and_keeps_each_threads_late_count() {
+    let f = cyclictest::parse_histogram(HISTOGRAM_TWO).unwrap();
+    let (one, two) = (2860 + 10, 1031 + 2);
+    assert_eq!(f.latency.samples, one + two);
+    assert_eq!(f.latency.p50_us, 4.0);
+    assert_eq!(f.latency.max_us, 2500.0, "the later thread's max");
+    assert_eq!(f.late_base_ticks, (300 + 50 + 10) + (1 + 2));
+    assert_eq!(f.late_over_control_period_per_thread, vec![50 + 10, 2]);
+    assert_eq!(f.late_over_control_period, 62);
+    // A count column missing on a line, or a max without its thread's overflows: not read.
+    let torn = HISTOGRAM_TWO.replace("000150 000500\t000010", "000150 000500");
+    assert_eq!(cyclictest::parse_histogram(&torn), None);
+    let short = HISTOGRAM_TWO.replace("Overflows: 00010 00002", "Overflows: 00010");
+    assert_eq!(cyclictest::parse_histogram(&short), None);
 }
 
 /// A stand-in cyclictest in `dir` that runs `body` (a shell script).
@@ -602,7 +625,7 @@ fn stand_in(dir: &Path, body: &str) {
 #[test]
 fn cyclictest_missing_failing_or_running_is_reported_plainly() {
     let empty = tempfile::tempdir().unwrap();
-    let c = cyclictest::run(empty.path().as_os_str(), 200, 5000, 1);
+    let c = cyclictest::run(empty.path().as_os_str(), 200, 5000, &[1]);
     assert_eq!(c, Cyclictest::NotInstalled);
     let root = fixture(RT_MACHINE);
     let d = diagnose(
@@ -632,7 +655,7 @@ fn cyclictest_missing_failing_or_running_is_reported_plainly() {
         ),
     );
     let path = std::env::join_paths([empty.path(), bin.path()]).unwrap();
-    match cyclictest::run(&path, 200, 5000, 1) {
+    match cyclictest::run(&path, 200, 5000, &[0, 1]) {
         Cyclictest::Ran {
             program, figures, ..
         } => {
@@ -644,14 +667,15 @@ fn cyclictest_missing_failing_or_running_is_reported_plainly() {
     let args = std::fs::read_to_string(bin.path().join("args")).unwrap();
     assert_eq!(
         args.trim(),
-        "--mlockall --priority=80 --interval=200 --loops=5000 --threads=1 --affinity=1 --histogram=1100 --quiet"
+        "--mlockall --priority=80 --interval=200 --loops=5000 --threads=2 --affinity=0,1 --histogram=1100 --quiet",
+        "a thread on each CPU given, as the idle floor paces"
     );
 
     stand_in(
         bin.path(),
         "echo 'unable to change scheduling policy' >&2\nexit 1",
     );
-    match cyclictest::run(&path, 200, 5000, 1) {
+    match cyclictest::run(&path, 200, 5000, &[0, 1]) {
         Cyclictest::Failed { why, .. } => {
             assert!(why.contains("unable to change scheduling policy"), "{why}")
         }

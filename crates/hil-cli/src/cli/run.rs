@@ -140,10 +140,10 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 /// Seconds of the machine check before a real-time run.
 const FLOOR_CHECK_S: f64 = 0.5;
 
-/// Before a real-time run: an idle thread with the bench's real-time set-up paced on the 0.2 ms
-/// slots for [`FLOOR_CHECK_S`] (`bench ipc`'s machine floor). A machine that wakes it later
-/// than the control period cannot hold the run's deadlines either: say so, and what the
-/// overrun strategy will do.
+/// Before a real-time run: an idle thread on each core with the bench's real-time set-up paced
+/// on the 0.2 ms slots for [`FLOOR_CHECK_S`] (`bench ipc`'s machine floor). A machine that
+/// wakes one later than the control period cannot hold the run's deadlines either: say so, and
+/// what the overrun strategy will do.
 fn check_machine_floor(config: &RunConfig) {
     let floor = hil_ipc::perf::machine_floor(FLOOR_CHECK_S);
     let period_us = config.control_period_s() * 1e6;
@@ -153,9 +153,9 @@ fn check_machine_floor(config: &RunConfig) {
     }
     let r = &config.transfer.realtime;
     eprintln!(
-        "WARNING: this machine cannot hold the real-time deadlines: an idle real-time thread \
-         paced on the {:.1} ms slots for {FLOOR_CHECK_S} s woke later than the {:.1} ms \
-         control period {late} times (lateness p99 {:.0} us, max {:.0} us). Expect missed \
+        "WARNING: this machine cannot hold the real-time deadlines: idle real-time threads \
+         (one on each core) paced on the {:.1} ms slots for {FLOOR_CHECK_S} s woke later \
+         than the {:.1} ms control period {late} times (lateness p99 {:.0} us, max {:.0} us). Expect missed \
          control deadlines: with --on-overrun {} the run {}. `hil-cli bench ipc` measures \
          the floor longer; a machine with isolated cores (isolcpus, nohz_full), a PREEMPT_RT \
          kernel and no other load holds them.",

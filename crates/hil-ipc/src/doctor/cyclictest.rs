@@ -1,5 +1,5 @@
 //! `cyclictest` (Debian's `rt-tests`), the wake-up latency real-time users trust: run with the
-//! bench's slot, priority and core, side by side with our own idle floor.
+//! bench's slot and priority, a thread on each core, side by side with our own idle floor.
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
@@ -15,15 +15,19 @@ use crate::latency::Latency;
 /// deadlines come from the histogram (later wake-ups are its overflows).
 pub const HISTOGRAM_US: u32 = 1100;
 
-/// What cyclictest measured.
+/// What cyclictest measured: one thread on each CPU it was given, the counts over all of
+/// them (its threads are not on common slots, so these count wake-ups, not slots).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CyclictestFigures {
-    /// Wake-up latency, µs (whole µs, as cyclictest counts; overflows taken at its max).
+    /// Wake-up latency of all threads, µs (whole µs, as cyclictest counts; overflows taken at
+    /// their thread's max).
     pub latency: Latency,
-    /// Wake-ups later than the 0.2 ms base tick (201 µs or more).
+    /// Wake-ups later than the 0.2 ms base tick (201 µs or more), all threads.
     pub late_base_ticks: u64,
-    /// Wake-ups later than the 1 ms control period (1001 µs or more).
+    /// Wake-ups later than the 1 ms control period (1001 µs or more), all threads.
     pub late_over_control_period: u64,
+    /// Per thread (in the order of the CPUs given): its wake-ups later than the control period.
+    pub late_over_control_period_per_thread: Vec<u64>,
 }
 
 /// cyclictest's part of the report.
@@ -57,19 +61,20 @@ pub fn find(path: &OsStr) -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// Runs cyclictest for `slots` slots of `interval_us` on `cpu` at the bench's priority with
-/// its memory locked, if it is on `path`.
-pub fn run(path: &OsStr, interval_us: u32, slots: u64, cpu: usize) -> Cyclictest {
+/// Runs cyclictest for `slots` slots of `interval_us` with one thread on each of `cpus`, at
+/// the bench's priority with its memory locked, if it is on `path`.
+pub fn run(path: &OsStr, interval_us: u32, slots: u64, cpus: &[usize]) -> Cyclictest {
     let Some(program) = find(path) else {
         return Cyclictest::NotInstalled;
     };
+    let list: Vec<String> = cpus.iter().map(usize::to_string).collect();
     let args: Vec<String> = vec![
         "--mlockall".into(),
         format!("--priority={BENCH_PRIORITY}"),
         format!("--interval={interval_us}"),
         format!("--loops={slots}"),
-        "--threads=1".into(),
-        format!("--affinity={cpu}"),
+        format!("--threads={}", cpus.len().max(1)),
+        format!("--affinity={}", list.join(",")),
         format!("--histogram={HISTOGRAM_US}"),
         "--quiet".into(),
     ];
@@ -127,54 +132,64 @@ fn run_program(
     })
 }
 
-/// The figures of cyclictest's `--histogram` output for one thread: lines `000123 000045`
-/// (µs, count), then `# Max Latencies: 00361` and `# Histogram Overflows: 00000`.
+/// The figures of cyclictest's `--histogram` output for one or more threads: lines
+/// `000123 000045 000002` (µs, then a count per thread), then `# Max Latencies: 00361 00120`
+/// and `# Histogram Overflows: 00000 00003` (per thread).
 pub fn parse_histogram(text: &str) -> Option<CyclictestFigures> {
-    let mut buckets: Vec<(u64, u64)> = Vec::new();
+    let mut buckets: Vec<(u64, Vec<u64>)> = Vec::new();
     let (mut max_us, mut overflows) = (None, None);
-    let field = |line: &str, key: &str| -> Option<u64> {
-        line.strip_prefix(key)?
+    let fields = |line: &str, key: &str| -> Option<Vec<u64>> {
+        let values: Option<Vec<u64>> = line
+            .strip_prefix(key)?
             .split_whitespace()
-            .next()?
-            .parse()
-            .ok()
+            .map(|w| w.parse().ok())
+            .collect();
+        values.filter(|v| !v.is_empty())
     };
     for line in text.lines() {
         let line = line.trim();
-        if let Some(v) = field(line, "# Max Latencies:") {
+        if let Some(v) = fields(line, "# Max Latencies:") {
             max_us = Some(v);
-        } else if let Some(v) = field(line, "# Histogram Overflows:") {
+        } else if let Some(v) = fields(line, "# Histogram Overflows:") {
             overflows = Some(v);
         } else if !line.starts_with('#') {
-            let mut w = line.split_whitespace().map(str::parse::<u64>);
-            if let (Some(Ok(us)), Some(Ok(n))) = (w.next(), w.next()) {
-                buckets.push((us, n));
+            let w: Option<Vec<u64>> = line.split_whitespace().map(|w| w.parse().ok()).collect();
+            if let Some([us, counts @ ..]) = w.as_deref() {
+                if !counts.is_empty() {
+                    buckets.push((*us, counts.to_vec()));
+                }
             }
         }
     }
     let (max_us, overflows) = (max_us?, overflows?);
-    let mut values_s = Vec::new();
-    for &(us, n) in &buckets {
-        values_s.extend(std::iter::repeat_n(us as f64 * 1e-6, n as usize));
+    let threads = max_us.len();
+    if overflows.len() != threads || buckets.iter().any(|(_, c)| c.len() != threads) {
+        return None;
     }
-    values_s.extend(std::iter::repeat_n(
-        max_us as f64 * 1e-6,
-        overflows as usize,
-    ));
+    let mut values_s = Vec::new();
+    for (us, counts) in &buckets {
+        let n: u64 = counts.iter().sum();
+        values_s.extend(std::iter::repeat_n(*us as f64 * 1e-6, n as usize));
+    }
+    for (max, n) in max_us.iter().zip(&overflows) {
+        values_s.extend(std::iter::repeat_n(*max as f64 * 1e-6, *n as usize));
+    }
     if values_s.is_empty() {
         return None;
     }
-    let over = |limit_us: u64| {
+    let over = |limit_us: u64, thread: usize| {
         buckets
             .iter()
-            .filter(|&&(us, _)| us > limit_us)
-            .map(|&(_, n)| n)
+            .filter(|(us, _)| *us > limit_us)
+            .map(|(_, c)| c[thread])
             .sum::<u64>()
-            + overflows
+            + overflows[thread]
     };
+    let per_thread: Vec<u64> = (0..threads).map(|t| over(1000, t)).collect();
     Some(CyclictestFigures {
-        late_base_ticks: over(200),
-        late_over_control_period: over(1000),
+        late_base_ticks: (0..threads).map(|t| over(200, t)).sum(),
+        late_over_control_period: per_thread.iter().sum(),
+        late_over_control_period_per_thread: per_thread,
         latency: Latency::of(&mut values_s),
     })
 }

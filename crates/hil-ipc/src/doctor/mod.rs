@@ -3,8 +3,9 @@
 //! - [`probes`]: what the machine says of itself, read through a root folder (`/`, or a
 //!   fixture standing in for `/proc` and `/sys`);
 //! - [`privileges`]: whether this process may take SCHED_FIFO and `mlockall` (tried, undone);
-//! - the idle floor of `bench ipc` ([`crate::perf::machine_floor`]) at the 0.2 ms slot, the
-//!   steal time of `/proc/stat` over it, and [`cyclictest`] beside it if it is installed;
+//! - the idle floor of `bench ipc` ([`crate::perf::machine_floor`]) at the 0.2 ms slot, an
+//!   idle thread on each core, the steal time of `/proc/stat` over it, and [`cyclictest`]
+//!   after it (a thread on each core too) if it is installed;
 //! - [`verdict`]: the findings, each with what to change, and the verdict for the 0.2 ms base
 //!   tick and the 1 ms control tick.
 
@@ -72,7 +73,7 @@ pub fn run(options: &DoctorOptions) -> Diagnosis {
         &options.path,
         (transfer::BASE_TICK_S * 1e6).round() as u32,
         floor.ticks,
-        facts.isolation.bench_cpu,
+        &floor.cores,
     );
     let wall_s = start.elapsed().as_secs_f64();
     let steal = before
@@ -122,10 +123,13 @@ impl Diagnosis {
             }
         }
         s.push_str(&format!(
-            "idle floor at the 0.2 ms slot, {} slots ({:.1} s; {}), wake-up lateness, us:\n",
+            "idle floor at the 0.2 ms slot, {} slots ({:.1} s; {}), an idle thread on each of \
+             CPUs {}, wake-up lateness, us (hil-cli: per slot the latest of its CPUs; \
+             cyclictest: every wake-up of its threads):\n",
             self.floor.ticks,
             self.floor.ticks as f64 * transfer::BASE_TICK_S,
-            self.floor.setup.join(", ")
+            self.floor.setup.join(", "),
+            cpu_names(&self.floor.cores)
         ));
         s.push_str(&format!(
             "{:<24} {:>8} {:>8} {:>8} {:>8} {:>10} {:>8}\n",
@@ -157,6 +161,26 @@ impl Diagnosis {
                 s.push_str(&format!("cyclictest               failed: {why}\n"))
             }
         }
+        let per_cpu = |counts: &[u64]| {
+            self.floor
+                .cores
+                .iter()
+                .zip(counts)
+                .map(|(c, n)| format!("CPU {c} {n}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        s.push_str(&format!(
+            "wake-ups more than 1 ms late per CPU: hil-cli {}",
+            per_cpu(&self.floor.late_over_control_period_per_core)
+        ));
+        if let Cyclictest::Ran { figures, .. } = &self.cyclictest {
+            s.push_str(&format!(
+                "; cyclictest {}",
+                per_cpu(&figures.late_over_control_period_per_thread)
+            ));
+        }
+        s.push('\n');
         for (name, v) in [
             ("0.2 ms base tick", &self.base_tick),
             ("1 ms control tick", &self.control_tick),
@@ -171,4 +195,10 @@ impl Diagnosis {
         }
         s
     }
+}
+
+/// `0, 1` for the CPUs 0 and 1.
+fn cpu_names(cores: &[usize]) -> String {
+    let names: Vec<String> = cores.iter().map(usize::to_string).collect();
+    names.join(", ")
 }
