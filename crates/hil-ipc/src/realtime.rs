@@ -245,7 +245,8 @@ fn whole_us(s: &[f64]) -> Vec<u32> {
 }
 
 /// Locks the process's memory, gives it SCHED_FIFO (the bench 80, transfer and model 70, the
-/// recorder 60: below the loop, above everything else on the machine) and pins it to a core
+/// recorder 60: below the loop, above everything else on the machine; the threads the
+/// transfer process creates start at SCHED_OTHER) and pins it to a core
 /// (the bench on the last core; the others go where there is room), where the system allows. Returns one line
 /// per step saying what was done or why not.
 pub fn setup(me: Peer, wait: WaitStrategy) -> Vec<String> {
@@ -281,8 +282,15 @@ pub fn setup(me: Peer, wait: WaitStrategy) -> Vec<String> {
     };
     if let Some(p) = priority {
         let param = libc::sched_param { sched_priority: p };
+        // The transfer process's own threads (the gait metrics' worker, `hil_run::cycles`)
+        // start at SCHED_OTHER, below the loop: a thread at the loop's priority on its core
+        // would hold it off for as long as it computes (FIFO does not preempt its equal).
+        let policy = match me {
+            Peer::Transfer => libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK,
+            _ => libc::SCHED_FIFO,
+        };
         // SAFETY: as above.
-        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        let r = unsafe { libc::sched_setscheduler(0, policy, &param) };
         notes.push(if r == 0 {
             format!("SCHED_FIFO priority {p}")
         } else {
@@ -327,6 +335,35 @@ pub fn pin_to(core: usize) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The scheduling policy of the calling thread (its SCHED_RESET_ON_FORK flag included).
+    fn policy() -> i32 {
+        // SAFETY: a plain query of the calling thread.
+        unsafe { libc::sched_getscheduler(0) }
+    }
+
+    #[test]
+    fn threads_of_a_real_time_transfer_process_start_below_the_loop_the_benchs_do_not() {
+        for (me, child_policy) in [
+            (Peer::Transfer, libc::SCHED_OTHER),
+            (Peer::Bench, libc::SCHED_FIFO),
+        ] {
+            // On a thread of its own: the set-up's policy is per thread on Linux.
+            std::thread::spawn(move || {
+                let notes = setup(me, WaitStrategy::Event);
+                if !notes.iter().any(|n| n.starts_with("SCHED_FIFO priority")) {
+                    // No SCHED_FIFO here (a CPU-limited cgroup): nothing to inherit.
+                    assert_eq!(policy(), libc::SCHED_OTHER, "{notes:?}");
+                    return;
+                }
+                assert_eq!(policy() & !libc::SCHED_RESET_ON_FORK, libc::SCHED_FIFO);
+                let child = std::thread::spawn(policy).join().unwrap();
+                assert_eq!(child, child_policy, "{me:?}: {notes:?}");
+            })
+            .join()
+            .unwrap();
+        }
+    }
 
     /// Paces `pacer` through the slots `from..to` (0.2 ms each, a few ms in all).
     fn pace(pacer: &mut Pacer, from: u64, to: u64) {

@@ -13,6 +13,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod cycles;
 pub mod gait;
 pub mod gait_bench;
 pub mod output;

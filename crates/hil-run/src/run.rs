@@ -8,10 +8,11 @@ use transfer::{
     SupervisorState,
 };
 use virtual_bench::VirtualBench;
-use vpp_model::metrics::{gait_metrics, GaitMetrics};
-use vpp_model::sim::{MidstanceDetector, StopRule};
-use vpp_model::{ModelKind, Sample};
+use vpp_model::metrics::GaitMetrics;
+use vpp_model::sim::StopRule;
+use vpp_model::ModelKind;
 
+use crate::cycles::{first_window, Cycles};
 use crate::run_config::RunConfig;
 use crate::sim::{SimReport, MAX_MODEL_TIME_S};
 
@@ -161,45 +162,31 @@ pub fn run_hil_on<B: transfer::Bench, M: transfer::NumericalModel>(
     mut sink: impl FnMut(&HilTick),
     interlock: impl FnMut(u64) -> Option<transfer::StopReason>,
 ) -> Result<(RunReport, PartTimes), RunError> {
-    hil.start()?;
     let max_ticks = (MAX_MODEL_TIME_S / config.model.integration.time_step_s).ceil() as u64;
     let bw = config.model.body.mass_kg * config.model.body.gravity_mps2;
     // Memory bounded on long runs: only the current gait cycle's samples (from its left
     // midstance on) are kept, and the first cycle's for the first-cycle metrics; each cycle's
-    // metrics are computed when it ends (the same left-midstance detection as the run's).
-    let mut cycle: Vec<Sample> = Vec::new();
-    let mut first_cycle: Vec<Sample> = Vec::new();
-    let mut all_strides: Vec<Option<GaitMetrics>> = Vec::new();
-    let mut midstance = MidstanceDetector::default();
+    // metrics are computed when it ends, on a worker (the same left-midstance detection as the
+    // run's). Its buffers are allocated here, before the start: none on the loop.
+    let mut cycles = Cycles::new(config.model.integration.time_step_s, bw);
+    hil.start()?;
     hil.platform_mut().set_profiling(profile);
     let outcome = hil.run_with(
         stop,
         max_ticks,
         |t| {
-            let s = t.sample;
-            let hit = midstance.update(s);
-            if hit || !cycle.is_empty() {
-                cycle.push(*s);
-            }
-            if hit && cycle.len() > 1 {
-                all_strides.push(gait_metrics(&cycle, cycle[0].tick, s.tick, bw).ok());
-                if first_cycle.is_empty() {
-                    first_cycle = std::mem::take(&mut cycle);
-                } else {
-                    cycle.clear();
-                }
-                cycle.push(*s);
-            }
+            cycles.push(t.sample);
             sink(t);
         },
         interlock,
     );
     let times = outcome.part_times;
+    let (mut all_strides, first) = cycles.finish(first_window(&outcome.model));
     // The run's own gait cycles are the ones counted (a stop rule met mid-tick ends the run).
     all_strides.truncate(outcome.model.gait_cycles.len());
     let per_stride: Vec<GaitMetrics> = all_strides.iter().flatten().cloned().collect();
-    let metrics = crate::sim::first_cycle_metrics(&outcome.model, |start, end| {
-        gait_metrics(&first_cycle, start, end, bw)
+    let metrics = crate::sim::first_cycle_metrics(&outcome.model, |_, _| {
+        first.expect("the first gait cycle's metrics")
     });
     Ok((
         RunReport {

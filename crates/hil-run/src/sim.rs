@@ -1,11 +1,12 @@
 //! `hil-cli sim`: the walking model alone (VPP, or the amputee with the analytic foot).
 
 use crate::config::SimConfig;
+use crate::cycles::{first_window, Cycles};
 use crate::trace;
 use serde::Serialize;
 use std::io::Write;
-use vpp_model::metrics::{gait_metrics, GaitMetrics, MetricsError};
-use vpp_model::sim::{run, MidstanceDetector, RunOutcome, StopRule};
+use vpp_model::metrics::{GaitMetrics, MetricsError};
+use vpp_model::sim::{run, RunOutcome, StopRule};
 use vpp_model::{EventKind, GaitEvent, Leg, ModelKind, ParamError, Sample};
 
 /// Upper bound on a simulation's length, s of model time (a safety net, not a stop rule).
@@ -137,39 +138,24 @@ pub fn simulate_with(
     }
     let bw = m.body.mass_kg * m.body.gravity_mps2;
     // The samples of the current gait cycle (from its left midstance on), the first cycle's
-    // kept for the first-cycle metrics.
-    let mut cycle: Vec<Sample> = Vec::new();
-    let mut first_cycle: Vec<Sample> = Vec::new();
-    let mut per_stride: Vec<Option<GaitMetrics>> = Vec::new();
-    let mut midstance = MidstanceDetector::default();
+    // kept for the first-cycle metrics; each cycle's metrics computed on a worker.
+    let mut cycles = Cycles::new(m.integration.time_step_s, bw);
     let mut write_error: Option<std::io::Error> = None;
     let outcome = run(m, kind, stop, max_ticks, |s, e| {
         tap(s, e);
-        let hit = midstance.update(s);
-        if hit || !cycle.is_empty() {
-            cycle.push(*s);
-        }
-        if hit && cycle.len() > 1 {
-            let start = cycle[0].tick;
-            per_stride.push(gait_metrics(&cycle, start, s.tick, bw).ok());
-            if first_cycle.is_empty() {
-                first_cycle = std::mem::take(&mut cycle);
-            } else {
-                cycle.clear();
-            }
-            cycle.push(*s);
-        }
+        cycles.push(s);
         if let (Some(w), None) = (csv.as_mut(), write_error.as_ref()) {
             if let Err(err) = trace::write_row(w, s, e) {
                 write_error = Some(err);
             }
         }
     })?;
+    let (per_stride, first) = cycles.finish(first_window(&outcome));
     if let Some(err) = write_error {
         return Err(SimError::Csv(err));
     }
-    let metrics = first_cycle_metrics(&outcome, |start, end| {
-        gait_metrics(&first_cycle, start, end, bw)
+    let metrics = first_cycle_metrics(&outcome, |_, _| {
+        first.expect("the first gait cycle's metrics")
     });
     Ok(SimReport {
         kind,
