@@ -137,17 +137,17 @@ pub struct Cycles {
 
 impl Cycles {
     /// The cycles of a model stepping every `time_step_s`, of body weight `body_weight_n` (N),
-    /// with their buffers allocated and the worker started.
-    pub fn new(time_step_s: f64, body_weight_n: f64) -> Self {
+    /// with their buffers allocated and the worker started (the error: the system refused the
+    /// thread).
+    pub fn new(time_step_s: f64, body_weight_n: f64) -> std::io::Result<Self> {
         let capacity = (CYCLE_BUFFER_S / time_step_s).ceil() as usize;
         let (jobs, inbox) = mpsc::channel();
         let (give_back, returned) = mpsc::channel();
         let (answer_tx, answer) = mpsc::channel();
         let worker = std::thread::Builder::new()
             .name("gait-metrics".into())
-            .spawn(move || work(inbox, give_back, answer_tx, body_weight_n))
-            .expect("a thread for the gait metrics");
-        Self {
+            .spawn(move || work(inbox, give_back, answer_tx, body_weight_n))?;
+        Ok(Self {
             midstance: MidstanceDetector::default(),
             cycle: Vec::with_capacity(capacity),
             spares: (0..SPARE_BUFFERS)
@@ -159,7 +159,7 @@ impl Cycles {
             worker,
             capacity,
             grown: 0,
-        }
+        })
     }
 
     /// One model sample. A left midstance ends the cycle before it (the midstance sample is
@@ -267,7 +267,7 @@ mod tests {
             }
         }
         assert_eq!(inline.len(), 6);
-        let mut cycles = Cycles::new(dt, bw);
+        let mut cycles = Cycles::new(dt, bw).unwrap();
         for s in &samples {
             cycles.push(s);
         }
@@ -286,7 +286,7 @@ mod tests {
     #[test]
     fn the_first_cycle_over_another_window_is_computed_from_its_samples() {
         let (samples, dt, bw) = walk();
-        let mut cycles = Cycles::new(dt, bw);
+        let mut cycles = Cycles::new(dt, bw).unwrap();
         for s in &samples {
             cycles.push(s);
         }
@@ -317,7 +317,7 @@ mod tests {
     fn a_cycle_longer_than_the_buffer_grows_it_and_is_counted() {
         let (samples, _, bw) = walk();
         // Buffers of 0.1 s: every cycle outgrows them.
-        let mut cycles = Cycles::new(CYCLE_BUFFER_S / 0.1 * 2e-4, bw);
+        let mut cycles = Cycles::new(CYCLE_BUFFER_S / 0.1 * 2e-4, bw).unwrap();
         for s in &samples {
             cycles.push(s);
         }
@@ -329,7 +329,7 @@ mod tests {
     #[test]
     fn no_midstance_no_cycle() {
         let (_, dt, bw) = walk();
-        let (per_stride, first) = Cycles::new(dt, bw).finish(None);
+        let (per_stride, first) = Cycles::new(dt, bw).unwrap().finish(None);
         assert!(per_stride.is_empty() && first.is_none());
     }
 }

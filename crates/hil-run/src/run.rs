@@ -28,6 +28,9 @@ pub enum RunError {
     /// Writing the CSV trace failed.
     #[error("cannot write the CSV trace: {0}")]
     Csv(#[from] std::io::Error),
+    /// The thread of the gait metrics could not start.
+    #[error("cannot start the gait metrics' thread: {0}")]
+    Thread(std::io::Error),
 }
 
 /// Everything a HiL run produced.
@@ -168,7 +171,8 @@ pub fn run_hil_on<B: transfer::Bench, M: transfer::NumericalModel>(
     // midstance on) are kept, and the first cycle's for the first-cycle metrics; each cycle's
     // metrics are computed when it ends, on a worker (the same left-midstance detection as the
     // run's). Its buffers are allocated here, before the start: none on the loop.
-    let mut cycles = Cycles::new(config.model.integration.time_step_s, bw);
+    let mut cycles =
+        Cycles::new(config.model.integration.time_step_s, bw).map_err(RunError::Thread)?;
     hil.start()?;
     hil.platform_mut().set_profiling(profile);
     let outcome = hil.run_with(

@@ -110,6 +110,9 @@ pub enum SimError {
     /// Writing the CSV trace failed.
     #[error("cannot write the CSV trace: {0}")]
     Csv(#[from] std::io::Error),
+    /// The thread of the gait metrics could not start.
+    #[error("cannot start the gait metrics' thread: {0}")]
+    Thread(std::io::Error),
 }
 
 /// Runs the model of `config` until `stop`. Every sample is written to `csv` as it is
@@ -139,7 +142,7 @@ pub fn simulate_with(
     let bw = m.body.mass_kg * m.body.gravity_mps2;
     // The samples of the current gait cycle (from its left midstance on), the first cycle's
     // kept for the first-cycle metrics; each cycle's metrics computed on a worker.
-    let mut cycles = Cycles::new(m.integration.time_step_s, bw);
+    let mut cycles = Cycles::new(m.integration.time_step_s, bw).map_err(SimError::Thread)?;
     let mut write_error: Option<std::io::Error> = None;
     let outcome = run(m, kind, stop, max_ticks, |s, e| {
         tap(s, e);

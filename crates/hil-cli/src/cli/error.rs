@@ -166,6 +166,9 @@ pub enum IoFailure {
     /// A report's CSV or figures could not be written.
     #[error(transparent)]
     Report(ReportError),
+    /// A thread of the run (the gait metrics') could not start.
+    #[error("{0}")]
+    Thread(String),
     /// This program's path (to start the run's processes) is not known.
     #[error("cannot find this program to start the run's processes: {0}")]
     Exe(std::io::Error),
@@ -254,6 +257,7 @@ impl From<SimError> for CliError {
         match e {
             SimError::Config(e) => BadInput::Model(e).into(),
             SimError::Csv(e) => IoFailure::Csv(e).into(),
+            e @ SimError::Thread(_) => IoFailure::Thread(e.to_string()).into(),
         }
     }
 }
@@ -262,6 +266,7 @@ impl From<RunError> for CliError {
     fn from(e: RunError) -> Self {
         match e {
             RunError::Csv(e) => IoFailure::Csv(e).into(),
+            e @ RunError::Thread(_) => IoFailure::Thread(e.to_string()).into(),
             e => BadInput::Run(e).into(),
         }
     }
