@@ -5,11 +5,12 @@
 //! of a cycle go into buffers allocated before the run ([`CYCLE_BUFFER_S`] of ticks each, three
 //! of them: the cycle filling, the first cycle kept for the first-cycle metrics, one in the
 //! worker), so a push allocates nothing while the cycles fit ([`Cycles::grown`] counts the
-//! pushes that did not fit). A finished cycle goes to a worker thread, which computes its
+//! pushes that did not fit) but, at a cycle's end, the channel's block of 31 messages once in
+//! 31 cycles. A finished cycle goes to a worker thread, which computes its
 //! [`gait_metrics`] and hands the buffer back. Before, both happened on the loop: a buffer
 //! growing by doubling (a copy of up to 2 MB, its pages locked and zeroed at once under the
 //! real-time set-up's `mlockall`) and the metrics of a whole cycle, each costing the real-time
-//! clock 200-400 us of command latency at fixed ticks of every run (docs/PERFORMANCE.md).
+//! clock 200-600 us of command latency at fixed ticks of every run (docs/PERFORMANCE.md).
 //!
 //! The worker's thread starts below the loop: the real-time set-up of a transfer process
 //! (`hil_ipc::realtime::setup`) asks that threads it creates do not inherit SCHED_FIFO, so the
