@@ -72,6 +72,20 @@ pub fn record_buffer_ticks(options: &IpcOptions, time_step_s: f64, strides: u32)
     (model_s / time_step_s).ceil().max(2.0) as u64
 }
 
+/// Messages the record channel holds in lockstep (the transfer process stays within
+/// [`RECORD_WINDOW_TICKS`] of the acknowledgements), and the acknowledgement channel always.
+pub const RECORD_LOCKSTEP_TICKS: usize = 256;
+
+/// Ticks the record channel holds, as both its sides open it: in lockstep
+/// [`RECORD_LOCKSTEP_TICKS`]; with the real-time clock the whole backlog the recorder may fall
+/// behind ([`record_buffer_ticks`]).
+pub fn record_channel_ticks(options: &IpcOptions, time_step_s: f64, strides: u32) -> usize {
+    match options.clock {
+        realtime::Clock::Realtime => record_buffer_ticks(options, time_step_s, strides) as usize,
+        realtime::Clock::Lockstep => RECORD_LOCKSTEP_TICKS,
+    }
+}
+
 /// How a process waits for its next message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]

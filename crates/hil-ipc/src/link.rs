@@ -208,59 +208,26 @@ impl Link {
         })
     }
 
-    /// A publisher on `topic` of this run.
-    pub fn outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
-        &self,
-        topic: &str,
-    ) -> Result<Outbox<T>, IpcError> {
-        Self::outbox_of(&self.node, &self.options, topic, 4, Shape::DEFAULT)
-    }
-
-    /// A publisher on `topic` whose one subscriber holds up to `capacity` messages: the
-    /// real-time clock's record channel, where the buffer in shared memory is the recording's
-    /// backlog ([`Link::buffered_inbox`] on the other side, with the same `capacity`).
-    pub fn buffered_outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+    /// The publisher of a channel between two processes ([`Link::pair_inbox`] on the other
+    /// side, with the same `capacity`): one publisher, one subscriber holding up to `capacity`
+    /// messages. Every request and reply channel of a run is one (the bench's, the model's, the
+    /// recorder's). With the real-time clock the buffer in shared memory is a backlog: the
+    /// bench's frames, the recording's tick records.
+    pub fn pair_outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
         &self,
         topic: &str,
         capacity: usize,
     ) -> Result<Outbox<T>, IpcError> {
-        Self::outbox_of(&self.node, &self.options, topic, 4, Shape::single(capacity))
+        Self::outbox_of(&self.node, &self.options, topic, 4, Shape::pair(capacity))
     }
 
-    /// The subscriber of a [`Link::buffered_outbox`], holding up to `capacity` messages.
-    pub fn buffered_inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+    /// The subscriber of a [`Link::pair_outbox`], holding up to `capacity` messages.
+    pub fn pair_inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
         &self,
         topic: &str,
         capacity: usize,
     ) -> Result<Inbox<T>, IpcError> {
-        let shape = Shape::single(capacity);
-        Self::inbox_of(&self.node, &self.options, topic, shape.buffer, shape)
-    }
-
-    /// A subscriber on `topic` of this run, holding up to `buffer` messages.
-    pub fn inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
-        &self,
-        topic: &str,
-        buffer: usize,
-    ) -> Result<Inbox<T>, IpcError> {
-        Self::inbox_of(&self.node, &self.options, topic, buffer, Shape::DEFAULT)
-    }
-
-    /// [`Link::outbox`] of a service of `shape`.
-    pub(crate) fn shaped_outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
-        &self,
-        topic: &str,
-        shape: Shape,
-    ) -> Result<Outbox<T>, IpcError> {
-        Self::outbox_of(&self.node, &self.options, topic, 4, shape)
-    }
-
-    /// [`Link::inbox`] of a service of `shape`, holding as many messages as it allows.
-    pub(crate) fn shaped_inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
-        &self,
-        topic: &str,
-        shape: Shape,
-    ) -> Result<Inbox<T>, IpcError> {
+        let shape = Shape::pair(capacity);
         Self::inbox_of(&self.node, &self.options, topic, shape.buffer, shape)
     }
 

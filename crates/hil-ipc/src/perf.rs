@@ -16,7 +16,7 @@ use serde::Serialize;
 use super::wire::{BenchReply, BenchRequest, Header, Kind};
 use super::{Inbox, IpcError, IpcOptions, Link, Outbox, WaitStrategy};
 pub use crate::latency::Latency;
-use crate::ports::Shape;
+use crate::proxy::REQUESTS;
 use crate::realtime::Pacer;
 
 const PING: &str = "echo/ping";
@@ -54,8 +54,9 @@ fn io(what: &str) -> impl FnOnce(std::io::Error) -> IpcBenchError + '_ {
 /// The service shape of [`hop_iceoryx_in`]'s two services.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HopShape {
-    /// A run's: 8 publishers, 8 subscribers, the subscriber holding 16 messages (as the
-    /// transfer process's inboxes of the bench's and the model's replies do).
+    /// A run's request and reply channels' ([`Link::pair_outbox`]): one publisher, one
+    /// subscriber holding [`REQUESTS`] messages (as the model's channels and the bench's
+    /// requests do).
     Ours,
     /// iceoryx2's own benchmark's: one publisher, one subscriber holding one message (too
     /// little for a run: a lockstep request is answered by a control period's frames).
@@ -75,13 +76,14 @@ impl HopShape {
         O: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
         I: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
     {
-        match self {
-            HopShape::Ours => Ok((link.outbox(out)?, link.inbox(inbox, 16)?)),
-            HopShape::Reference => Ok((
-                link.shaped_outbox(out, Shape::REFERENCE)?,
-                link.shaped_inbox(inbox, Shape::REFERENCE)?,
-            )),
-        }
+        let buffer = match self {
+            HopShape::Ours => REQUESTS,
+            HopShape::Reference => 1,
+        };
+        Ok((
+            link.pair_outbox(out, buffer)?,
+            link.pair_inbox(inbox, buffer)?,
+        ))
     }
 }
 

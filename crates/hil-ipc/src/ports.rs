@@ -37,29 +37,22 @@ pub(crate) struct Shape {
 }
 
 impl Shape {
-    /// Every service but the real-time record channel: 8 publishers, 8 subscribers of 256
-    /// messages.
+    /// A service that more than two processes share (the run's status): 8 publishers,
+    /// 8 subscribers of 256 messages.
     pub(crate) const DEFAULT: Shape = Shape {
         publishers: 8,
         subscribers: 8,
         buffer: 256,
     };
 
-    /// iceoryx2's own publish-subscribe benchmark's ([`crate::pubsub_reference`]): one
-    /// publisher, one subscriber of one message. Only `bench ipc`'s hop in that shape uses
-    /// it: a run's channels must hold more (a control period's frames, a backlog).
-    pub(crate) const REFERENCE: Shape = Shape {
-        publishers: 1,
-        subscribers: 1,
-        buffer: 1,
-    };
-
-    /// One subscriber of `buffer` messages.
-    pub(crate) fn single(buffer: usize) -> Shape {
+    /// A channel between two processes: one publisher, one subscriber of `buffer` messages.
+    /// iceoryx2 scans every publisher slot of a service on each `receive` (every poll of a
+    /// wait) and every subscriber slot on each send, so a pair's channel pays for one of each.
+    pub(crate) fn pair(buffer: usize) -> Shape {
         Shape {
+            publishers: 1,
             subscribers: 1,
             buffer: buffer.max(1),
-            ..Shape::DEFAULT
         }
     }
 }

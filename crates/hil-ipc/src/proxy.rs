@@ -47,6 +47,20 @@ pub mod topic {
 /// counted frame by frame as it catches up, before a frame is lost.
 pub const FREE_RUN_FRAMES: usize = 2500;
 
+/// Messages a request channel (and the model's reply channel) holds: one is in flight at a
+/// time, a hello is repeated while its peer starts.
+pub const REQUESTS: usize = 16;
+
+/// Messages the bench's reply channel holds: in lockstep a whole control period of frames
+/// (`ticks_per_control`) and more; with the real-time clock ([`FREE_RUN_FRAMES`]) as far as
+/// the transfer process may fall behind the bench. Both sides open the channel with it.
+pub fn reply_frames(ticks_per_control: u64, free_running: bool) -> usize {
+    match free_running {
+        true => FREE_RUN_FRAMES,
+        false => (2 * ticks_per_control.max(1) as usize).max(REQUESTS),
+    }
+}
+
 /// The bench process, seen from the transfer process.
 pub struct RemoteBench {
     link: SharedLink,
@@ -81,20 +95,13 @@ impl RemoteBench {
         free_running: bool,
     ) -> Result<Self, IpcError> {
         let ticks_per_control = ticks_per_control.max(1);
-        // Room for a whole control period of frames and more; with the real-time clock,
-        // FREE_RUN_FRAMES of them (this process may fall that far behind the bench).
-        let frames = if free_running {
-            FREE_RUN_FRAMES
-        } else {
-            (2 * ticks_per_control as usize).max(16)
-        };
+        let frames = reply_frames(ticks_per_control, free_running);
         let (request, reply) = {
             let l = link.borrow();
-            let reply = match free_running {
-                true => l.buffered_inbox::<BenchReply>(topic::BENCH_REPLY, frames)?,
-                false => l.inbox::<BenchReply>(topic::BENCH_REPLY, frames)?,
-            };
-            (l.outbox::<BenchRequest>(topic::BENCH_REQUEST)?, reply)
+            (
+                l.pair_outbox::<BenchRequest>(topic::BENCH_REQUEST, REQUESTS)?,
+                l.pair_inbox::<BenchReply>(topic::BENCH_REPLY, frames)?,
+            )
         };
         let mut b = Self {
             link,
@@ -311,8 +318,8 @@ impl RemoteModel {
         let (request, reply) = {
             let l = link.borrow();
             (
-                l.outbox::<ModelRequest>(topic::MODEL_REQUEST)?,
-                l.inbox::<ModelReply>(topic::MODEL_REPLY, 16)?,
+                l.pair_outbox::<ModelRequest>(topic::MODEL_REQUEST, REQUESTS)?,
+                l.pair_inbox::<ModelReply>(topic::MODEL_REPLY, REQUESTS)?,
             )
         };
         let mut m = Self {

@@ -7,7 +7,7 @@ use transfer::{Bench, PlatformLoop};
 use virtual_bench::VirtualBench;
 
 use super::{lost_of, realtime_start, Ended, ServeError};
-use crate::proxy::{topic, FREE_RUN_FRAMES};
+use crate::proxy::{reply_frames, topic, REQUESTS};
 use crate::realtime::Pacer;
 use crate::wire::TickTiming;
 use crate::wire::{self, BenchReply, BenchRequest, Kind, State};
@@ -27,12 +27,13 @@ pub fn serve_bench(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
             options.wait,
         )
     });
-    let requests = link.inbox::<BenchRequest>(topic::BENCH_REQUEST, 16)?;
-    let replies = match pacer.is_some() {
-        // The frames of a free-running bench wait in shared memory for the transfer process.
-        true => link.buffered_outbox::<BenchReply>(topic::BENCH_REPLY, FREE_RUN_FRAMES)?,
-        false => link.outbox::<BenchReply>(topic::BENCH_REPLY)?,
-    };
+    let requests = link.pair_inbox::<BenchRequest>(topic::BENCH_REQUEST, REQUESTS)?;
+    // The frames of a free-running bench wait in shared memory for the transfer process.
+    let frames = reply_frames(
+        u64::from(config.transfer.control_period_ticks),
+        pacer.is_some(),
+    );
+    let replies = link.pair_outbox::<BenchReply>(topic::BENCH_REPLY, frames)?;
     let hanging_n = bench.read_frame().wrench.force_n;
     link.status(State::Ready, 0, None)?;
     BenchServer {

@@ -51,8 +51,15 @@ pub fn serve_recorder(
     realtime_start(options, Peer::Recorder);
     let timed = options.clock == Clock::Realtime;
     let ports = RecorderPorts {
-        ticks: record_inbox(&link, config, args.strides, timed)?,
-        acks: link.outbox::<Status>(topic::RECORD_ACK)?,
+        ticks: link.pair_inbox(
+            topic::RECORD_TICK,
+            crate::record_channel_ticks(
+                options,
+                config.model.integration.time_step_s,
+                args.strides,
+            ),
+        )?,
+        acks: link.pair_outbox::<Status>(topic::RECORD_ACK, crate::RECORD_LOCKSTEP_TICKS)?,
         end: link.slice_inbox(topic::RUN_END)?,
     };
     let mut w = RecordWriter {
@@ -82,28 +89,6 @@ pub fn serve_recorder(
     };
     link.status(code, last_tick, None)?;
     Ok((ended, line))
-}
-
-/// The recorder's side of the record channel: in lockstep the usual 256 messages (the
-/// transfer process stays within [`RECORD_WINDOW_TICKS`] of the acknowledgements); with the
-/// real-time clock the whole backlog the recorder may fall behind
-/// ([`crate::record_buffer_ticks`]).
-fn record_inbox(
-    link: &Link,
-    config: &RunConfig,
-    strides: u32,
-    timed: bool,
-) -> Result<crate::Inbox<TickRecord>, IpcError> {
-    if timed {
-        let capacity = crate::record_buffer_ticks(
-            link.options(),
-            config.model.integration.time_step_s,
-            strides,
-        );
-        link.buffered_inbox(topic::RECORD_TICK, capacity as usize)
-    } else {
-        link.inbox(topic::RECORD_TICK, 256)
-    }
 }
 
 /// The recorder process's services.

@@ -268,12 +268,9 @@ impl RecordFeed {
     ) -> Result<Self, ServeError> {
         let mut l = link.borrow_mut();
         let dt = config.model.integration.time_step_s;
-        let capacity = crate::record_buffer_ticks(l.options(), dt, strides);
-        let ticks = match wait {
-            true => l.outbox::<TickRecord>(topic::RECORD_TICK)?,
-            false => l.buffered_outbox::<TickRecord>(topic::RECORD_TICK, capacity as usize)?,
-        };
-        let acks = l.inbox::<Status>(topic::RECORD_ACK, 256)?;
+        let capacity = crate::record_channel_ticks(l.options(), dt, strides);
+        let ticks = l.pair_outbox::<TickRecord>(topic::RECORD_TICK, capacity)?;
+        let acks = l.pair_inbox::<Status>(topic::RECORD_ACK, crate::RECORD_LOCKSTEP_TICKS)?;
         let m = &config.model;
         let body_weight_n = m.body.mass_kg * m.body.gravity_mps2;
         let supervisor = transfer::Supervisor::new(&config.transfer.safety, body_weight_n);
@@ -291,7 +288,7 @@ impl RecordFeed {
             sent: 0,
             acked: 0,
             wait,
-            capacity,
+            capacity: capacity as u64,
             fell_behind: None,
             lost: None,
         })
