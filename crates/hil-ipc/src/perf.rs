@@ -16,7 +16,7 @@ use serde::Serialize;
 use super::wire::{BenchReply, BenchRequest, Header, Kind};
 use super::{Inbox, IpcError, IpcOptions, Link, Outbox, WaitStrategy};
 pub use crate::latency::Latency;
-use crate::proxy::REQUESTS;
+use crate::proxy::{MODEL_MESSAGES, REQUESTS};
 use crate::realtime::Pacer;
 
 const PING: &str = "echo/ping";
@@ -54,12 +54,12 @@ fn io(what: &str) -> impl FnOnce(std::io::Error) -> IpcBenchError + '_ {
 /// The service shape of [`hop_iceoryx_in`]'s two services.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HopShape {
-    /// A run's request and reply channels' ([`Link::pair_outbox`]): one publisher, one
-    /// subscriber holding [`REQUESTS`] messages (as the model's channels and the bench's
-    /// requests do).
+    /// The bench's channels' ([`Link::pair_outbox`]): one publisher, one subscriber holding
+    /// [`REQUESTS`] messages (as the bench's requests do; its replies hold a control period's
+    /// frames or more).
     Ours,
-    /// iceoryx2's own benchmark's: one publisher, one subscriber holding one message (too
-    /// little for a run: a lockstep request is answered by a control period's frames).
+    /// iceoryx2's own benchmark's, and the model's channels' ([`MODEL_MESSAGES`]): one
+    /// publisher, one subscriber holding one message.
     Reference,
 }
 
@@ -78,7 +78,7 @@ impl HopShape {
     {
         let buffer = match self {
             HopShape::Ours => REQUESTS,
-            HopShape::Reference => 1,
+            HopShape::Reference => MODEL_MESSAGES,
         };
         Ok((
             link.pair_outbox(out, buffer)?,
@@ -640,8 +640,8 @@ pub struct Interleaved {
     pub median_p50_ratio: f64,
     /// Ours over theirs at p99, the median over the pairs.
     pub median_p99_ratio: f64,
-    /// Ours in the reference's service shape over theirs at p50, per pair: what is left of
-    /// the gap without the shape a run's channels need.
+    /// Ours in the reference's service shape (the model's channels') over theirs at p50, per
+    /// pair: what is left of the gap without the subscriber buffer the bench's channels need.
     pub p50_ratios_reference_shape: Vec<f64>,
     /// The median of `p50_ratios_reference_shape`.
     pub median_p50_ratio_reference_shape: f64,
@@ -895,7 +895,8 @@ impl IpcBench {
         ));
         s.push_str(&format!(
             "  our hop in the reference's service shape (1 publisher, 1 subscriber holding 1 \
-             message; a run's channels hold 16), in the same pairs: median {:.2}x at p50\n",
+             message, as the model's channels; the bench's hold {REQUESTS} or more), in the same \
+             pairs: median {:.2}x at p50\n",
             i.median_p50_ratio_reference_shape
         ));
         s.push_str(&format!(

@@ -45,9 +45,8 @@ impl Shape {
         buffer: 256,
     };
 
-    /// A channel between two processes: one publisher, one subscriber of `buffer` messages.
-    /// iceoryx2 scans every publisher slot of a service on each `receive` (every poll of a
-    /// wait) and every subscriber slot on each send, so a pair's channel pays for one of each.
+    /// A channel between two processes: one publisher, one subscriber of `buffer` messages
+    /// (its shared memory holds about `buffer` messages, not 8 x 256).
     pub(crate) fn pair(buffer: usize) -> Shape {
         Shape {
             publishers: 1,

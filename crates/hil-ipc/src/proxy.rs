@@ -47,9 +47,17 @@ pub mod topic {
 /// counted frame by frame as it catches up, before a frame is lost.
 pub const FREE_RUN_FRAMES: usize = 2500;
 
-/// Messages a request channel (and the model's reply channel) holds: one is in flight at a
-/// time, a hello is repeated while its peer starts.
+/// Messages the bench's request channel holds: with the real-time clock the transfer process
+/// sends each control tick's commands while the bench steps on its own (16 control ticks of
+/// them); in lockstep one request is in flight.
 pub const REQUESTS: usize = 16;
+
+/// Messages each of the model's channels holds: one, as in iceoryx2's own benchmark. The
+/// transfer process sends the model its next request only after the reply to the last one
+/// (both clocks), so one is all that is ever in flight; a hello repeated while the model
+/// starts replaces the one before, and a reply is taken by its sequence number. A subscriber
+/// of one message is iceoryx2's cheapest hop (`docs/PERFORMANCE.md`, "The service's shape").
+pub const MODEL_MESSAGES: usize = 1;
 
 /// Messages the bench's reply channel holds: in lockstep a whole control period of frames
 /// (`ticks_per_control`) and more; with the real-time clock ([`FREE_RUN_FRAMES`]) as far as
@@ -318,8 +326,8 @@ impl RemoteModel {
         let (request, reply) = {
             let l = link.borrow();
             (
-                l.pair_outbox::<ModelRequest>(topic::MODEL_REQUEST, REQUESTS)?,
-                l.pair_inbox::<ModelReply>(topic::MODEL_REPLY, REQUESTS)?,
+                l.pair_outbox::<ModelRequest>(topic::MODEL_REQUEST, MODEL_MESSAGES)?,
+                l.pair_inbox::<ModelReply>(topic::MODEL_REPLY, MODEL_MESSAGES)?,
             )
         };
         let mut m = Self {

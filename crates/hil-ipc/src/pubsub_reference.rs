@@ -123,6 +123,8 @@ struct Fresh {
 }
 
 fn fresh_services(tag: &str, read_payload: bool) -> Result<Fresh, IpcError> {
+    // As `Link::new` does: iceoryx2's warnings (no config file) are not the user's concern.
+    set_log_level(LogLevel::Error);
     let node = NodeBuilder::new()
         .create::<ipc::Service>()
         .map_err(ice("node"))?;
@@ -371,6 +373,8 @@ pub fn echo_process(
     payload_bytes: usize,
     read_payload: bool,
 ) -> Result<(), IpcError> {
+    // As `Link::new` does: iceoryx2's warnings (no config file) are not the user's concern.
+    set_log_level(LogLevel::Error);
     let node = NodeBuilder::new()
         .create::<ipc::Service>()
         .map_err(ice("node"))?;

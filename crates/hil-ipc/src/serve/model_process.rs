@@ -5,7 +5,7 @@ use crate::Peer;
 use vpp_model::{Model, ModelKind, Sample};
 
 use super::{lost_of, realtime_start, Ended, ServeError};
-use crate::proxy::{topic, REQUESTS};
+use crate::proxy::{topic, MODEL_MESSAGES};
 use crate::wire::{self, Kind, ModelReply, ModelRequest, State};
 use crate::{IpcOptions, Link};
 use hil_run::run_config::RunConfig;
@@ -16,8 +16,8 @@ pub fn serve_model(options: &IpcOptions, config: &RunConfig) -> Result<Ended, Se
     let mut link = Link::new(options, Peer::Model)?;
     realtime_start(options, Peer::Model);
     let mut model = Model::new(&config.model, ModelKind::Amputee)?;
-    let requests = link.pair_inbox::<ModelRequest>(topic::MODEL_REQUEST, REQUESTS)?;
-    let replies = link.pair_outbox::<ModelReply>(topic::MODEL_REPLY, REQUESTS)?;
+    let requests = link.pair_inbox::<ModelRequest>(topic::MODEL_REQUEST, MODEL_MESSAGES)?;
+    let replies = link.pair_outbox::<ModelReply>(topic::MODEL_REPLY, MODEL_MESSAGES)?;
     link.status(State::Ready, 0, None)?;
     let mut reply = ModelReply::default();
     loop {
