@@ -361,7 +361,19 @@ fn assert_every_tick_recorded(mcap: &Path, s: &serde_json::Value) -> Vec<serde_j
     let timing: Vec<serde_json::Value> = rec.decode("/bench/timing").unwrap();
     assert_eq!(timing.len() as u64, ticks, "every tick's timing recorded");
     let mut bench_tick = 0;
+    let mut missed_so_far = 0;
+    let bench_missed = s["real_time"]["bench_missed_control_ticks"]
+        .as_u64()
+        .unwrap();
     for t in &timing {
+        // The bench's running count of missed control ticks: it never falls, and it is at
+        // most the count at the bench's last frame (the park and shutdown included).
+        let m = t["missed_control_ticks"].as_u64().unwrap();
+        assert!(
+            m >= missed_so_far && m <= bench_missed,
+            "{t} after {missed_so_far}, {s}"
+        );
+        missed_so_far = m;
         let (late, step) = (t["lateness_us"].as_f64(), t["step_us"].as_f64());
         assert!(late.is_some_and(|l| l >= 0.0), "{t}");
         assert!(step.is_some_and(|s| s > 0.0 && s < 1e8), "{t}");
@@ -564,7 +576,12 @@ fn with_on_overrun_continue_a_stalled_run_walks_on_marked_not_real_time() {
     let mark = format!("not real time: {k} deadlines missed");
     assert_eq!(s["real_time"]["mark"], mark.as_str(), "{s}");
     assert!(String::from_utf8_lossy(&o.stdout).contains(&mark));
-    assert_every_tick_recorded(&out, &s);
+    let timing = assert_every_tick_recorded(&out, &s);
+    // The recording locates the misses: the bench's running count rises over the recorded
+    // ticks by at least the coupled run's count (the monitor reads it on those ticks).
+    let count = |t: &serde_json::Value| t["missed_control_ticks"].as_u64().unwrap();
+    let risen = count(timing.last().unwrap()) - count(&timing[0]);
+    assert!(risen >= k, "{risen} rises recorded, {k} missed: {s}");
     let r = Command::new(BIN).arg("report").arg(&out).output().unwrap();
     let text = String::from_utf8_lossy(&r.stdout);
     assert!(r.status.success(), "{text}");

@@ -59,6 +59,11 @@ pub struct TimingMsg {
     /// With `commands_applied`: their latency from the start of that control tick's slot, µs
     /// (0 otherwise).
     pub command_latency_us: FiniteOrNull,
+    /// Control ticks that missed their deadline so far in the run, the bench's running count
+    /// (start-up included): the tick where it rises is where a control tick's commands came
+    /// more than 1 ms late, or never. (Absent in recordings made before it: read as 0.)
+    #[serde(default)]
+    pub missed_control_ticks: u64,
 }
 
 /// A sagittal foot pose.
@@ -328,6 +333,7 @@ pub fn timing(
         missed: t.lateness_s > base_tick_s,
         commands_applied: t.commands_applied == 1,
         command_latency_us: FiniteOrNull(t.command_latency_s * 1e6),
+        missed_control_ticks: t.missed_control_ticks,
     }
 }
 
